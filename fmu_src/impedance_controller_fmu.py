@@ -1,0 +1,43 @@
+"""FMU script of the impedance controller: a thin adapter over ``pneumatic_impedance.controller``.
+
+pythonfmu's loader imports this file by its name and finds the slave class by
+the text ``class <Name>(Fmi2Slave):``.  The physics package bundled beside it is
+imported under a private name tied to this script, so that neither the
+plant FMU's copy nor an installed copy of the project can shadow it.
+"""
+import importlib.util
+import sys
+from pathlib import Path
+
+
+def _bundled_package(name="pneumatic_impedance"):
+    here = Path(__file__).resolve().parent
+    init = here / name / "__init__.py"
+    private = f"_{Path(__file__).stem}__{name}"
+    if private not in sys.modules:
+        spec = importlib.util.spec_from_file_location(private, init,
+                                                      submodule_search_locations=[str(init.parent)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[private] = module
+        spec.loader.exec_module(module)
+    return importlib.import_module(private + ".fmi_adapter"), private
+
+
+_adapter, _pkg = _bundled_package()
+_controller = importlib.import_module(_pkg + ".controller.controller")
+_variables = importlib.import_module(_pkg + ".controller.variables")
+Fmi2Slave = _adapter.DeclaredSlave
+
+
+class ImpedanceController(Fmi2Slave):
+    """Zhu & Barth's impedance controller without load cell, with sliding-mode pressure loops."""
+
+    description = ("Impedance control of a pneumatic actuator after Zhu & Barth, ICRA 2005: "
+                   "sliding-mode pressure control of both chambers (8)-(17), impedance law (20) "
+                   "from position, filtered velocity and acceleration, pressure sum Psum (22)-(24). "
+                   "Discrete time at sample_period; direct feedthrough at each sample instant.")
+    author = "pneumatic-impedance-fmu project"
+    license = "MIT"
+    declarations = _variables.CONTROLLER_VARIABLES
+    model_factory = _controller.ImpedanceController
+    script_file = __file__

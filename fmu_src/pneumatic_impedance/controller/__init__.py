@@ -1,0 +1,1 @@
+"""The paper's controller: sliding-mode pressure loops inside an impedance loop."""

@@ -1,0 +1,147 @@
+"""The discrete-time controller: filters, outer loop, two inner loops, one sample at a time.
+
+Timing: at each sample instant t_k the controller reads its inputs, computes
+and writes its outputs at once (the computation time of a PC is negligible
+against the 1 ms period), and holds them until t_k+1.  So its outputs depend
+directly on its inputs (direct feedthrough), while the plant's sensor outputs
+depend on its states only: no algebraic loop.  ``output_at`` computes the
+sample of the current instant on demand (and recomputes it if the inputs of
+that instant change); ``advance`` runs the samples of a communication step.
+"""
+from __future__ import annotations
+
+from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS
+from ..cylinder import Cylinder
+from ..gas import OrificeFlow
+from .filters import DifferentiatingFilter
+from .impedance_loop import (clamp_demands, friction_compensation, impedance_force,
+                             loadcell_impedance_force, pressure_split)
+from .pressure_loop import SlidingModePressureLoop
+from .spool_compensation import SpoolCompensator
+from .variables import CONTROLLER_VARIABLES, MODES
+
+IMPEDANCE, PRESSURE, IMPEDANCE_LOADCELL = (MODES.index(m) + 1 for m in MODES)
+TUNABLE = tuple(v.name for v in CONTROLLER_VARIABLES
+                if v.causality == "parameter" and v.fmi_variability == "tunable")
+
+
+class ImpedanceController:
+    """Zhu & Barth's pneumatic impedance controller for one parameter set."""
+
+    def __init__(self, params: dict | None = None):
+        self.params = CONTROLLER_VARIABLES.checked(params or {}, "parameter")
+        p = self.params
+        self.mode = p["mode"]
+        self.ts = p["sample_period"]
+        self.cyl = Cylinder(p["bore"], p["rod_diameter"], p["stroke"],
+                            p["dead_volume_a"], p["dead_volume_b"])
+        if self.cyl.area_b <= 0.0:
+            raise ValueError(f"rod_diameter = {p['rod_diameter']:g} m must be smaller than "
+                             f"bore = {p['bore']:g} m")
+        self.flow = OrificeFlow(p["kappa"], p["gas_r"], p["gas_temperature"], p["flow_linear_ratio"])
+        rt = p["gas_r"] * p["gas_temperature"]
+        self.loops = [SlidingModePressureLoop(
+            self.flow, p["p_supply"], p["p_atm"], rt, p["r_poly"], p["lam"], p["K"],
+            p["boundary_layer"], p["valve_area_max"], self.ts, p["demand_rate_cutoff"])
+            for _ in range(2)]
+        self.compensators = ([SpoolCompensator(p["valve_frequency_est"], p["valve_damping_est"],
+                                               p["valve_compensation_frequency"], self.ts)
+                              for _ in range(2)] if p["valve_compensation"] else [])
+        self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
+        self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
+        self.n_samples = 0
+        self._sampled_now = False   # the sample of the current instant is done
+        self._before_sample = None  # state before it, to redo it if the inputs change
+        self.outputs = {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS,
+                        "fd": 0.0, "pad": 0.0, "pbd": 0.0, "v_est": 0.0, "a_est": 0.0,
+                        "s_a": 0.0, "s_b": 0.0}
+
+    def sample(self, u: dict) -> dict:
+        """One sample period with inputs ``u`` (names of ``CONTROLLER_VARIABLES``)."""
+        p, cyl = self.params, self.cyl
+        x = u["x_meas"]
+        v = self.velocity.update(x)
+        a = self.acceleration.update(v)
+        if self.mode == PRESSURE:
+            pad, pbd = u["pa_demand"], u["pb_demand"]
+        else:
+            ff = friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"])
+            if self.mode == IMPEDANCE:
+                fd = impedance_force(x, v, a, u["xd"], u["xd_dot"], u["xd_ddot"], p["m"], p["b"],
+                                     p["k"], p["mass_est"], p["viscous_est"], ff)
+            else:
+                fd = loadcell_impedance_force(x, v, u["xd"], u["xd_dot"], u["xd_ddot"],
+                                              -u["f_loadcell"], p["m"], p["b"], p["k"],
+                                              p["mass_est"], p["viscous_est"], ff)
+            pad, pbd = pressure_split(fd, p["psum"], cyl, p["p_atm"])
+        pad, pbd = clamp_demands(pad, pbd, p["p_atm"], p["p_supply"])
+        va, vb = cyl.volumes(x)
+        area_a = self.loops[0].update(u["pa_meas"], pad, va, cyl.area_a * v)
+        area_b = self.loops[1].update(u["pb_meas"], pbd, vb, -cyl.area_b * v)
+        amax = p["valve_area_max"]
+        z_a, z_b = area_a / amax, area_b / amax
+        if self.compensators:
+            z_a = self.compensators[0].update(z_a)
+            z_b = self.compensators[1].update(z_b)
+        self.n_samples += 1
+        self.outputs = {
+            "u_valve_a": opening_to_volts(z_a), "u_valve_b": opening_to_volts(z_b),
+            "fd": cyl.force(pad, pbd, p["p_atm"]), "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
+            "s_a": self.loops[0].s, "s_b": self.loops[1].s}
+        return self.outputs
+
+    def samples_in(self, h: float) -> int:
+        """Number of samples in a communication step; refuses steps that are not a
+        whole multiple of the sample period."""
+        n = round(h / self.ts)
+        if n < 1 or abs(n * self.ts - h) > 1e-9 * max(h, self.ts):
+            raise ValueError(f"communication step {h:.9g} s is not a whole multiple of "
+                             f"sample_period = {self.ts:.9g} s")
+        return n
+
+    def output_at(self, u: dict) -> dict:
+        """Outputs of the sample at the current instant, computed from inputs ``u``."""
+        if self._sampled_now:
+            self.set_state(self._before_sample)
+        self._before_sample = self.get_state()
+        self.sample(u)
+        self._sampled_now = True
+        return self.outputs
+
+    def advance(self, h: float, u: dict) -> None:
+        """Run the samples of the communication step [t, t+h) with held inputs ``u``."""
+        n = self.samples_in(h)
+        if not self._sampled_now:
+            self.sample(u)
+        for _ in range(n - 1):
+            self.sample(u)
+        self._sampled_now = False
+        self._before_sample = None
+
+    feedthrough = output_at
+
+    def retune(self, name: str, value) -> None:
+        """Change a tunable parameter between samples."""
+        if name not in TUNABLE:
+            raise KeyError(f"{name} is not tunable; tunable: {', '.join(TUNABLE)}")
+        self.params[name] = CONTROLLER_VARIABLES[name].check(value)
+
+    def get_state(self) -> dict:
+        return {"loops": [lp.get_state() for lp in self.loops],
+                "compensators": [c.get_state() for c in self.compensators],
+                "velocity": self.velocity.get_state(), "acceleration": self.acceleration.get_state(),
+                "n_samples": self.n_samples, "outputs": dict(self.outputs),
+                "tunable": {n: self.params[n] for n in TUNABLE},
+                "sampled_now": self._sampled_now, "before_sample": self._before_sample}
+
+    def set_state(self, s: dict) -> None:
+        for lp, st in zip(self.loops, s["loops"]):
+            lp.set_state(st)
+        for c, st in zip(self.compensators, s["compensators"]):
+            c.set_state(st)
+        self.velocity.set_state(s["velocity"])
+        self.acceleration.set_state(s["acceleration"])
+        self.n_samples = s["n_samples"]
+        self.outputs = dict(s["outputs"])
+        self.params.update(s["tunable"])
+        self._sampled_now, self._before_sample = s.get("sampled_now", False), s.get("before_sample")

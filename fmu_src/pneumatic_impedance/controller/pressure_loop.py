@@ -1,0 +1,75 @@
+"""Inner loop: sliding-mode pressure control of one chamber, eqs. (7)-(12),
+inverted through the valve flow model (13)-(17) to a signed orifice area."""
+from __future__ import annotations
+
+from ..gas import OrificeFlow
+from .filters import DifferentiatingFilter
+
+
+def invert_flow(u: float, p: float, flow: OrificeFlow, p_supply: float, p_atm: float,
+                area_max: float):
+    """Signed effective area that passes the mass flow ``u`` into a chamber at ``p``,
+    eq. (17), saturated at +-``area_max``.  Returns ``(area, saturated)``.
+
+    Where the flow cannot be had at all (u > 0 with p >= p_supply, or u < 0 with
+    p <= p_atm) the valve is driven fully open in the asked direction.
+    """
+    if u >= 0.0:
+        psi = flow.psi(p_supply, p)          # (17), A >= 0: supply -> chamber
+        area = u / psi if psi > 0.0 else (area_max if u > 0.0 else 0.0)
+    else:
+        psi = flow.psi(p, p_atm)             # (17), A < 0: chamber -> exhaust
+        area = u / psi if psi > 0.0 else -area_max
+    if area > area_max:
+        return area_max, True
+    if area < -area_max:
+        return -area_max, True
+    return area, False
+
+
+class SlidingModePressureLoop:
+    """Tracks a pressure demand in one chamber; one instance per chamber."""
+
+    def __init__(self, flow: OrificeFlow, p_supply: float, p_atm: float, rt: float, r_poly: float,
+                 lam: float, k_switch: float, boundary_layer: float, area_max: float,
+                 sample_period: float, demand_rate_cutoff: float):
+        self.flow, self.ps, self.patm = flow, p_supply, p_atm
+        self.rt, self.r = rt, r_poly
+        self.lam, self.k_switch, self.phi = lam, k_switch, boundary_layer
+        self.area_max, self.ts = area_max, sample_period
+        self.demand_rate = DifferentiatingFilter(demand_rate_cutoff, sample_period)
+        self.i1 = 0.0   # integral of e
+        self.i2 = 0.0   # double integral of e
+        self.s = 0.0
+
+    def sat(self, s: float) -> float:
+        """sgn(s), smoothed to s/phi inside the boundary layer |s| < phi."""
+        if self.phi > 0.0:
+            r = s / self.phi
+            return -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
+        return (s > 0.0) - (s < 0.0)
+
+    def update(self, p: float, p_demand: float, volume: float, dvolume: float) -> float:
+        """One sample: measured pressure, demand, chamber volume and its rate -> signed area."""
+        lam, ts = self.lam, self.ts
+        pd_dot = self.demand_rate.update(p_demand)
+        e = p - p_demand                                   # e = P - Pd
+        i1 = self.i1 + e * ts
+        i2 = self.i2 + i1 * ts
+        self.s = e + 2.0 * lam * i1 + lam * lam * i2       # (8)
+        f = -self.r * p * dvolume / volume                 # (7) f = -r P V'/V
+        b = self.r * self.rt / volume                      # (7) b = r R T / V
+        u = (pd_dot - f - 2.0 * lam * e - lam * lam * i1) / b - self.k_switch * self.sat(self.s)  # (12)
+        area, saturated = invert_flow(u, p, self.flow, self.ps, self.patm, self.area_max)  # (17)
+        # anti-windup: freeze the integrals while the valve is saturated and the error
+        # would drive it further into saturation (e < 0 wants inflow, e > 0 outflow)
+        if not (saturated and ((area > 0.0 and e < 0.0) or (area < 0.0 and e > 0.0))):
+            self.i1, self.i2 = i1, i2
+        return area
+
+    def get_state(self):
+        return [self.i1, self.i2, self.s, self.demand_rate.get_state()]
+
+    def set_state(self, s):
+        self.i1, self.i2, self.s, rate = s
+        self.demand_rate.set_state(rate)

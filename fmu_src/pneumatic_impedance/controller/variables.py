@@ -1,0 +1,76 @@
+"""Declarations of every controller FMU variable."""
+from __future__ import annotations
+
+from ..declarations import Declarations, Var
+
+P, I, O = "parameter", "input", "output"
+MODES = ("impedance", "pressure", "impedance_loadcell")
+"""Controller modes, in the order of the ``mode`` enumeration (1-based)."""
+
+ALL_INPUTS = ("x_meas", "pa_meas", "pb_meas", "xd", "xd_dot", "xd_ddot", "f_loadcell",
+              "pa_demand", "pb_demand")
+"""The valve commands are computed at the sample instant from that instant's inputs."""
+
+CONTROLLER_VARIABLES = Declarations((
+    Var("mode", P, "1", "impedance: the paper's law (20) without load cell; pressure: track "
+        "pa_demand/pb_demand (Fig. 4); impedance_loadcell: classic law (3)-(4) with the load cell",
+        1, type="Integer", labels=MODES, group="mode"),
+    # --- target impedance (19) ---
+    Var("m", P, "kg", "Target inertia m of (19)", 1.0, 0.0, 1e3, strict_min=True, group="impedance", variability="tunable"),
+    Var("b", P, "N.s/m", "Target damping b of (19)", 400.0, 0.0, 1e6, group="impedance", variability="tunable"),
+    Var("k", P, "N/m", "Target stiffness k of (19)", 1600.0, 0.0, 1e7, group="impedance", variability="tunable"),
+    Var("psum", P, "Pa", "Sum of the chamber pressure demands (22): sets the open-loop compliance", 400e3, 0.0, 4e6, strict_min=True, nominal=1e5, group="impedance", variability="tunable"),
+    # --- plant estimates (20), (25)-(26) ---
+    Var("mass_est", P, "kg", "Estimate M~ of the moving mass", 0.6, 0.0, 1e3, group="estimates"),
+    Var("viscous_est", P, "N.s/m", "Estimate B~ of the viscous friction", 30.0, 0.0, 1e5, group="estimates"),
+    Var("fc_pos_est", P, "N", "Coulomb friction compensated while xd' > 0 (25)-(26); the paper used 0", 3.0, 0.0, 1e4, group="estimates"),
+    Var("fc_neg_est", P, "N", "Coulomb friction compensated while xd' < 0 (25)-(26)", 8.0, 0.0, 1e4, group="estimates"),
+    # --- geometry and gas estimates (6)-(7), (13)-(17), (23)-(24) ---
+    Var("bore", P, "m", "Cylinder bore", 0.020, 0.0, 1.0, strict_min=True, group="model"),
+    Var("rod_diameter", P, "m", "Piston rod diameter", 0.008, 0.0, 1.0, strict_min=True, group="model"),
+    Var("stroke", P, "m", "Stroke", 0.150, 0.0, 10.0, strict_min=True, group="model"),
+    Var("dead_volume_a", P, "m3", "Dead volume of chamber a", 5e-6, 0.0, 1e-2, strict_min=True, group="model"),
+    Var("dead_volume_b", P, "m3", "Dead volume of chamber b", 5e-6, 0.0, 1e-2, strict_min=True, group="model"),
+    Var("p_supply", P, "Pa", "Supply pressure, absolute", 620e3, 0.0, 2e6, strict_min=True, nominal=1e5, group="model"),
+    Var("p_atm", P, "Pa", "Atmospheric pressure, absolute", 101325.0, 0.0, 2e5, strict_min=True, nominal=1e5, group="model"),
+    Var("kappa", P, "1", "Ratio of specific heats k of (15)-(16)", 1.4, 1.0, 2.0, strict_min=True, group="model"),
+    Var("gas_r", P, "J/(kg.K)", "Gas constant R", 287.0, 0.0, 1e4, strict_min=True, group="model"),
+    Var("gas_temperature", P, "K", "Air temperature T", 293.15, 0.0, 1000.0, strict_min=True, group="model"),
+    Var("r_poly", P, "1", "Thermal coefficient r of (6)-(7) in the controller", 1.2, 1.0, 2.0, group="model"),
+    Var("flow_linear_ratio", P, "1", "Pressure ratio above which Psi is linearised (as in the plant)", 0.995, 0.9, 1.0, strict_max=True, group="model"),
+    Var("valve_area_max", P, "m2", "Maximum effective valve area Cf*A used by the inversion (17)", 6.3e-6, 0.0, 1e-3, strict_min=True, nominal=1e-6, group="model"),
+    # --- sliding-mode pressure loop (8)-(12) ---
+    Var("lam", P, "rad/s", "lambda of the sliding surface (8)", 40.0, 0.0, 1e5, group="pressure_loop"),
+    Var("K", P, "kg/s", "Switching gain K of (12) (a mass flow)", 1e-4, 0.0, 1.0, group="pressure_loop"),
+    Var("boundary_layer", P, "Pa", "Boundary layer of sgn(s) in (12): sat(s/phi); 0 gives the pure sgn", 10e3, 0.0, 1e7, group="pressure_loop"),
+    Var("demand_rate_cutoff", P, "Hz", "Cut-off of the differentiating filter that gives Pd' from the demand", 100.0, 0.0, 1e5, strict_min=True, group="pressure_loop"),
+    # --- valve spool compensation (an addition to the paper; see spool_compensation.py) ---
+    Var("valve_compensation", P, "1", "Cancel the estimated spool dynamics with a faster 2nd-order model (not in the paper; false = the paper's controller as printed)", True, type="Boolean", group="valve_compensation"),
+    Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve_compensation"),
+    Var("valve_damping_est", P, "1", "Estimated spool damping ratio", 0.7, 0.0, 10.0, strict_min=True, group="valve_compensation"),
+    Var("valve_compensation_frequency", P, "Hz", "Natural frequency the compensated valve is given (below the Nyquist frequency)", 300.0, 0.0, 1e5, strict_min=True, group="valve_compensation"),
+    # --- signal processing ---
+    Var("velocity_cutoff", P, "Hz", "Roll-off of the differentiating filter position -> velocity (paper: 100 Hz)", 100.0, 0.0, 1e5, strict_min=True, group="filters"),
+    Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
+    Var("sample_period", P, "s", "Controller sample period; a communication step must be a whole multiple of it", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
+    # --- inputs ---
+    Var("x_meas", I, "m", "Measured position", 0.075, -1.0, 11.0, group="inputs"),
+    Var("pa_meas", I, "Pa", "Measured pressure of chamber a, absolute", 101325.0, 0.0, 1e7, nominal=1e5, group="inputs"),
+    Var("pb_meas", I, "Pa", "Measured pressure of chamber b, absolute", 101325.0, 0.0, 1e7, nominal=1e5, group="inputs"),
+    Var("xd", I, "m", "Desired position", 0.075, -1.0, 11.0, group="inputs"),
+    Var("xd_dot", I, "m/s", "Desired velocity", 0.0, -100.0, 100.0, group="inputs"),
+    Var("xd_ddot", I, "m/s2", "Desired acceleration", 0.0, -1e5, 1e5, group="inputs"),
+    Var("f_loadcell", I, "N", "Measured contact force, compression >= 0 (impedance_loadcell mode only)", 0.0, -1e5, 1e5, group="inputs"),
+    Var("pa_demand", I, "Pa", "Pressure demand of chamber a (pressure mode only), absolute", 200e3, 0.0, 1e7, nominal=1e5, group="inputs"),
+    Var("pb_demand", I, "Pa", "Pressure demand of chamber b (pressure mode only), absolute", 200e3, 0.0, 1e7, nominal=1e5, group="inputs"),
+    # --- outputs ---
+    Var("u_valve_a", O, "V", "Command of valve a (0..10 V, 5 V closed)", depends_on=ALL_INPUTS, group="outputs"),
+    Var("u_valve_b", O, "V", "Command of valve b (0..10 V, 5 V closed)", depends_on=ALL_INPUTS, group="outputs"),
+    Var("fd", O, "N", "Force of the pressure demands Pad Aa - Pbd Ab - Patm Ar: Fd of (20), or of (3) in impedance_loadcell mode, after clamping", depends_on=ALL_INPUTS, group="outputs"),
+    Var("pad", O, "Pa", "Pressure demand of chamber a after the split (24) and clamping", nominal=1e5, depends_on=ALL_INPUTS, group="outputs"),
+    Var("pbd", O, "Pa", "Pressure demand of chamber b after the split (24) and clamping", nominal=1e5, depends_on=ALL_INPUTS, group="outputs"),
+    Var("v_est", O, "m/s", "Velocity estimate (100 Hz differentiating filter)", depends_on=("x_meas",), group="outputs"),
+    Var("a_est", O, "m/s2", "Acceleration estimate (30 Hz differentiating filter)", depends_on=("x_meas",), group="outputs"),
+    Var("s_a", O, "Pa", "Sliding surface (8) of chamber a", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
+    Var("s_b", O, "Pa", "Sliding surface (8) of chamber b", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
+))

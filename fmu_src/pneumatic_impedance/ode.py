@@ -1,0 +1,121 @@
+"""Error-controlled Dormand-Prince 5(4) integration with event location.
+
+Plain Python over short lists of floats: for the plant's 8 states this is
+faster than numpy and keeps the FMU free of anything but the standard library.
+The integrator stops at the first event (a sign change of one of the event
+functions), located to ``event_tol`` seconds by the Illinois method on re-taken
+partial steps, and returns the state just past it, so the caller can switch a
+discrete mode and go on with a right-hand side that is smooth again.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, List, Optional, Sequence, Tuple
+
+# Dormand-Prince coefficients (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2)
+A21 = 1 / 5
+A31, A32 = 3 / 40, 9 / 40
+A41, A42, A43 = 44 / 45, -56 / 15, 32 / 9
+A51, A52, A53, A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
+A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
+B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
+E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
+
+Rhs = Callable[[List[float]], List[float]]
+Event = Callable[[List[float]], float]
+
+
+class StepSizeUnderflow(FloatingPointError):
+    """The error control asked for a step below the smallest allowed one."""
+
+
+def dopri_step(f: Rhs, y: List[float], k1: List[float], h: float):
+    """One Dormand-Prince step of size ``h``; returns (y_new, k7 = f(y_new), error vector)."""
+    n = range(len(y))
+    k2 = f([y[i] + h * A21 * k1[i] for i in n])
+    k3 = f([y[i] + h * (A31 * k1[i] + A32 * k2[i]) for i in n])
+    k4 = f([y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]) for i in n])
+    k5 = f([y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]) for i in n])
+    k6 = f([y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
+            for i in n])
+    y_new = [y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]) for i in n]
+    k7 = f(y_new)
+    err = [h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
+           for i in n]
+    return y_new, k7, err
+
+
+def error_norm(err: Sequence[float], y0: Sequence[float], y1: Sequence[float],
+               rtol: float, atol: Sequence[float]) -> float:
+    """Hairer's RMS norm of the local error, scaled by atol + rtol |y|."""
+    s = 0.0
+    for e, a, b, at in zip(err, y0, y1, atol):
+        sc = at + rtol * max(abs(a), abs(b))
+        s += (e / sc) ** 2
+    return math.sqrt(s / len(err))
+
+
+def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol: float,
+              atol: Sequence[float], h_max: float, events: Sequence[Event] = (),
+              event_tol: float = 1e-10, h_min: float = 1e-14
+              ) -> Tuple[float, List[float], float, Optional[int]]:
+    """Integrate dy/dt = f(y) from ``t`` to ``t_end`` or to the first event.
+
+    Returns ``(t, y, h_next, event_index)``; ``event_index`` is None when
+    ``t_end`` was reached.  Raises FloatingPointError for a non-finite state or
+    StepSizeUnderflow when the error control cannot make progress.
+    """
+    k1 = f(y)
+    g_old = [g(y) for g in events]
+    h = min(max(h, h_min), h_max)
+    while t < t_end:
+        remaining = t_end - t
+        last = h >= remaining * (1.0 - 1e-12)
+        h_try = remaining if last else h
+        y_new, k7, err = dopri_step(f, y, k1, h_try)
+        en = error_norm(err, y, y_new, rtol, atol)
+        if not math.isfinite(en):
+            en = 1e10  # overflow in a too-large trial step: shrink and retry
+        if en > 1.0:
+            h = h_try * max(0.2, 0.9 * en ** -0.2)
+            if h < h_min:
+                raise StepSizeUnderflow(f"step size {h:.3g} s below {h_min:g} s at t = {t:.9g} s")
+            continue
+        for i, g in enumerate(events):
+            g_new = g(y_new)
+            if g_old[i] != 0.0 and (g_new == 0.0 or (g_new > 0.0) != (g_old[i] > 0.0)):
+                tau, y_ev = _locate(f, y, k1, h_try, g, g_old[i], g_new, y_new, event_tol)
+                return t + tau, y_ev, max(h_try, h_min), i
+        factor = 5.0 if en == 0.0 else min(5.0, max(0.2, 0.9 * en ** -0.2))
+        t = t_end if last else t + h_try
+        y, k1 = y_new, k7
+        if not all(map(math.isfinite, y)):
+            raise FloatingPointError(f"non-finite state at t = {t:.9g} s")
+        g_old = [g(y) for g in events]
+        h = min(h_try * factor, h_max)
+    return t, y, h, None
+
+
+def _locate(f, y0, k1, h, g, g0, g1, y1, tol):
+    """Illinois regula falsi on the step length; returns (tau, y(tau)) with tau just past the root."""
+    lo, hi, g_lo, g_hi, y_hi = 0.0, h, g0, g1, y1
+    side = 0
+    for _ in range(60):
+        if hi - lo <= tol:
+            break
+        tau = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
+        if not (lo < tau < hi):
+            tau = 0.5 * (lo + hi)
+        y_tau, _, _ = dopri_step(f, y0, k1, tau)
+        g_tau = g(y_tau)
+        if g_tau != 0.0 and (g_tau > 0.0) == (g0 > 0.0):
+            lo, g_lo = tau, g_tau
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+        else:
+            hi, g_hi, y_hi = tau, g_tau, y_tau
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+    return hi, y_hi

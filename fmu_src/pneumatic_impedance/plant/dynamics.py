@@ -1,0 +1,149 @@
+"""Right-hand side of the plant ODE: chambers (6), valves (13)-(14), piston (18).
+
+State vector ``y`` (plain list of floats, index constants below):
+position, velocity, both chamber pressures, both spools (opening and rate).
+The friction *mode* is a discrete state beside it: +1 / -1 while sliding in
++x / -x (Coulomb friction of that direction), 0 while stuck (Karnopp model:
+the piston is held as long as the applied force stays inside the breakaway
+band).  Within one mode the right-hand side is smooth, so the integrator only
+has to locate the mode changes (see ``simulator``).
+"""
+from __future__ import annotations
+
+import math
+
+from ..cylinder import Cylinder
+from ..gas import OrificeFlow
+from .variables import ANR_DENSITY
+
+X, V, PA, PB, ZA, ZDA, ZB, ZDB = range(8)
+N_STATES = 8
+STATE_NAMES = ("x", "v", "pa", "pb", "spool_a", "spool_a_rate", "spool_b", "spool_b_rate")
+STATE_NOMINALS = (0.15, 1.0, 1e5, 1e5, 1.0, 600.0, 1.0, 600.0)
+"""Typical magnitudes, for the integrator's absolute error scale."""
+
+SLIDE_POS, STUCK, SLIDE_NEG = 1, 0, -1
+RATING_SUPPLY = 701325.0
+"""Pa: the valve's rating point for leakage (6 bar gauge)."""
+
+
+class PlantModel:
+    """Plant equations for one parameter set (a dict of ``PLANT_VARIABLES`` parameters)."""
+
+    def __init__(self, p: dict):
+        self.p = dict(p)
+        self.cyl = Cylinder(p["bore"], p["rod_diameter"], p["stroke"],
+                            p["dead_volume_a"], p["dead_volume_b"])
+        self.flow = OrificeFlow(p["kappa"], p["gas_r"], p["gas_temperature"], p["flow_linear_ratio"])
+        self.aa, self.ab, self.ar = self.cyl.area_a, self.cyl.area_b, self.cyl.area_rod
+        if self.ab <= 0.0:
+            raise ValueError(f"rod_diameter = {p['rod_diameter']:g} m must be smaller than "
+                             f"bore = {p['bore']:g} m")
+        self.rt = p["gas_r"] * p["gas_temperature"]
+        self.ps, self.patm = p["p_supply"], p["p_atm"]
+        if self.ps <= self.patm:
+            raise ValueError(f"p_supply = {self.ps:g} Pa must exceed p_atm = {self.patm:g} Pa")
+        self.area_max = p["valve_area_max"]
+        self.leak_area = self.leak_area_for(p["valve_leakage"], self.flow)
+        self.wn = 2.0 * math.pi * p["valve_frequency"]
+        self.zeta = p["valve_damping"]
+        self.mass = p["moving_mass"]
+        self.b_visc = p["viscous_friction"]
+        self.fc_pos, self.fc_neg = p["coulomb_friction_pos"], p["coulomb_friction_neg"]
+        self.fs_pos = p["breakaway_ratio"] * self.fc_pos
+        self.fs_neg = p["breakaway_ratio"] * self.fc_neg
+        self.k_stop, self.c_stop = p["end_stop_stiffness"], p["end_stop_damping"]
+        self.wall_on = bool(p["wall_on"])
+        self.x_wall, self.k_wall, self.c_wall = p["wall_position"], p["wall_stiffness"], p["wall_damping"]
+        self.stroke = self.cyl.stroke
+        self.r_fill, self.r_exhaust, self.r_volume = p["r_fill"], p["r_exhaust"], p["r_volume"]
+
+    @staticmethod
+    def leak_area_for(leakage_anr: float, flow: OrificeFlow) -> float:
+        """Effective leak area of each of the four orifices of a valve (two per 3-way half):
+        half the whole valve's ANR leakage passes one half, choked, at the rating supply."""
+        mass_flow_half = 0.5 * leakage_anr * ANR_DENSITY
+        return mass_flow_half / flow.psi(RATING_SUPPLY, 0.0)
+
+    # --- pieces -----------------------------------------------------------------------
+    def chamber_rate(self, z: float, p: float, volume: float, dvolume: float):
+        """(dP/dt, net mass flow in) of one chamber with spool opening ``z``, eq. (6).
+
+        Each 3-way valve has a supply and an exhaust orifice; the spool opens one of
+        them (signed area, (14)) and both leak.  Air flowing in is counted with
+        ``r_fill``, air flowing out with ``r_exhaust``, the volume change with
+        ``r_volume``."""
+        if volume <= 0.0:
+            raise FloatingPointError(f"chamber volume {volume:g} m3 is not positive")
+        if z > 1.0:
+            z = 1.0
+        elif z < -1.0:
+            z = -1.0
+        area_in = (z if z > 0.0 else 0.0) * self.area_max + self.leak_area
+        area_out = (-z if z < 0.0 else 0.0) * self.area_max + self.leak_area
+        q_in = area_in * self.flow.psi(self.ps, p)       # (13)-(14) supply -> chamber; reverses if p > ps
+        q_out = area_out * self.flow.psi(p, self.patm)   # (13)-(14) chamber -> exhaust; reverses if p < patm
+        inflow = (q_in if q_in > 0.0 else 0.0) + (-q_out if q_out < 0.0 else 0.0)
+        outflow = (-q_in if q_in < 0.0 else 0.0) + (q_out if q_out > 0.0 else 0.0)
+        dp = (self.rt / volume) * (self.r_fill * inflow - self.r_exhaust * outflow) \
+            - self.r_volume * p * dvolume / volume                          # (6)
+        return dp, q_in - q_out
+
+    def wall_force(self, x: float, v: float) -> float:
+        """Fe of the built-in wall (<= 0): spring-damper that pushes, never pulls."""
+        if not self.wall_on or x <= self.x_wall:
+            return 0.0
+        push = self.k_wall * (x - self.x_wall) + self.c_wall * v
+        return -push if push > 0.0 else 0.0
+
+    def stop_force(self, x: float, v: float) -> float:
+        """Force of the end stops at 0 and at the stroke; pushes, never pulls."""
+        if x < 0.0:
+            push = -self.k_stop * x - self.c_stop * v
+            return push if push > 0.0 else 0.0
+        if x > self.stroke:
+            push = self.k_stop * (x - self.stroke) + self.c_stop * v
+            return -push if push > 0.0 else 0.0
+        return 0.0
+
+    def applied_force(self, y, f_ext: float) -> float:
+        """All force on the piston but friction: actuator (18) + environment + f_ext."""
+        x, v = y[X], y[V]
+        return (self.cyl.force(y[PA], y[PB], self.patm)
+                + self.wall_force(x, v) + self.stop_force(x, v) + f_ext)
+
+    def friction(self, mode: int, v: float, f_applied: float) -> float:
+        """Friction force on the piston for the given mode (N)."""
+        if mode == SLIDE_POS:
+            return -self.b_visc * v - self.fc_pos
+        if mode == SLIDE_NEG:
+            return -self.b_visc * v + self.fc_neg
+        return -f_applied  # stuck: static friction balances the applied force
+
+    def mode_from_rest(self, f_applied: float) -> int:
+        """Friction mode of a piston at rest under ``f_applied`` (Karnopp stick test)."""
+        if f_applied > self.fs_pos:
+            return SLIDE_POS
+        if f_applied < -self.fs_neg:
+            return SLIDE_NEG
+        return STUCK
+
+    # --- the right-hand side ----------------------------------------------------------
+    def derivatives(self, y, mode: int, z_cmd_a: float, z_cmd_b: float, f_ext: float):
+        """dy/dt for state ``y`` in friction ``mode`` with held spool commands and force."""
+        x, v = y[X], y[V]
+        if mode == STUCK:
+            v = 0.0
+        va, vb = self.cyl.volumes(x)
+        dpa, _ = self.chamber_rate(y[ZA], y[PA], va, self.aa * v)
+        dpb, _ = self.chamber_rate(y[ZB], y[PB], vb, -self.ab * v)
+        if mode == STUCK:
+            acc = 0.0
+        else:
+            f_app = self.applied_force(y, f_ext)
+            acc = (f_app + self.friction(mode, v, f_app)) / self.mass     # (18)
+        wn2 = self.wn * self.wn
+        two_zw = 2.0 * self.zeta * self.wn
+        return [v, acc, dpa, dpb,
+                y[ZDA], wn2 * (z_cmd_a - y[ZA]) - two_zw * y[ZDA],
+                y[ZDB], wn2 * (z_cmd_b - y[ZB]) - two_zw * y[ZDB]]

@@ -1,0 +1,42 @@
+"""Sensor models: noise (seeded, reproducible), quantisation and range clipping."""
+from __future__ import annotations
+
+import random
+
+
+class Sensors:
+    """Position, two pressure sensors and the load cell, sampled at communication points."""
+
+    def __init__(self, p: dict):
+        self.noise_on = bool(p["noise_on"])
+        self.quantization_on = bool(p["quantization_on"])
+        self.std = (p["x_noise_std"], p["p_noise_std"], p["p_noise_std"], p["f_noise_std"])
+        self.quantum = (p["x_quantum"], p["p_quantum"], p["p_quantum"], p["f_quantum"])
+        self.p_atm = p["p_atm"]
+        self.ranges = ((0.0, p["stroke"]),
+                       (p["p_atm"], p["p_atm"] + p["p_sensor_max"]),
+                       (p["p_atm"], p["p_atm"] + p["p_sensor_max"]),
+                       (0.0, float("inf")))
+        self.rng = random.Random(p["noise_seed"])
+
+    def read(self, x: float, pa: float, pb: float, f_contact: float):
+        """Measured (x, pa, pb, f_loadcell) from the true values."""
+        out = []
+        for i, value in enumerate((x, pa, pb, f_contact)):
+            if self.noise_on and self.std[i] > 0.0:
+                value += self.rng.gauss(0.0, self.std[i])
+            q = self.quantum[i]
+            if self.quantization_on and q > 0.0:
+                offset = self.p_atm if i in (1, 2) else 0.0   # gauge sensors: quantise gauge value
+                value = offset + q * round((value - offset) / q)
+            lo, hi = self.ranges[i]
+            out.append(lo if value < lo else (hi if value > hi else value))
+        return out
+
+    def get_state(self):
+        version, internal, gauss_next = self.rng.getstate()
+        return [version, list(internal), gauss_next]
+
+    def set_state(self, state):
+        version, internal, gauss_next = state
+        self.rng.setstate((version, tuple(internal), gauss_next))

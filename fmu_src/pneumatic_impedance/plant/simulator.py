@@ -1,0 +1,165 @@
+"""The plant advanced over one communication step with its inputs held.
+
+Holds all of the plant's state in one place (continuous state, friction mode,
+spool hysteresis, last step size, sensor noise generator), so that saving and
+restoring it is one copy (``get_state``/``set_state``).
+"""
+from __future__ import annotations
+
+from ..conventions import contact_force_magnitude, volts_to_opening
+from ..ode import integrate
+from .dynamics import (PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X,
+                       ZA, ZB, PlantModel)
+from .sensors import Sensors
+from .variables import PLANT_VARIABLES
+
+
+def play(previous: float, command: float, width: float) -> float:
+    """Hysteresis of the spool as a play (backlash) operator of total ``width``."""
+    half = 0.5 * width
+    if command > previous + half:
+        return command - half
+    if command < previous - half:
+        return command + half
+    return previous
+
+
+class PlantSimulator:
+    """Plant state and its advance over communication steps.
+
+    ``params`` overrides the declared defaults (``PLANT_VARIABLES``); every value
+    is range-checked.
+    """
+
+    def __init__(self, params: dict | None = None):
+        self.params = PLANT_VARIABLES.checked(params or {}, "parameter")
+        p = self.params
+        self.model = PlantModel(p)
+        self.sensors = Sensors(p)
+        self.rtol = p["rtol"]
+        self.h_max = p["max_internal_step"]
+        self.atol = [self.rtol * n for n in STATE_NOMINALS]
+        self.t = 0.0
+        self.y = [p["x0"], p["v0"], p["pa0"], p["pb0"], 0.0, 0.0, 0.0, 0.0]
+        self.z_cmd = [0.0, 0.0]          # spool commands after the hysteresis
+        self.h = 1e-5                    # internal step carried from step to step
+        self.n_events = 0
+        self.mode = (SLIDE_POS if p["v0"] > 0 else SLIDE_NEG if p["v0"] < 0
+                     else self.model.mode_from_rest(self.model.applied_force(self.y, 0.0)))
+        if self.mode == STUCK:
+            self.y[V] = 0.0
+        self.f_ext = 0.0
+        self._measure()
+
+    # --- advancing ---------------------------------------------------------------------
+    def step(self, h: float, u_valve_a: float, u_valve_b: float, f_ext: float = 0.0) -> None:
+        """Advance by ``h`` seconds with the valve commands (V) and external force held.
+
+        All or nothing: if the integration fails (FloatingPointError), the state is
+        left as it was before the call, so a host can retry with smaller steps."""
+        if not h > 0.0:
+            raise ValueError(f"communication step {h!r} s must be positive")
+        saved = (self.t, list(self.y), self.mode, list(self.z_cmd), self.h, self.f_ext, self.n_events)
+        try:
+            self._integrate(h, u_valve_a, u_valve_b, f_ext)
+        except FloatingPointError:
+            (self.t, self.y, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events) = saved
+            raise
+        self._measure()
+
+    def _integrate(self, h, u_valve_a, u_valve_b, f_ext):
+        width = self.params["valve_hysteresis"] * 2.0   # fraction of the spool stroke -1..1
+        self.z_cmd = [play(self.z_cmd[0], volts_to_opening(u_valve_a), width),
+                      play(self.z_cmd[1], volts_to_opening(u_valve_b), width)]
+        self.f_ext = f_ext
+        t_end = self.t + h
+        while True:
+            t, y, self.h, event = integrate(
+                self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
+                h_max=self.h_max, events=self._events())
+            self.t, self.y = t, y
+            if event is None:
+                break
+            self.n_events += 1
+            self._after_event(event)
+        self.t = t_end
+        model = self.model
+        if not (model.patm * 1e-3 < self.y[PA] < 10 * model.ps and model.patm * 1e-3 < self.y[PB] < 10 * model.ps):
+            raise FloatingPointError(f"chamber pressures pa = {self.y[PA]:.6g} Pa, pb = {self.y[PB]:.6g} Pa "
+                                     "left the physical range")
+
+    def advance(self, h: float, inputs: dict) -> None:
+        """Host interface: one communication step with the inputs held."""
+        self.step(h, inputs["u_valve_a"], inputs["u_valve_b"], inputs["f_ext"])
+
+    def feedthrough(self, inputs: dict) -> dict:
+        """Outputs at the current instant for a new ``f_ext`` (only a and f_friction
+        depend on it directly); the held valve commands act through the spools only."""
+        self.f_ext = inputs["f_ext"]
+        y, m = self.y, self.model
+        v = 0.0 if self.mode == STUCK else y[V]
+        self.outputs["a"] = self._rhs(y)[1]
+        self.outputs["f_friction"] = m.friction(self.mode, v, m.applied_force(y, self.f_ext))
+        return self.outputs
+
+    def retune(self, name: str, value) -> None:
+        raise KeyError(f"{name}: the plant has no tunable parameters")
+
+    def _rhs(self, y):
+        return self.model.derivatives(y, self.mode, self.z_cmd[0], self.z_cmd[1], self.f_ext)
+
+    def _events(self):
+        """Event functions of the current mode; index 0 always changes the friction mode."""
+        m, f_ext = self.model, self.f_ext
+        if self.mode == STUCK:
+            ev = [lambda y: m.applied_force(y, f_ext) - m.fs_pos,
+                  lambda y: m.applied_force(y, f_ext) + m.fs_neg]
+        else:
+            ev = [lambda y: y[V], lambda y: y[V]]  # velocity through zero (twice: same index layout)
+        ev += [lambda y: y[X], lambda y: y[X] - m.stroke]
+        if m.wall_on:
+            ev.append(lambda y: y[X] - m.x_wall)
+        return ev
+
+    def _after_event(self, event: int) -> None:
+        if event > 1:
+            return  # contact made or lost: only the step boundary was needed
+        y = self.y
+        if self.mode != STUCK:
+            y[V] = 0.0
+        self.mode = self.model.mode_from_rest(self.model.applied_force(y, self.f_ext))
+
+    # --- outputs -----------------------------------------------------------------------
+    def _measure(self) -> None:
+        m, y = self.model, self.y
+        va, vb = m.cyl.volumes(y[X])
+        v = 0.0 if self.mode == STUCK else y[V]
+        _, mdot_a = m.chamber_rate(y[ZA], y[PA], va, m.aa * v)
+        _, mdot_b = m.chamber_rate(y[ZB], y[PB], vb, -m.ab * v)
+        f_app = m.applied_force(y, self.f_ext)
+        f_contact = contact_force_magnitude(m.wall_force(y[X], v))
+        acc = self._rhs(y)[1]
+        x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(y[X], y[PA], y[PB], f_contact)
+        self.outputs = {
+            "x_meas": x_meas, "pa_meas": pa_meas, "pb_meas": pb_meas, "f_loadcell": f_cell,
+            "x": y[X], "v": v, "a": acc, "pa": y[PA], "pb": y[PB],
+            "mdot_a": mdot_a, "mdot_b": mdot_b, "f_act": m.cyl.force(y[PA], y[PB], m.patm),
+            "f_contact": f_contact, "f_friction": m.friction(self.mode, v, f_app),
+            "spool_a": y[ZA], "spool_b": y[ZB], "stuck": int(self.mode == STUCK),
+        }
+
+    # --- state -------------------------------------------------------------------------
+    def get_state(self) -> dict:
+        """All internal state as plain JSON-able values."""
+        return {"t": self.t, "y": list(self.y), "mode": self.mode, "z_cmd": list(self.z_cmd),
+                "h": self.h, "f_ext": self.f_ext, "n_events": self.n_events,
+                "rng": self.sensors.get_state(), "outputs": dict(self.outputs)}
+
+    def set_state(self, s: dict) -> None:
+        self.t, self.y, self.mode = s["t"], list(s["y"]), s["mode"]
+        self.z_cmd, self.h, self.f_ext = list(s["z_cmd"]), s["h"], s["f_ext"]
+        self.n_events = s["n_events"]
+        self.sensors.set_state(s["rng"])
+        self.outputs = dict(s["outputs"])
+
+

@@ -1,0 +1,90 @@
+"""Declarations of every plant FMU variable (defaults and sources: parameters.md)."""
+from __future__ import annotations
+
+from ..declarations import Declarations, Var
+
+P, I, O = "parameter", "input", "output"
+ANR_DENSITY = 1.185
+"""kg/m^3 of air at ANR reference conditions (ISO 8778: 20 degC, 100 kPa, 65 % RH)."""
+L_PER_MIN = 1e-3 / 60.0
+"""One litre per minute in m^3/s."""
+
+PLANT_VARIABLES = Declarations((
+    # --- geometry (paper: Festo SLT-20-150) ---
+    Var("bore", P, "m", "Cylinder bore (paper, SLT-20-150)", 0.020, 0.0, 1.0, strict_min=True, group="geometry"),
+    Var("rod_diameter", P, "m", "Piston rod diameter (paper)", 0.008, 0.0, 1.0, strict_min=True, group="geometry"),
+    Var("stroke", P, "m", "Stroke; end stops at 0 and here (paper)", 0.150, 0.0, 10.0, strict_min=True, group="geometry"),
+    Var("dead_volume_a", P, "m3", "Dead volume of chamber a: ports plus ~0.3 m of 4 mm tube (est., 3e-6..8e-6)", 5e-6, 0.0, 1e-2, strict_min=True, group="geometry"),
+    Var("dead_volume_b", P, "m3", "Dead volume of chamber b (est., 3e-6..8e-6)", 5e-6, 0.0, 1e-2, strict_min=True, group="geometry"),
+    # --- air supply and gas ---
+    Var("p_supply", P, "Pa", "Supply pressure, absolute (est.; 722e3 for sensitivity)", 620e3, 0.0, 2e6, strict_min=True, nominal=1e5, group="gas"),
+    Var("p_atm", P, "Pa", "Atmospheric (exhaust) pressure, absolute", 101325.0, 0.0, 2e5, strict_min=True, nominal=1e5, group="gas"),
+    Var("kappa", P, "1", "Ratio of specific heats of air, k in (15)-(16)", 1.4, 1.0, 2.0, strict_min=True, group="gas"),
+    Var("gas_r", P, "J/(kg.K)", "Gas constant of air R", 287.0, 0.0, 1e4, strict_min=True, group="gas"),
+    Var("gas_temperature", P, "K", "Air temperature T (supply and chambers)", 293.15, 0.0, 1000.0, strict_min=True, group="gas"),
+    Var("r_fill", P, "1", "Polytropic coefficient of the inflow term of (6) (Richer & Hurmuzlu 2000)", 1.4, 1.0, 2.0, group="gas"),
+    Var("r_exhaust", P, "1", "Polytropic coefficient of the outflow term of (6)", 1.0, 1.0, 2.0, group="gas"),
+    Var("r_volume", P, "1", "Polytropic coefficient of the volume-change term of (6)", 1.2, 1.0, 2.0, group="gas"),
+    Var("flow_linear_ratio", P, "1", "Pressure ratio above which Psi is linearised to zero at ratio 1 (regularisation of (15))", 0.995, 0.9, 1.0, strict_max=True, group="gas"),
+    # --- valves (Festo MPYE-5-1/8-LF) ---
+    Var("valve_area_max", P, "m2", "Maximum effective orifice area Cf*A of each valve (fit to 350 l/min ANR nominal flow; 7.9e-6 if fit to choked flow)", 6.3e-6, 0.0, 1e-3, strict_min=True, nominal=1e-6, group="valve"),
+    Var("valve_frequency", P, "Hz", "Spool dynamics: undamped natural frequency of the 2nd-order model (catalogue -3 dB 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve"),
+    Var("valve_damping", P, "1", "Spool dynamics: damping ratio", 0.7, 0.0, 10.0, strict_min=True, group="valve"),
+    Var("valve_leakage", P, "m3/s", "Null leakage of a whole valve at 6 bar, ANR volume flow (manual: at most 20 l/min); split between the two orifices of each 3-way half", 20 * L_PER_MIN, 0.0, 1e-2, nominal=1e-4, group="valve"),
+    Var("valve_hysteresis", P, "1", "Spool hysteresis, fraction of the spool stroke (catalogue 0.4 %)", 0.004, 0.0, 0.5, group="valve"),
+    # --- piston and friction (18) ---
+    Var("moving_mass", P, "kg", "Moving mass M: piston, slide, fixture, load cell (est., 0.4..1.0)", 0.6, 0.0, 1e3, strict_min=True, group="piston"),
+    Var("viscous_friction", P, "N.s/m", "Viscous friction B (est., 20..60)", 30.0, 0.0, 1e5, group="piston"),
+    Var("coulomb_friction_pos", P, "N", "Coulomb friction magnitude when moving in +x (est.)", 3.0, 0.0, 1e4, group="piston"),
+    Var("coulomb_friction_neg", P, "N", "Coulomb friction magnitude when moving in -x (est.; the paper found it dominant)", 8.0, 0.0, 1e4, group="piston"),
+    Var("breakaway_ratio", P, "1", "Breakaway (static) friction as a multiple of the Coulomb friction of the same direction", 1.3, 1.0, 10.0, group="piston"),
+    Var("end_stop_stiffness", P, "N/m", "Stiffness of the end stops at 0 and at the stroke (est.)", 1e6, 0.0, 1e10, strict_min=True, group="piston"),
+    Var("end_stop_damping", P, "N.s/m", "Damping of the end stops (est.)", 500.0, 0.0, 1e7, group="piston"),
+    # --- environment ---
+    Var("wall_on", P, "1", "Built-in wall present", False, type="Boolean", group="environment"),
+    Var("wall_position", P, "m", "Wall position (paper: about 55.6 mm)", 0.0556, -1.0, 11.0, group="environment"),
+    Var("wall_stiffness", P, "N/m", "Wall contact stiffness (est., 1e5..1e6: aluminium fixture via load cell)", 3e5, 0.0, 1e10, strict_min=True, group="environment"),
+    Var("wall_damping", P, "N.s/m", "Wall contact damping; the wall pushes, never pulls", 50.0, 0.0, 1e7, group="environment"),
+    # --- sensors ---
+    Var("noise_on", P, "1", "Add Gaussian sensor noise (seeded, reproducible)", False, type="Boolean", group="sensors"),
+    Var("noise_seed", P, "1", "Seed of the sensor noise generator", 1, 0, 2**31 - 1, type="Integer", group="sensors"),
+    Var("quantization_on", P, "1", "Quantise the sensor readings", False, type="Boolean", group="sensors"),
+    Var("x_noise_std", P, "m", "Position sensor noise, standard deviation (est. 10..20 um)", 15e-6, 0.0, 1.0, group="sensors"),
+    Var("x_quantum", P, "m", "Position quantum (150 mm over 16 bit)", 0.150 / 65536, 0.0, 1.0, group="sensors"),
+    Var("p_noise_std", P, "Pa", "Pressure sensor noise, standard deviation (0.25 % of 0..200 psig)", 3447.0, 0.0, 1e6, group="sensors"),
+    Var("p_quantum", P, "Pa", "Pressure quantum (1379 kPa over 16 bit)", 1379e3 / 65536, 0.0, 1e6, group="sensors"),
+    Var("p_sensor_max", P, "Pa", "Pressure sensor full scale, gauge (PX202-200GV: 200 psig); readings are absolute, clipped to [p_atm, p_atm + this]", 1379e3, 0.0, 1e8, strict_min=True, group="sensors"),
+    Var("f_noise_std", P, "N", "Load cell noise, standard deviation (est.)", 0.2, 0.0, 1e4, group="sensors"),
+    Var("f_quantum", P, "N", "Load cell quantum (est.)", 0.05, 0.0, 1e4, group="sensors"),
+    # --- initial state ---
+    Var("x0", P, "m", "Initial position", 0.075, 0.0, 10.0, group="initial"),
+    Var("v0", P, "m/s", "Initial velocity", 0.0, -100.0, 100.0, group="initial"),
+    Var("pa0", P, "Pa", "Initial pressure of chamber a (absolute)", 101325.0, 0.0, 1e7, strict_min=True, nominal=1e5, group="initial"),
+    Var("pb0", P, "Pa", "Initial pressure of chamber b (absolute)", 101325.0, 0.0, 1e7, strict_min=True, nominal=1e5, group="initial"),
+    # --- integration ---
+    Var("rtol", P, "1", "Relative tolerance of the error-controlled integration inside doStep", 1e-6, 1e-12, 1e-2, group="numerics"),
+    Var("max_internal_step", P, "s", "Largest internal integration step", 1e-3, 0.0, 1.0, strict_min=True, group="numerics"),
+    # --- inputs ---
+    Var("u_valve_a", I, "V", "Command of valve a (0..10 V, 5 V closed; >5 V supply to chamber a)", 5.0, 0.0, 10.0, group="inputs"),
+    Var("u_valve_b", I, "V", "Command of valve b (0..10 V, 5 V closed; >5 V supply to chamber b)", 5.0, 0.0, 10.0, group="inputs"),
+    Var("f_ext", I, "N", "External force on the piston from a user's environment model (+ pushes toward +x)", 0.0, -1e5, 1e5, group="inputs"),
+    # --- sensor outputs (what the controller may use) ---
+    Var("x_meas", O, "m", "Measured position (linear potentiometer)", group="sensors"),
+    Var("pa_meas", O, "Pa", "Measured pressure of chamber a, absolute", nominal=1e5, group="sensors"),
+    Var("pb_meas", O, "Pa", "Measured pressure of chamber b, absolute", nominal=1e5, group="sensors"),
+    Var("f_loadcell", O, "N", "Load cell: measured contact force, compression >= 0 (not for the paper's controller)", group="sensors"),
+    # --- true values, for analysis ---
+    Var("x", O, "m", "True position", group="truth"),
+    Var("v", O, "m/s", "True velocity", group="truth"),
+    Var("a", O, "m/s2", "True acceleration", depends_on=("f_ext",), group="truth"),
+    Var("pa", O, "Pa", "True pressure of chamber a, absolute", nominal=1e5, group="truth"),
+    Var("pb", O, "Pa", "True pressure of chamber b, absolute", nominal=1e5, group="truth"),
+    Var("mdot_a", O, "kg/s", "True mass flow into chamber a", nominal=1e-3, group="truth"),
+    Var("mdot_b", O, "kg/s", "True mass flow into chamber b", nominal=1e-3, group="truth"),
+    Var("f_act", O, "N", "Actuator force Pa Aa - Pb Ab - Patm Ar", group="truth"),
+    Var("f_contact", O, "N", "True wall contact force, >= 0 (the wall only pushes)", group="truth"),
+    Var("f_friction", O, "N", "Friction force on the piston (viscous + Coulomb, or static while stuck)", depends_on=("f_ext",), group="truth"),
+    Var("spool_a", O, "1", "Spool opening of valve a, -1..1 (+: supply to chamber)", group="truth"),
+    Var("spool_b", O, "1", "Spool opening of valve b, -1..1", group="truth"),
+    Var("stuck", O, "1", "1 while the piston sticks (static friction holds it), else 0", type="Integer", group="truth"),
+))

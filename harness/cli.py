@@ -1,0 +1,86 @@
+"""Command line: ``python -m harness [build|contact|freespace|all] ...``."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS, SCENARIOS
+
+EPILOG = """\
+examples:
+  python -m harness contact                      build both FMUs, run the contact experiment
+                                                 (m = 1 kg, b = 400 N s/m, k = 1600 N/m), write results/
+  python -m harness contact --m 2 --b 800 --k 3200 --wall-stiffness 1e6
+  python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
+  python -m harness build --fmu-dir build/fmus   only build the FMUs
+
+Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
+"""
+
+
+def _progress(label: str):
+    if not sys.stderr.isatty():
+        return None
+
+    def show(i: int, n: int) -> None:
+        width = 30
+        done = int(width * i / max(n, 1))
+        sys.stderr.write(f"\r{label} [{'#' * done}{'.' * (width - done)}] {100 * i // max(n, 1):3d}%")
+        if i >= n:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the "
+                    "pneumatic cylinder plant (FMU) on an fmpy master.", epilog=EPILOG)
+    parser.add_argument("what", choices=["build", *SCENARIOS, "all"], help="what to run")
+    parser.add_argument("--m", type=float, help="target inertia m (kg)")
+    parser.add_argument("--b", type=float, help="target damping b (N s/m)")
+    parser.add_argument("--k", type=float, help="target stiffness k (N/m)")
+    parser.add_argument("--wall-position", type=float, help="true wall position (m), default 0.0556")
+    parser.add_argument("--wall-stiffness", type=float, help="wall stiffness (N/m), default 3e5")
+    parser.add_argument("--step", type=float, default=1e-3,
+                        help="communication step (s), a whole multiple of the 1 ms controller period")
+    parser.add_argument("--duration", type=float, help="simulated time (s), default per scenario")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    parser.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
+                        help="where the FMUs are built (default: build/fmus)")
+    args = parser.parse_args(argv)
+
+    import build_fmu
+    fmus = build_fmu.build(args.fmu_dir)
+    for role, path in fmus.items():
+        print(f"built {role} FMU: {path}")
+    if args.what == "build":
+        return 0
+
+    from .experiment import run_scenario
+    names = list(SCENARIOS) if args.what == "all" else [args.what]
+    status = 0
+    for name in names:
+        scenario = SCENARIOS[name]
+        imp = {k: getattr(args, k) for k in ("m", "b", "k") if getattr(args, k) is not None}
+        if imp:
+            base = {**scenario.controller}
+            scenario = scenario.with_impedance(imp.get("m", base["m"]), imp.get("b", base["b"]),
+                                               imp.get("k", base["k"]))
+        plant = {}
+        if args.wall_position is not None:
+            plant["wall_position"] = args.wall_position
+        if args.wall_stiffness is not None:
+            plant["wall_stiffness"] = args.wall_stiffness
+        result, summary = run_scenario(scenario, fmus, args.out, step=args.step, duration=args.duration,
+                                       plant=plant, progress=_progress(name))
+        print(f"{name}: {scenario.description}")
+        print(f"  wrote {args.out / (name + '.csv')} and .json; wall time {result.wall_time:.2f} s")
+        print("  " + json.dumps(summary))
+        if result.error:
+            print(f"  ERROR: {result.error}", file=sys.stderr)
+            status = 1
+    return status

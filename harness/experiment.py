@@ -1,0 +1,56 @@
+"""Run a scenario through both FMUs and summarise it."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+from .connections import CLOSED_LOOP
+from .master import Result, Setup, run
+from .metrics import rms, steady_value, window
+from .results import write_csv, write_json
+from .scenarios import Scenario
+
+
+def setup_for(scenario: Scenario, fmus: dict, step: float = 1e-3, duration: Optional[float] = None,
+              plant: Optional[dict] = None, controller: Optional[dict] = None, progress=None) -> Setup:
+    """The co-simulation of ``scenario`` with optional parameter overrides."""
+    return Setup(
+        fmus={"plant": Path(fmus["plant"]), "controller": Path(fmus["controller"])},
+        connections=CLOSED_LOOP,
+        parameters={"plant": {**scenario.plant_parameters(), **(plant or {})},
+                    "controller": {**scenario.controller_parameters(), **(controller or {})}},
+        sources={"reference": scenario.source()},
+        step=step, stop_time=duration if duration is not None else scenario.duration,
+        progress=progress)
+
+
+def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:
+    """Headline figures of a run (contact force, tracking error)."""
+    if result.error or len(result.time) < 2:
+        return {"error": result.error}
+    t = result.time
+    c, p = setup.parameters["controller"], setup.parameters["plant"]
+    summary = {"tracking_rms_m": rms(window(t, result["x"] - result["xd"], 0.5)),
+               "tracking_max_m": float(abs(window(t, result["x"] - result["xd"], 0.5)).max())}
+    if p.get("wall_on"):
+        xd_end = scenario.reference(t[-1])[0]
+        summary.update({
+            "peak_contact_force_N": float(result["f_contact"].max()),
+            "steady_contact_force_N": steady_value(t, result["f_contact"], 0.5),
+            "k_times_dx_N": float(c["k"] * (xd_end - p["wall_position"])),
+        })
+    return summary
+
+
+def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None, tag: str = "",
+                 **kw) -> tuple:
+    """Co-simulate, write ``<out>/<name>.csv`` and ``.json``; returns (result, summary)."""
+    setup = setup_for(scenario, fmus, **kw)
+    result = run(setup)
+    summary = summarise(scenario, result, setup)
+    if out_dir is not None:
+        stem = Path(out_dir) / f"{scenario.name}{tag}"
+        write_csv(result, stem.with_suffix(".csv"))
+        write_json(result, stem.with_suffix(".json"),
+                   {"scenario": scenario.name, "description": scenario.description, "summary": summary})
+    return result, summary

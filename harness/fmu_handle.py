@@ -1,0 +1,122 @@
+"""A thin handle on one FMU instance through fmpy's FMU2Slave: value references
+by name, one place that checks every call and turns a failure into an error that
+names the FMU, the call, the time and the FMU's own log text."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+
+STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+class CoSimulationError(RuntimeError):
+    """An FMU call failed; carries the FMU instance, the call, the time and the log."""
+
+    def __init__(self, fmu: str, call: str, time: float, status: str, log: list):
+        self.fmu, self.call, self.time, self.status, self.log = fmu, call, time, status, log
+        text = "; ".join(msg for _, _, msg in log[-5:]) or "(the FMU logged nothing)"
+        super().__init__(f"FMU '{fmu}': {call} failed with status {status} at t = {time:.9g} s: {text}")
+
+
+class FmuHandle:
+    """One instantiated co-simulation FMU."""
+
+    def __init__(self, name: str, path: Path | str):
+        self.name = name
+        self.path = Path(path)
+        self.md = read_model_description(str(self.path))
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self._unzipdir = extract(str(self.path))
+        self.log: list = []
+        self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.time = 0.0
+        self.call("instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
+        self.fmu.setDebugLogging(True, [])
+
+    def _logger(self, env, instance, status, category, message):
+        self.log.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
+                         (category or b"").decode(errors="replace"),
+                         (message or b"").decode(errors="replace")))
+
+    # --- calls -----------------------------------------------------------------------
+    def call(self, what: str, fn, *args, **kwargs):
+        """Run one FMI call; failures become CoSimulationError."""
+        try:
+            return fn(*args, **kwargs)
+        except FMICallException as e:
+            raise CoSimulationError(self.name, e.function, self.time, STATUS[e.status]
+                                    if 0 <= e.status < len(STATUS) else str(e.status), self.log) from e
+        except OSError as e:  # a crash inside the FMU's library
+            raise CoSimulationError(self.name, what, self.time, "crash", self.log + [("", "", str(e))]) from e
+
+    def vr(self, name: str) -> int:
+        try:
+            return self.variables[name].valueReference
+        except KeyError:
+            raise KeyError(f"FMU '{self.name}' has no variable {name!r}") from None
+
+    def kind(self, name: str) -> str:
+        t = self.variables[name].type
+        return "Integer" if t == "Enumeration" else t
+
+    def set(self, values: dict) -> None:
+        """Set variables by name, grouped by type."""
+        groups: dict = {}
+        for name, value in values.items():
+            groups.setdefault(self.kind(name), ([], []))
+            groups[self.kind(name)][0].append(self.vr(name))
+            groups[self.kind(name)][1].append(value)
+        for kind, (vrs, vals) in groups.items():
+            if kind == "Real":
+                self.call("fmi2SetReal", self.fmu.setReal, vrs, [float(v) for v in vals])
+            elif kind == "Integer":
+                self.call("fmi2SetInteger", self.fmu.setInteger, vrs, [int(v) for v in vals])
+            elif kind == "Boolean":
+                self.call("fmi2SetBoolean", self.fmu.setBoolean, vrs, [bool(v) for v in vals])
+            else:
+                raise TypeError(f"{self.name}: cannot set {kind} variables")
+
+    def get(self, names) -> list:
+        """Values of variables by name (in order)."""
+        out = [None] * len(names)
+        by_kind: dict = {}
+        for i, name in enumerate(names):
+            by_kind.setdefault(self.kind(name), []).append(i)
+        for kind, idx in by_kind.items():
+            vrs = [self.vr(names[i]) for i in idx]
+            getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                      "Boolean": self.fmu.getBoolean}[kind]
+            for i, v in zip(idx, self.call(f"fmi2Get{kind}", getter, vrs)):
+                out[i] = v
+        return out
+
+    def names(self, causality: str) -> list:
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    def output_dependencies(self) -> dict:
+        """Output name -> set of input names it depends on directly (modelDescription)."""
+        deps = {}
+        for unknown in self.md.outputs:
+            deps[unknown.variable.name] = {d.name for d in (unknown.dependencies or [])}
+        return deps
+
+    def close(self) -> None:
+        try:
+            self.fmu.terminate()
+        except Exception:
+            pass  # terminating after an error is allowed to fail
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)

@@ -1,0 +1,176 @@
+"""Fixed-step co-simulation master on fmpy's FMU2Slave.
+
+Time counts in integer ticks (t_i = t0 + i h, no accumulated float drift).  At
+each communication point the master reads outputs and sets inputs in data-flow
+order: an FMU whose outputs depend directly on its inputs (the controller) is
+served after the FMUs that feed it, so its outputs are those of the current
+instant (Gauss-Seidel in the order of the dependencies the FMUs declare).
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from .connections import Connection
+from .fmu_handle import CoSimulationError, FmuHandle
+
+Source = Callable[[float], Dict[str, float]]
+
+
+@dataclass
+class Setup:
+    """Everything one co-simulation run needs."""
+
+    fmus: Dict[str, Path]
+    connections: Sequence[Connection]
+    parameters: Dict[str, Dict[str, object]] = field(default_factory=dict)
+    sources: Dict[str, Source] = field(default_factory=dict)
+    step: float = 1e-3
+    stop_time: float = 4.0
+    start_time: float = 0.0
+    record: Optional[Dict[str, List[str]]] = None
+    """Instance -> variables to record; default: every output of every FMU and every source signal."""
+    progress: Optional[Callable[[int, int], None]] = None
+
+
+@dataclass
+class Result:
+    """Recorded signals; ``error`` is set when the run stopped early."""
+
+    time: np.ndarray
+    columns: Dict[str, np.ndarray]
+    settings: dict
+    error: Optional[str] = None
+    wall_time: float = 0.0
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+
+def data_flow_order(handles: Dict[str, FmuHandle], connections: Sequence[Connection]) -> List[str]:
+    """FMU instances ordered so that each comes after those feeding its direct-feedthrough inputs."""
+    needs = {name: set() for name in handles}
+    for name, h in handles.items():
+        feedthrough = set().union(*h.output_dependencies().values()) if h.md.outputs else set()
+        for c in connections:
+            if c.dst == name and c.src in handles and c.dst_var in feedthrough:
+                needs[name].add(c.src)
+    order: List[str] = []
+    while needs:
+        ready = [n for n, d in needs.items() if d <= set(order)]
+        if not ready:
+            raise ValueError(f"algebraic loop between FMUs {sorted(needs)}: every one has "
+                             "direct feedthrough from another")
+        for n in sorted(ready, key=list(handles).index):
+            order.append(n)
+            del needs[n]
+    return order
+
+
+def _column_names(record: Dict[str, List[str]]) -> Dict[tuple, str]:
+    """CSV column per (instance, variable): the bare name where unique, else instance.variable."""
+    count: Dict[str, int] = {}
+    for names in record.values():
+        for n in names:
+            count[n] = count.get(n, 0) + 1
+    return {(inst, n): (n if count[n] == 1 else f"{inst}.{n}")
+            for inst, names in record.items() for n in names}
+
+
+def run(setup: Setup) -> Result:
+    """Co-simulate ``setup``; never raises for an FMU failure (see ``Result.error``)."""
+    wall0 = _time.perf_counter()
+    h = setup.step
+    n_steps = int(round((setup.stop_time - setup.start_time) / h))
+    if n_steps < 1 or abs(n_steps * h - (setup.stop_time - setup.start_time)) > 1e-9 * h * n_steps:
+        raise ValueError(f"stop_time - start_time = {setup.stop_time - setup.start_time:g} s "
+                         f"is not a whole number of steps of {h:g} s")
+    handles: Dict[str, FmuHandle] = {}
+    times = np.full(n_steps + 1, np.nan)
+    data = None
+    error = None
+    i = 0
+    try:
+        for name, path in setup.fmus.items():
+            handles[name] = FmuHandle(name, path)
+        record = setup.record or {
+            **{n: hd.names("output") for n, hd in handles.items()},
+            **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
+        columns = _column_names(record)
+        data = np.full((n_steps + 1, len(columns)), np.nan)
+        order = data_flow_order(handles, setup.connections)
+        links = {name: [c for c in setup.connections if c.src == name and c.dst in handles]
+                 for name in list(handles) + list(setup.sources)}
+        out_names = {name: sorted({c.src_var for c in links[name]}) for name in handles}
+        rec_fmu = {inst: names for inst, names in record.items() if inst in handles}
+
+        def exchange(t: float) -> None:
+            """Sources first, then FMU outputs in data-flow order, to connected inputs."""
+            for src, fn in setup.sources.items():
+                values = fn(t)
+                _deliver(handles, links[src], values)
+            for name in order:
+                names = out_names[name]
+                if names:
+                    _deliver(handles, links[name], dict(zip(names, handles[name].get(names))))
+
+        def sample(row: int, t: float) -> None:
+            times[row] = t
+            col = 0
+            for inst, names in record.items():
+                if inst in handles:
+                    vals = handles[inst].get(names)
+                else:
+                    src = setup.sources[inst](t)
+                    vals = [src[n] for n in names]
+                data[row, col:col + len(vals)] = vals
+                col += len(vals)
+
+        t0 = setup.start_time
+        for name, hd in handles.items():
+            hd.call("fmi2SetupExperiment", hd.fmu.setupExperiment, startTime=t0, stopTime=setup.stop_time)
+            hd.call("fmi2EnterInitializationMode", hd.fmu.enterInitializationMode)
+            if setup.parameters.get(name):
+                hd.set(setup.parameters[name])
+        for _ in range(2):  # outputs do not depend on inputs of their own FMU beyond data-flow order
+            exchange(t0)
+        for hd in handles.values():
+            hd.call("fmi2ExitInitializationMode", hd.fmu.exitInitializationMode)
+        for i in range(n_steps + 1):
+            t = t0 + i * h
+            for hd in handles.values():
+                hd.time = t
+            exchange(t)
+            sample(i, t)
+            if i == n_steps:
+                break
+            for hd in handles.values():
+                hd.call("fmi2DoStep", hd.fmu.doStep, t, h)
+            if setup.progress is not None and i % 100 == 0:
+                setup.progress(i, n_steps)
+        if setup.progress is not None:
+            setup.progress(n_steps, n_steps)
+    except CoSimulationError as e:
+        error = str(e)
+    finally:
+        for hd in handles.values():
+            hd.close()
+    rows = ~np.isnan(times)
+    cols = {} if data is None else {name: data[rows, j] for j, name in enumerate(columns.values())}
+    settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
+                "connections": [list(c) for c in setup.connections], "step": h,
+                "start_time": setup.start_time, "stop_time": setup.stop_time, "steps_done": int(rows.sum()) - 1}
+    return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0)
+
+
+def _deliver(handles, links, values) -> None:
+    per_dst: Dict[str, dict] = {}
+    for c in links:
+        if c.src_var in values:
+            per_dst.setdefault(c.dst, {})[c.dst_var] = values[c.src_var]
+    for dst, vals in per_dst.items():
+        handles[dst].set(vals)
