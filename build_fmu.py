@@ -29,11 +29,27 @@ OPTIONS = dict(needsExecutionTool=False, canGetAndSetFMUstate=True, canSerialize
 
 def build(dest: Path | str = DEFAULT_DEST) -> dict:
     """Build both FMUs into ``dest``; returns {role: path of the .fmu}."""
-    from pythonfmu.builder import FmuBuilder
-
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     out = {}
+    path_before, modules_before = list(sys.path), set(sys.modules)
+    try:
+        _build_into(dest, out)
+    finally:
+        # pythonfmu imports the scripts by their bare names and leaves the script folder on
+        # sys.path: undo both, or a later FMU instance in this process would run these
+        # project sources instead of its own bundled copy.
+        sys.path[:] = path_before
+        stems = tuple(s.stem for s in FMUS.values())
+        for name in set(sys.modules) - modules_before:
+            if name.startswith(stems) or name.startswith(tuple("_" + s for s in stems)):
+                del sys.modules[name]
+    return out
+
+
+def _build_into(dest: Path, out: dict) -> None:
+    from pythonfmu.builder import FmuBuilder
+
     with tempfile.TemporaryDirectory(prefix="zb_fmu_") as tmp:
         # copy the package without caches, so the FMU holds sources only
         pkg = Path(tmp) / PACKAGE.name
@@ -43,8 +59,6 @@ def build(dest: Path | str = DEFAULT_DEST) -> dict:
             write_documentation(script, docs)
             out[role] = Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg],
                                                   documentation_folder=docs, **OPTIONS))
-            sys.modules.pop(script.stem, None)
-    return out
 
 
 def write_documentation(script: Path, folder: Path) -> None:

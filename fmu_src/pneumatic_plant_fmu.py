@@ -2,9 +2,11 @@
 
 pythonfmu's loader imports this file by its name and finds the slave class by
 the text ``class <Name>(Fmi2Slave):``.  The physics package bundled beside it is
-imported under a private name tied to this script, so that neither the
+imported under a private name tied to this script and to the folder it was
+unpacked into, so that neither the
 controller FMU's copy nor an installed copy of the project can shadow it.
 """
+import hashlib
 import importlib.util
 import sys
 from pathlib import Path
@@ -13,7 +15,8 @@ from pathlib import Path
 def _bundled_package(name="pneumatic_impedance"):
     here = Path(__file__).resolve().parent
     init = here / name / "__init__.py"
-    private = f"_{Path(__file__).stem}__{name}"
+    folder = hashlib.sha1(str(here).encode()).hexdigest()[:10]
+    private = f"_{Path(__file__).stem}__{name}_{folder}"
     if private not in sys.modules:
         spec = importlib.util.spec_from_file_location(private, init,
                                                       submodule_search_locations=[str(init.parent)])

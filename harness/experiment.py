@@ -30,8 +30,8 @@ def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:
         return {"error": result.error}
     t = result.time
     c, p = setup.parameters["controller"], setup.parameters["plant"]
-    summary = {"tracking_rms_m": rms(window(t, result["x"] - result["xd"], 0.5)),
-               "tracking_max_m": float(abs(window(t, result["x"] - result["xd"], 0.5)).max())}
+    err = window(t, result["x"] - result["xd"], *scenario.tracking_window)
+    summary = {"tracking_rms_m": rms(err), "tracking_max_m": float(abs(err).max())}
     if p.get("wall_on"):
         xd_end = scenario.reference(t[-1])[0]
         summary.update({

@@ -28,6 +28,8 @@ class Scenario:
     duration: float = 4.0
     plant: Dict[str, object] = field(default_factory=dict)
     controller: Dict[str, object] = field(default_factory=dict)
+    tracking_window: tuple = (0.0, float("inf"))
+    """Time window (s) over which the tracking error is reported."""
     pressure_demand: Optional[Callable] = None
     """t -> (pa_demand, pb_demand) for the controller's pressure mode; None: constant 200 kPa."""
 
@@ -60,15 +62,17 @@ class Scenario:
 CONTACT = Scenario(
     "contact",
     "Free motion to contact (Figs. 6-8): ramp at 30 mm/s from 20 mm, starting at 0.5 s, "
-    "toward a wall at 55.6 mm; the ramp stops at the estimated wall, 60 mm; Psum = 400 kPa.",
+    "toward a wall at 55.6 mm; the ramp stops at the estimated wall, 60 mm; Psum = 400 kPa. "
+    "Tracking error reported before contact (t < 1.6 s).",
     RampHold(start=0.020, end=0.060, speed=0.030, t_start=0.5), duration=4.0,
     plant={"wall_on": True, "wall_position": 0.0556},
-    controller={**PAPER_SETS["fig7"], "psum": 400e3})
+    controller={**PAPER_SETS["fig7"], "psum": 400e3}, tracking_window=(0.0, 1.6))
 
 FREESPACE = Scenario(
     "freespace",
-    "Free-space tracking (Fig. 5): 1.5 Hz sinusoid of +-50 mm about mid-stroke, after 0.5 s at rest.",
+    "Free-space tracking (Fig. 5): 1.5 Hz sinusoid of +-50 mm about mid-stroke, after 0.5 s at rest; "
+    "tracking error reported after the first period.",
     Sine(centre=0.075, amplitude=0.050, frequency=1.5, t_start=0.5), duration=3.5,
-    controller={**PAPER_SETS["fig6"], "psum": 400e3})
+    controller={**PAPER_SETS["fig6"], "psum": 400e3}, tracking_window=(0.5 + 1 / 1.5, float("inf")))
 
 SCENARIOS = {s.name: s for s in (CONTACT, FREESPACE)}

@@ -16,6 +16,7 @@ fmi2DoStep logs the reason and returns fmi2Discard.
 from __future__ import annotations
 
 import hashlib
+import sys
 import uuid
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
@@ -28,6 +29,11 @@ from . import __version__
 from .declarations import UNITS, Declarations, RangeError
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_GLOBALS_REFS = []
+"""pythonfmu 0.7.0's loader (findClass) releases a reference to the slave script's
+module dict that it never took, once per fmi2Instantiate; after two or three
+instances in one process the dict is freed and the host crashes.  Each instance
+takes one reference here to balance it (see tests/test_fmus.py, many instances)."""
 _BASE_UNITS = ("kg", "m", "s", "A", "K")
 
 
@@ -55,6 +61,9 @@ class DeclaredSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        module = sys.modules.get(type(self).__module__)
+        if module is not None:
+            _GLOBALS_REFS.append(vars(module))
         here = Path(__file__).resolve().parent
         digest = source_digest(here, Path(self.script_file)) if self.script_file else source_digest(here)
         self.guid = uuid.uuid5(uuid.NAMESPACE_URL, f"{self.modelName}:{digest}")

@@ -72,6 +72,9 @@ class PlantSimulator:
         self.z_cmd = [play(self.z_cmd[0], volts_to_opening(u_valve_a), width),
                       play(self.z_cmd[1], volts_to_opening(u_valve_b), width)]
         self.f_ext = f_ext
+        if self.mode == STUCK or self.y[V] == 0.0:
+            # inputs jump at communication points: a piston at rest may break away now
+            self.mode = self.model.mode_from_rest(self.model.applied_force(self.y, f_ext))
         t_end = self.t + h
         while True:
             t, y, self.h, event = integrate(

@@ -1,0 +1,59 @@
+"""An independent integration of the plant for the step-size tests: scipy's DOP853
+at tight tolerance, restarted at every friction-mode change located by its own
+event finder.  Shares only the physics (``PlantModel``) with the FMU."""
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from fmu_src.pneumatic_impedance.conventions import volts_to_opening
+from fmu_src.pneumatic_impedance.plant.dynamics import SLIDE_NEG, SLIDE_POS, STUCK, V, PlantModel
+from fmu_src.pneumatic_impedance.plant.simulator import play
+from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+
+
+def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-10, method="Radau"):
+    """Plant response to valve commands ``commands(t) -> (ua, ub)`` held for ``hold`` seconds.
+    Returns (times, states) at every multiple of ``hold``."""
+    p = PLANT_VARIABLES.checked(params, "parameter")
+    m = PlantModel(p)
+    y = np.array([p["x0"], p["v0"], p["pa0"], p["pb0"], 0, 0, 0, 0], dtype=float)
+    mode = m.mode_from_rest(m.applied_force(list(y), 0.0))
+    z = [0.0, 0.0]
+    atol = rtol * np.array([0.15, 1.0, 1e5, 1e5, 1.0, 600.0, 1.0, 600.0])
+    width = 2 * p["valve_hysteresis"]
+    n = int(round(duration / hold))
+    times, states = [0.0], [y.copy()]
+    for k in range(n):
+        t, t_end = k * hold, (k + 1) * hold
+        ua, ub = commands(t)
+        z = [play(z[0], volts_to_opening(ua), width), play(z[1], volts_to_opening(ub), width)]
+        if mode == STUCK or y[V] == 0.0:
+            mode = m.mode_from_rest(m.applied_force(list(y), 0.0))
+        while t < t_end:
+            def rhs(_t, yy, mode=mode):
+                return m.derivatives(list(yy), mode, z[0], z[1], 0.0)
+            if mode == STUCK:
+                e1 = lambda _t, yy: m.applied_force(list(yy), 0.0) - m.fs_pos
+                e2 = lambda _t, yy: m.applied_force(list(yy), 0.0) + m.fs_neg
+                e1.direction, e2.direction = 1, -1
+                events = [e1, e2]
+            else:
+                ev = lambda _t, yy: yy[V]
+                ev.direction = -1 if mode == SLIDE_POS else 1
+                events = [ev]
+            for e in events:
+                e.terminal = True
+            sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol, events=events,
+                            max_step=1e-3)
+            if sol.status == 1:  # a mode change
+                t = float(sol.t[-1])
+                y = sol.y[:, -1].copy()
+                if mode == STUCK:  # the event says which way it breaks away
+                    mode = SLIDE_POS if len(sol.t_events[0]) else SLIDE_NEG
+                else:
+                    y[V] = 0.0
+                    mode = m.mode_from_rest(m.applied_force(list(y), 0.0))
+            else:
+                t, y = t_end, sol.y[:, -1].copy()
+        times.append(t_end)
+        states.append(y.copy())
+    return np.array(times), np.array(states)

@@ -1,0 +1,137 @@
+"""Controller laws against their defining equations."""
+import math
+
+import numpy as np
+import pytest
+
+from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+from fmu_src.pneumatic_impedance.controller.filters import DifferentiatingFilter
+from fmu_src.pneumatic_impedance.controller.impedance_loop import (
+    clamp_demands, friction_compensation, impedance_force, loadcell_impedance_force, pressure_split)
+from fmu_src.pneumatic_impedance.controller.pressure_loop import invert_flow
+from fmu_src.pneumatic_impedance.controller.spool_compensation import SpoolCompensator
+from fmu_src.pneumatic_impedance.cylinder import Cylinder
+from fmu_src.pneumatic_impedance.gas import OrificeFlow
+
+CYL = Cylinder()
+PATM, PS = 101325.0, 620e3
+
+
+@pytest.mark.parametrize("fd", [-60.0, -5.0, 0.0, 7.04, 44.0])
+@pytest.mark.parametrize("psum", [300e3, 400e3, 600e3])
+def test_split_24_reproduces_fd_and_psum(fd, psum):
+    pad, pbd = pressure_split(fd, psum, CYL, PATM)
+    assert pad + pbd == pytest.approx(psum, rel=1e-15)                    # (22)
+    assert CYL.force(pad, pbd, PATM) == pytest.approx(fd, abs=1e-9)       # (23)
+
+
+def test_demands_are_clamped_to_what_supply_and_atmosphere_allow():
+    assert clamp_demands(50e3, 700e3, PATM, PS) == (PATM, PS)
+    assert clamp_demands(2e5, 3e5, PATM, PS) == (2e5, 3e5)
+
+
+@pytest.mark.parametrize("p", [1.2e5, 2.5e5, 4e5, 5.8e5])
+@pytest.mark.parametrize("u", [-3e-3, -1e-4, 1e-4, 3e-3])
+def test_inversion_17_then_13_returns_the_demanded_flow(p, u):
+    flow = OrificeFlow()
+    area, saturated = invert_flow(u, p, flow, PS, PATM, area_max=1.0)
+    assert not saturated
+    assert flow.valve_mass_flow(area, p, PS, PATM) == pytest.approx(u, rel=1e-12)   # (13)
+
+
+def test_inversion_saturates_at_the_valve_limit():
+    area, saturated = invert_flow(1.0, 3e5, OrificeFlow(), PS, PATM, area_max=6.3e-6)
+    assert saturated and area == 6.3e-6
+    area, saturated = invert_flow(-1.0, 3e5, OrificeFlow(), PS, PATM, area_max=6.3e-6)
+    assert saturated and area == -6.3e-6
+
+
+def test_friction_compensation_acts_in_the_direction_of_desired_motion():
+    assert friction_compensation(0.03, 3.0, 8.0) == 3.0
+    assert friction_compensation(-0.03, 3.0, 8.0) == -8.0
+    assert friction_compensation(0.0, 3.0, 8.0) == 0.0
+
+
+def test_law_20_with_exact_estimates_gives_the_target_impedance_19():
+    rng = np.random.default_rng(1)
+    M, B, Ff = 0.6, 30.0, 3.0
+    for _ in range(20):
+        x, v, a, xd, vd, ad, fe = rng.normal(size=7)
+        m, b, k = 0.5 + rng.random(), 100 * rng.random(), 1000 * rng.random()
+        fd = impedance_force(x, v, a, xd, vd, ad, m, b, k, M, B, Ff)
+        # plant (18) with F = Fd: M a + B v + Ff = Fd + Fe must then mean (19)
+        residual_18 = M * a + B * v + Ff - fd - fe
+        target_19 = m * (a - ad) + b * (v - vd) + k * (x - xd) - fe
+        assert residual_18 == pytest.approx(target_19, abs=1e-9)  # (18) holds exactly when (19) does
+
+
+def test_law_3_4_with_exact_estimates_enforces_the_target_impedance_2():
+    M, B = 0.6, 30.0
+    x, v, xd, vd, ad, fe, m, b, k = 0.01, 0.02, 0.012, 0.03, 0.1, -7.0, 1.0, 400.0, 1600.0
+    f = loadcell_impedance_force(x, v, xd, vd, ad, fe, m, b, k, M, B, 0.0)
+    a = (f + fe - B * v) / M                                              # plant (1)
+    assert m * (a - ad) + b * (v - vd) + k * (x - xd) == pytest.approx(fe, abs=1e-9)   # (2)
+
+
+def test_differentiating_filter_follows_a_ramp_exactly_and_has_the_analytic_response():
+    ts = 1e-3
+    f = DifferentiatingFilter(100.0, ts)
+    out = [f.update(0.03 * k * ts) for k in range(200)]
+    assert out[0] == 0.0 and out[-1] == pytest.approx(0.03, rel=1e-12)
+    # steady sine response matches H(z) of the discretisation, and H(s) well below Nyquist
+    f = DifferentiatingFilter(100.0, ts)
+    freq = 5.0
+    t = np.arange(4000) * ts
+    y = np.array([f.update(math.sin(2 * math.pi * freq * tk)) for tk in t])
+    h = f.frequency_response(freq, ts)
+    expected = abs(h) * np.sin(2 * math.pi * freq * t + np.angle(h))
+    assert np.max(np.abs(y[2000:] - expected[2000:])) < 1e-9
+    wc, w = 2 * math.pi * 100, 2 * math.pi * freq
+    h_s = 1j * w * wc / (1j * w + wc)
+    assert abs(h / h_s - 1) < 0.02
+
+
+def test_spool_compensation_times_the_spool_gives_the_faster_valve():
+    ts = 1e-3
+    c = SpoolCompensator(95.0, 0.7, 300.0, ts)
+    wn, wf = 2 * math.pi * 95, 2 * math.pi * 300
+    for f_hz in (1.0, 10.0, 30.0, 60.0):
+        s = 2j * math.pi * f_hz
+        spool = wn * wn / (s * s + 2 * 0.7 * wn * s + wn * wn)
+        target = wf * wf / (s * s + 2 * 0.7 * wf * s + wf * wf)
+        assert abs(c.frequency_response(f_hz, ts) * spool / target - 1) < 0.03
+    assert c.frequency_response(0.0, ts) == pytest.approx(1.0)
+
+
+def test_sample_count_of_a_communication_step():
+    c = ImpedanceController({"sample_period": 1e-3})
+    assert c.samples_in(1e-3) == 1 and c.samples_in(5e-3) == 5
+    for bad in (5.5e-4, 1.5e-3, 0.0, -1e-3):
+        with pytest.raises(ValueError, match="whole multiple of sample_period"):
+            c.samples_in(bad)
+
+
+def test_outputs_at_an_instant_are_recomputed_when_the_inputs_change():
+    inputs = dict(x_meas=0.05, pa_meas=2e5, pb_meas=2e5, xd=0.05, xd_dot=0.0, xd_ddot=0.0,
+                  f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5)
+    a, b = ImpedanceController(), ImpedanceController()
+    a.output_at(dict(inputs, pa_meas=3e5))
+    first = dict(a.output_at(inputs))
+    assert first == b.output_at(inputs)
+    a.advance(1e-3, inputs)
+    b.advance(1e-3, inputs)
+    assert a.get_state() == b.get_state()
+
+
+def test_pressure_mode_tracks_constant_demands_on_a_held_piston():
+    from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+    plant = PlantSimulator(dict(x0=0.075, pa0=2e5, pb0=2e5, coulomb_friction_pos=1e4, coulomb_friction_neg=1e4))
+    ctrl = ImpedanceController({"mode": 2})
+    for _ in range(1500):
+        o = plant.outputs
+        c = ctrl.output_at(dict(x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"], xd=0.0,
+                                xd_dot=0.0, xd_ddot=0.0, f_loadcell=0.0, pa_demand=3.5e5, pb_demand=1.5e5))
+        plant.step(1e-3, c["u_valve_a"], c["u_valve_b"])
+        ctrl.advance(1e-3, {})
+    assert plant.outputs["pa"] == pytest.approx(3.5e5, abs=2e3)
+    assert plant.outputs["pb"] == pytest.approx(1.5e5, abs=2e3)

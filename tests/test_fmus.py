@@ -1,0 +1,146 @@
+"""The built FMUs: validation, modelDescription contents, safe refusal of bad values,
+several instances in one process, and the closed loop through both FMUs."""
+import sys
+import zipfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+from harness.experiment import run_scenario, setup_for
+from harness.fmu_handle import CoSimulationError, FmuHandle
+from harness.scenarios import CONTACT, FREESPACE
+
+pytestmark = pytest.mark.fmu
+DECLS = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES}
+
+
+@pytest.mark.parametrize("role", ["plant", "controller"])
+def test_validate_fmu_reports_nothing(fmus, role):
+    assert validate_fmu(str(fmus[role])) == []
+
+
+@pytest.mark.parametrize("role", ["plant", "controller"])
+def test_model_description_has_units_descriptions_and_real_dependencies(fmus, role):
+    with zipfile.ZipFile(fmus[role]) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    units = {u.get("name") for u in root.iter("Unit")}
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    assert [sv.get("name") for sv in svs] == [v.name for v in DECLS[role]]
+    for sv in svs:
+        assert sv.get("description"), sv.get("name")
+        real = sv.find("Real")
+        if real is not None:
+            assert real.get("unit") in units, sv.get("name")
+    index = {i + 1: sv.get("name") for i, sv in enumerate(svs)}
+    deps = {index[int(u.get("index"))]: {index[int(d)] for d in u.get("dependencies").split()}
+            for u in root.find("ModelStructure/Outputs")}
+    if role == "plant":   # sensors come from states: no feedthrough, no algebraic loop
+        assert all(not deps[n] for n in ("x_meas", "pa_meas", "pb_meas", "f_loadcell"))
+        assert deps["a"] == {"f_ext"}
+    else:
+        assert {"x_meas", "pa_meas", "pb_meas"} <= deps["u_valve_a"]
+
+
+def _initialised(fmus, role, params=None):
+    h = FmuHandle(role, fmus[role])
+    h.call("setup", h.fmu.setupExperiment, startTime=0.0)
+    h.call("enter", h.fmu.enterInitializationMode)
+    if params:
+        h.set(params)
+    h.call("exit", h.fmu.exitInitializationMode)
+    return h
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf"), 1e300, -1.0])
+def test_a_bad_input_is_refused_with_its_name_and_range_and_nothing_crashes(fmus, value):
+    h = _initialised(fmus, "plant")
+    try:
+        h.set({"u_valve_a": value})
+        assert "u_valve_a" in h.log[-1][2] and "[0, 10] V" in h.log[-1][2]
+        assert h.get(["u_valve_a"]) == [5.0]          # the value was not taken
+        with pytest.raises(CoSimulationError, match="u_valve_a"):
+            h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        assert all(np.isfinite(h.get(["x", "pa", "pb", "a"])))
+    finally:
+        h.close()
+
+
+def test_a_step_that_is_not_a_multiple_of_the_sample_period_is_refused(fmus):
+    h = _initialised(fmus, "controller")
+    try:
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 2e-3)
+        with pytest.raises(CoSimulationError, match="not a whole multiple of sample_period"):
+            h.call("fmi2DoStep", h.fmu.doStep, 2e-3, 1.5e-3)
+    finally:
+        h.close()
+
+
+def test_many_instances_in_one_process_and_the_fmu_runs_its_own_bundled_code(fmus):
+    handles = [_initialised(fmus, "plant", {"x0": 0.01 * (i + 1)}) for i in range(12)]
+    try:
+        for h in handles:
+            h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        assert [h.get(["x"])[0] for h in handles] == pytest.approx([0.01 * (i + 1) for i in range(12)])
+    finally:
+        for h in handles:
+            h.close()
+    cores = [m for n, m in sys.modules.items() if n.startswith("_pneumatic_plant_fmu__pneumatic_impedance")]
+    assert cores
+    project = Path(__file__).resolve().parents[1] / "fmu_src"
+    for core in cores:  # every copy loaded came out of an FMU, none is the project's own
+        assert project not in Path(core.__file__).resolve().parents
+
+
+def test_cosimulation_equals_the_plain_python_loop_bit_for_bit(fmus):
+    setup = setup_for(CONTACT, fmus, duration=1.0)
+    from harness.master import run
+    res = run(setup)
+    assert res.error is None
+    plant = PlantSimulator(setup.parameters["plant"])
+    ctrl = ImpedanceController(setup.parameters["controller"])
+    source = setup.sources["reference"]
+    xs = []
+    for i in range(1001):
+        t = i * 1e-3
+        o = plant.outputs
+        xs.append(o["x"])
+        u = dict(source(t), x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"],
+                 f_loadcell=o["f_loadcell"])
+        c = ctrl.output_at(u)
+        if i == 1000:
+            break
+        plant.advance(1e-3, dict(u_valve_a=c["u_valve_a"], u_valve_b=c["u_valve_b"], f_ext=0.0))
+        ctrl.advance(1e-3, u)
+    assert np.array_equal(res["x"], np.array(xs))
+
+
+def test_freespace_sine_tracking_error_is_bounded(fmus):
+    result, summary = run_scenario(FREESPACE, fmus)
+    assert result.error is None
+    assert summary["tracking_rms_m"] < 1e-3        # the issue's 1 mm target, matched model
+    assert summary["tracking_max_m"] < 3e-3
+
+
+def test_contact_settles_to_k_times_the_wall_offset_within_the_static_friction_band(fmus):
+    """With the piston pressed on the wall and at rest, static friction can carry any force
+    between -1.3 Fcpos and +1.3 Fcneg, so the contact force settles within that band around
+    the actuator force, which the controller holds at k (60 mm - x) (+-1 N for the pressure loops)."""
+    result, summary = run_scenario(CONTACT, fmus)
+    assert result.error is None
+    p = PLANT_VARIABLES.defaults("parameter")
+    k, xd = CONTACT.controller["k"], 0.060
+    x_end = float(result["x"][-1])
+    steady = summary["steady_contact_force_N"]
+    fd = k * (xd - x_end)
+    wall_deflection = steady / p["wall_stiffness"]                 # the wall gives a little
+    assert x_end == pytest.approx(0.0556 + wall_deflection, abs=1e-6)
+    assert fd - 1.3 * p["coulomb_friction_pos"] - 1.0 <= steady <= fd + 1.3 * p["coulomb_friction_neg"] + 1.0
+    assert np.ptp(result["f_contact"][-500:]) < 1.0   # settled, not oscillating
+    assert summary["peak_contact_force_N"] < 60.0

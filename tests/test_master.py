@@ -1,0 +1,46 @@
+"""The master: integer ticks, data-flow order, CSV layout, failures that keep the data."""
+import csv
+
+import numpy as np
+import pytest
+
+from harness.connections import CLOSED_LOOP, wire
+from harness.master import Setup, run
+from harness.results import write_csv, write_json
+
+pytestmark = pytest.mark.fmu
+
+
+def test_time_is_counted_in_integer_ticks(fmus):
+    res = run(Setup(fmus={"plant": fmus["plant"]}, connections=[], step=1e-4, stop_time=0.1,
+                    record={"plant": ["x"]}))
+    assert res.error is None
+    assert np.array_equal(res.time, np.arange(1001) * 1e-4)
+
+
+def test_an_fmu_failure_stops_the_run_names_fmu_call_time_and_log_and_keeps_the_data(fmus, tmp_path):
+    setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a"),
+                  sources={"cmd": lambda t: {"u_valve_a": 5.0 if t < 0.0105 else 12.0}},
+                  step=1e-3, stop_time=0.05, record={"plant": ["x", "pa"]})
+    res = run(setup)
+    assert res.error is not None
+    for part in ("'plant'", "fmi2DoStep", "t = 0.011", "u_valve_a = 12 V", "[0, 10]"):
+        assert part in res.error
+    assert res.time[-1] == pytest.approx(0.011) and len(res["x"]) == 12
+    write_csv(res, tmp_path / "r.csv")
+    write_json(res, tmp_path / "r.json")
+    rows = list(csv.reader(open(tmp_path / "r.csv")))
+    assert rows[0] == ["time", "x", "pa"] and len(rows) == 13
+    assert "u_valve_a" in (tmp_path / "r.json").read_text()
+
+
+def test_the_closed_loop_is_ordered_plant_before_controller(fmus):
+    from harness.fmu_handle import FmuHandle
+    from harness.master import data_flow_order
+    handles = {"controller": FmuHandle("controller", fmus["controller"]),
+               "plant": FmuHandle("plant", fmus["plant"])}
+    try:
+        assert data_flow_order(handles, CLOSED_LOOP) == ["plant", "controller"]
+    finally:
+        for h in handles.values():
+            h.close()
