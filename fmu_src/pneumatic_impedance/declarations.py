@@ -180,7 +180,8 @@ def markdown_table(decls: Iterable[Var], causalities: Sequence[str] = ("paramete
             continue
         start = "" if v.start is None else (v.label(v.start) if v.labels else f"{v.start:g}"
                                             if not isinstance(v.start, bool) else str(v.start).lower())
-        rng = "" if v.type == "Boolean" else (", ".join(v.labels) if v.labels else v.range_text())
+        unbounded = v.min is None and v.max is None
+        rng = "" if v.type == "Boolean" or unbounded else (", ".join(v.labels) if v.labels else v.range_text())
         desc = v.description.replace("|", "\\|")
         rows.append(f"| `{v.name}` | {v.causality} | {v.unit} | {start} | {rng} | {desc} |")
     return "\n".join(rows)

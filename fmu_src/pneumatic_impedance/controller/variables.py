@@ -43,7 +43,7 @@ CONTROLLER_VARIABLES = Declarations((
     Var("lam", P, "rad/s", "lambda of the sliding surface (8)", 40.0, 0.0, 1e5, group="pressure_loop"),
     Var("K", P, "kg/s", "Switching gain K of (12) (a mass flow)", 1e-4, 0.0, 1.0, group="pressure_loop"),
     Var("boundary_layer", P, "Pa", "Boundary layer of sgn(s) in (12): sat(s/phi); 0 gives the pure sgn", 10e3, 0.0, 1e7, group="pressure_loop"),
-    Var("demand_rate_cutoff", P, "Hz", "Cut-off of the differentiating filter that gives Pd' from the demand", 100.0, 0.0, 1e5, strict_min=True, group="pressure_loop"),
+    Var("demand_rate_cutoff", P, "Hz", "Cut-off of the differentiating filter that gives Pd' from the demand", 300.0, 0.0, 1e5, strict_min=True, group="pressure_loop"),
     # --- valve spool compensation (an addition to the paper; see spool_compensation.py) ---
     Var("valve_compensation", P, "1", "Cancel the estimated spool dynamics with a faster 2nd-order model (not in the paper; false = the paper's controller as printed)", True, type="Boolean", group="valve_compensation"),
     Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve_compensation"),
@@ -64,8 +64,8 @@ CONTROLLER_VARIABLES = Declarations((
     Var("pa_demand", I, "Pa", "Pressure demand of chamber a (pressure mode only), absolute", 200e3, 0.0, 1e7, nominal=1e5, group="inputs"),
     Var("pb_demand", I, "Pa", "Pressure demand of chamber b (pressure mode only), absolute", 200e3, 0.0, 1e7, nominal=1e5, group="inputs"),
     # --- outputs ---
-    Var("u_valve_a", O, "V", "Command of valve a (0..10 V, 5 V closed)", depends_on=ALL_INPUTS, group="outputs"),
-    Var("u_valve_b", O, "V", "Command of valve b (0..10 V, 5 V closed)", depends_on=ALL_INPUTS, group="outputs"),
+    Var("u_valve_a", O, "V", "Command of valve a (0..10 V, 5 V closed)", None, 0.0, 10.0, depends_on=ALL_INPUTS, group="outputs"),
+    Var("u_valve_b", O, "V", "Command of valve b (0..10 V, 5 V closed)", None, 0.0, 10.0, depends_on=ALL_INPUTS, group="outputs"),
     Var("fd", O, "N", "Force of the pressure demands Pad Aa - Pbd Ab - Patm Ar: Fd of (20), or of (3) in impedance_loadcell mode, after clamping", depends_on=ALL_INPUTS, group="outputs"),
     Var("pad", O, "Pa", "Pressure demand of chamber a after the split (24) and clamping", nominal=1e5, depends_on=ALL_INPUTS, group="outputs"),
     Var("pbd", O, "Pa", "Pressure demand of chamber b after the split (24) and clamping", nominal=1e5, depends_on=ALL_INPUTS, group="outputs"),

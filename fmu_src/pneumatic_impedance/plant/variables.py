@@ -72,7 +72,7 @@ PLANT_VARIABLES = Declarations((
     Var("x_meas", O, "m", "Measured position (linear potentiometer)", group="sensors"),
     Var("pa_meas", O, "Pa", "Measured pressure of chamber a, absolute", nominal=1e5, group="sensors"),
     Var("pb_meas", O, "Pa", "Measured pressure of chamber b, absolute", nominal=1e5, group="sensors"),
-    Var("f_loadcell", O, "N", "Load cell: measured contact force, compression >= 0 (not for the paper's controller)", group="sensors"),
+    Var("f_loadcell", O, "N", "Load cell: measured contact force, compression >= 0 (not for the paper's controller)", None, 0.0, group="sensors"),
     # --- true values, for analysis ---
     Var("x", O, "m", "True position", group="truth"),
     Var("v", O, "m/s", "True velocity", group="truth"),
@@ -82,9 +82,9 @@ PLANT_VARIABLES = Declarations((
     Var("mdot_a", O, "kg/s", "True mass flow into chamber a", nominal=1e-3, group="truth"),
     Var("mdot_b", O, "kg/s", "True mass flow into chamber b", nominal=1e-3, group="truth"),
     Var("f_act", O, "N", "Actuator force Pa Aa - Pb Ab - Patm Ar", group="truth"),
-    Var("f_contact", O, "N", "True wall contact force, >= 0 (the wall only pushes)", group="truth"),
+    Var("f_contact", O, "N", "True wall contact force, >= 0 (the wall only pushes)", None, 0.0, group="truth"),
     Var("f_friction", O, "N", "Friction force on the piston (viscous + Coulomb, or static while stuck)", depends_on=("f_ext",), group="truth"),
     Var("spool_a", O, "1", "Spool opening of valve a, -1..1 (+: supply to chamber)", group="truth"),
     Var("spool_b", O, "1", "Spool opening of valve b, -1..1", group="truth"),
-    Var("stuck", O, "1", "1 while the piston sticks (static friction holds it), else 0", type="Integer", group="truth"),
+    Var("stuck", O, "1", "1 while the piston sticks (static friction holds it), else 0", None, 0, 1, type="Integer", group="truth"),
 ))
