@@ -144,3 +144,15 @@ def test_contact_settles_to_k_times_the_wall_offset_within_the_static_friction_b
     assert fd - 1.3 * p["coulomb_friction_pos"] - 1.0 <= steady <= fd + 1.3 * p["coulomb_friction_neg"] + 1.0
     assert np.ptp(result["f_contact"][-500:]) < 1.0   # settled, not oscillating
     assert summary["peak_contact_force_N"] < 60.0
+
+
+def test_calculated_parameters_are_readable_and_consistent(fmus):
+    h = _initialised(fmus, "plant", {"bore": 0.025})
+    try:
+        area_a, c1, nominal = h.get(["area_a", "flow_c1", "valve_nominal_flow"])
+        assert area_a == pytest.approx(np.pi / 4 * 0.025 ** 2, rel=1e-12)
+        assert c1 == pytest.approx(0.040418, abs=1e-6)
+        # the default effective area reproduces the catalogue's 350 l/min within its +-10 %
+        assert nominal == pytest.approx(350 / 60000, rel=0.10)
+    finally:
+        h.close()

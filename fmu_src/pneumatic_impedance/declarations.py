@@ -75,21 +75,21 @@ class Var:
     def __post_init__(self):
         if self.unit not in UNITS:
             raise ValueError(f"{self.name}: unit {self.unit!r} is not in UNITS")
-        if self.causality not in ("parameter", "input", "output"):
+        if self.causality not in ("parameter", "calculatedParameter", "input", "output"):
             raise ValueError(f"{self.name}: causality {self.causality!r}")
-        if self.causality != "output" and self.start is None:
+        if self.causality in ("parameter", "input") and self.start is None:
             raise ValueError(f"{self.name}: parameters and inputs need a start value")
         if self.labels:
             object.__setattr__(self, "min", 1)
             object.__setattr__(self, "max", len(self.labels))
-        if self.start is not None and self.causality != "output":
+        if self.start is not None and self.causality in ("parameter", "input"):
             self.check(self.start)
 
     @property
     def fmi_variability(self) -> str:
         if self.variability:
             return self.variability
-        if self.causality == "parameter":
+        if self.causality in ("parameter", "calculatedParameter"):
             return "fixed"
         return "continuous" if self.type == "Real" else "discrete"
 
@@ -162,8 +162,8 @@ class Declarations:
 
     def checked(self, values: dict, causality: Optional[str] = None) -> dict:
         """Defaults overridden by ``values``, every value range-checked."""
-        out = {v.name: v.start for v in self.variables
-               if v.causality != "output" and (causality is None or v.causality == causality)}
+        out = {v.name: v.start for v in self.variables if v.causality in ("parameter", "input")
+               and (causality is None or v.causality == causality)}
         for name, value in values.items():
             if name not in out:
                 raise KeyError(f"unknown variable {name!r}; known: {sorted(out)}")
@@ -171,7 +171,8 @@ class Declarations:
         return out
 
 
-def markdown_table(decls: Iterable[Var], causalities: Sequence[str] = ("parameter", "input", "output")) -> str:
+def markdown_table(decls: Iterable[Var],
+                   causalities: Sequence[str] = ("parameter", "calculatedParameter", "input", "output")) -> str:
     """A Markdown table of the variables, for the README and the FMU documentation."""
     rows = ["| name | causality | unit | start | range | description |",
             "|---|---|---|---|---|---|"]

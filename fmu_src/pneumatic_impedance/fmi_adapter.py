@@ -69,7 +69,7 @@ class DeclaredSlave(Fmi2Slave):
         self.guid = uuid.uuid5(uuid.NAMESPACE_URL, f"{self.modelName}:{digest}")
         self.version = f"{__version__}+{digest[:10]}"
         self.default_experiment = DefaultExperiment(0.0, self.default_stop, self.default_step)
-        self.values = {v.name: v.start for v in self.declarations if v.causality != "output"}
+        self.values = {v.name: v.start for v in self.declarations if v.causality in ("parameter", "input")}
         self.model = None
         self._model_stale = True     # parameters changed since the model was built
         self._inputs_fresh = False   # inputs changed since the outputs were computed
@@ -87,6 +87,8 @@ class DeclaredSlave(Fmi2Slave):
                   description=var.description)
         if var.causality == "output":
             return cls(var.name, getter=lambda n=var.name: self._output(n), **kw)
+        if var.causality == "calculatedParameter":
+            return cls(var.name, getter=lambda n=var.name: self._calculated(n), **kw)
         return cls(var.name, start=var.start, getter=lambda n=var.name: self.values[n],
                    setter=lambda value, v=var: self._set(v, value), **kw)
 
@@ -137,6 +139,14 @@ class DeclaredSlave(Fmi2Slave):
         except Exception as e:  # noqa: BLE001 - never let an exception reach pythonfmu
             self._refuse(f"output {name} could not be computed: {e}")
         return self._last_outputs.get(name, 0)
+
+    def _calculated(self, name):
+        try:
+            self._ensure_model()
+            return self.model.calculated[name]
+        except Exception as e:  # noqa: BLE001
+            self._refuse(f"calculated parameter {name} could not be computed: {e}")
+            return 0.0
 
     # --- FMI calls -------------------------------------------------------------------
     def enter_initialization_mode(self):
@@ -232,12 +242,15 @@ class DeclaredSlave(Fmi2Slave):
         initial = SubElement(structure, "InitialUnknowns")
         params = [str(index[v.name]) for v in decls if v.causality == "parameter"]
         for var in decls:
-            if var.causality != "output":
-                continue
-            deps = " ".join(str(index[n]) for n in var.depends_on)
-            SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies=deps)
-            SubElement(initial, "Unknown", index=str(index[var.name]),
-                       dependencies=" ".join(params + deps.split()))
+            if var.causality == "output":
+                deps = " ".join(str(index[n]) for n in var.depends_on)
+                SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies=deps)
+        for var in decls:  # InitialUnknowns: outputs and calculated parameters, in index order
+            if var.causality == "output":
+                SubElement(initial, "Unknown", index=str(index[var.name]),
+                           dependencies=" ".join(params + [str(index[n]) for n in var.depends_on]))
+            elif var.causality == "calculatedParameter":
+                SubElement(initial, "Unknown", index=str(index[var.name]), dependencies=" ".join(params))
         return root
 
     def _enum_name(self, var):

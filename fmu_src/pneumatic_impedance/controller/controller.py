@@ -49,6 +49,7 @@ class ImpedanceController:
                               for _ in range(2)] if p["valve_compensation"] else [])
         self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
+        self.calculated = {}
         self.n_samples = 0
         self._sampled_now = False   # the sample of the current instant is done
         self._before_sample = None  # state before it, to redo it if the inputs change

@@ -65,6 +65,14 @@ class PlantModel:
         mass_flow_half = 0.5 * leakage_anr * ANR_DENSITY
         return mass_flow_half / flow.psi(RATING_SUPPLY, 0.0)
 
+    def calculated_parameters(self) -> dict:
+        """Quantities derived from the parameters, exposed as calculated parameters."""
+        rating_out = RATING_SUPPLY - 1e5
+        return {"area_a": self.aa, "area_rod": self.ar, "area_b": self.ab,
+                "flow_c1": self.flow.c1, "flow_c2": self.flow.c2, "flow_cr": self.flow.cr,
+                "valve_leak_area": self.leak_area,
+                "valve_nominal_flow": self.area_max * self.flow.psi(RATING_SUPPLY, rating_out) / ANR_DENSITY}
+
     # --- pieces -----------------------------------------------------------------------
     def chamber_rate(self, z: float, p: float, volume: float, dvolume: float):
         """(dP/dt, net mass flow in) of one chamber with spool opening ``z``, eq. (6).

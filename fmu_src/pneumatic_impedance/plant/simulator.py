@@ -49,6 +49,7 @@ class PlantSimulator:
         if self.mode == STUCK:
             self.y[V] = 0.0
         self.f_ext = 0.0
+        self.calculated = self.model.calculated_parameters()
         self._measure()
 
     # --- advancing ---------------------------------------------------------------------

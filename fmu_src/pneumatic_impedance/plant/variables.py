@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from ..declarations import Declarations, Var
 
-P, I, O = "parameter", "input", "output"
+P, C, I, O = "parameter", "calculatedParameter", "input", "output"
 ANR_DENSITY = 1.185
 """kg/m^3 of air at ANR reference conditions (ISO 8778: 20 degC, 100 kPa, 65 % RH)."""
 L_PER_MIN = 1e-3 / 60.0
@@ -64,6 +64,15 @@ PLANT_VARIABLES = Declarations((
     # --- integration ---
     Var("rtol", P, "1", "Relative tolerance of the error-controlled integration inside doStep", 1e-6, 1e-12, 1e-2, group="numerics"),
     Var("max_internal_step", P, "s", "Largest internal integration step", 1e-3, 0.0, 1.0, strict_min=True, group="numerics"),
+    # --- derived from the parameters above (parameters.md lists them too) ---
+    Var("area_a", C, "m2", "Cap-side piston area Aa (from bore)", group="derived"),
+    Var("area_rod", C, "m2", "Rod area Ar (from rod_diameter)", group="derived"),
+    Var("area_b", C, "m2", "Rod-side piston area Ab = Aa - Ar", group="derived"),
+    Var("flow_c1", C, "1", "C1 of (16) (0.040418 for air; its unit, s K^0.5/m, has no integer SI exponents)", group="derived"),
+    Var("flow_c2", C, "1", "C2 of (16) (0.156174 for air; unit s K^0.5/m)", group="derived"),
+    Var("flow_cr", C, "1", "Critical pressure ratio Cr of (16) (0.5283 for air)", group="derived"),
+    Var("valve_leak_area", C, "m2", "Effective area of each of the four leak orifices of a valve (from valve_leakage)", group="derived"),
+    Var("valve_nominal_flow", C, "m3/s", "Nominal flow of valve_area_max at 6 bar in, 1 bar drop, ANR (catalogue: 350 l/min +-10 % = 5.83e-3 m3/s)", group="derived"),
     # --- inputs ---
     Var("u_valve_a", I, "V", "Command of valve a (0..10 V, 5 V closed; >5 V supply to chamber a)", 5.0, 0.0, 10.0, group="inputs"),
     Var("u_valve_b", I, "V", "Command of valve b (0..10 V, 5 V closed; >5 V supply to chamber b)", 5.0, 0.0, 10.0, group="inputs"),
