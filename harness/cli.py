@@ -12,6 +12,8 @@ EPILOG = """\
 examples:
   python -m harness contact                      build both FMUs, run the contact experiment
                                                  (m = 1 kg, b = 400 N s/m, k = 1600 N/m), write results/
+  python -m harness all                          every experiment of the paper, comparisons, sensitivity:
+                                                 results/report.md and .html, figures/, data/
   python -m harness contact --m 2 --b 800 --k 3200 --wall-stiffness 1e6
   python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
   python -m harness build --fmu-dir build/fmus   only build the FMUs
@@ -60,8 +62,17 @@ def main(argv=None) -> int:
     if args.what == "build":
         return 0
 
+    if args.what == "all":
+        from .study import run_study
+        runs = run_study(fmus, args.out, step=args.step, progress=lambda key: print(f"running {key} ...", flush=True))
+        failed = [k for k, r in runs.items() if r["result"].error]
+        print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
+              f"({len(runs)} runs, {len(failed)} failed)")
+        return 1 if failed else 0
+
     from .experiment import run_scenario
-    names = list(SCENARIOS) if args.what == "all" else [args.what]
+    from . import figures
+    names = [args.what]
     status = 0
     for name in names:
         scenario = SCENARIOS[name]
@@ -77,8 +88,17 @@ def main(argv=None) -> int:
             plant["wall_stiffness"] = args.wall_stiffness
         result, summary = run_scenario(scenario, fmus, args.out, step=args.step, duration=args.duration,
                                        plant=plant, progress=_progress(name))
+        if not result.error:
+            if name == "pressure":
+                figures.pressure_figure(result, args.out / name)
+            elif name == "freespace":
+                figures.position_figure(result, args.out / name, scenario.description[:60])
+            else:
+                c = scenario.controller
+                figures.contact_figure(result, args.out / name, f"contact: m = {c['m']:g}, b = {c['b']:g}, "
+                                       f"k = {c['k']:g}", plant.get("wall_position", scenario.plant["wall_position"]))
         print(f"{name}: {scenario.description}")
-        print(f"  wrote {args.out / (name + '.csv')} and .json; wall time {result.wall_time:.2f} s")
+        print(f"  wrote {args.out / (name + '.csv')}, .json, .png and .svg; wall time {result.wall_time:.2f} s")
         print("  " + json.dumps(summary))
         if result.error:
             print(f"  ERROR: {result.error}", file=sys.stderr)

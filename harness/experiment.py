@@ -6,7 +6,9 @@ from typing import Optional
 
 from .connections import CLOSED_LOOP
 from .master import Result, Setup, run
-from .metrics import rms, steady_value, window
+import numpy as np
+
+from .metrics import rms, sine_fit, steady_value, window
 from .results import write_csv, write_json
 from .scenarios import Scenario
 
@@ -30,6 +32,14 @@ def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:
         return {"error": result.error}
     t = result.time
     c, p = setup.parameters["controller"], setup.parameters["plant"]
+    if scenario.pressure_demand is not None:
+        amp_d = scenario.pressure_demand.amplitude
+        tw = window(t, t, *scenario.tracking_window)
+        pa = window(t, result["pa"], *scenario.tracking_window)
+        amp, phase, _ = sine_fit(tw, pa, scenario.pressure_demand.frequency)
+        return {"pressure_rms_error_Pa": rms(pa - window(t, result["pa_demand"], *scenario.tracking_window)),
+                "amplitude_ratio": amp / amp_d, "phase_lag_deg": -float(np.degrees(phase)),
+                "pb_rms_error_Pa": rms(window(t, result["pb"] - result["pb_demand"], *scenario.tracking_window))}
     err = window(t, result["x"] - result["xd"], *scenario.tracking_window)
     summary = {"tracking_rms_m": rms(err), "tracking_max_m": float(abs(err).max())}
     if p.get("wall_on"):
@@ -42,14 +52,15 @@ def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:
     return summary
 
 
-def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None, tag: str = "",
+def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None, name: str = "",
                  **kw) -> tuple:
-    """Co-simulate, write ``<out>/<name>.csv`` and ``.json``; returns (result, summary)."""
+    """Co-simulate, write ``<out>/<name>.csv`` and ``.json`` (name: the scenario's by default);
+    returns (result, summary)."""
     setup = setup_for(scenario, fmus, **kw)
     result = run(setup)
     summary = summarise(scenario, result, setup)
     if out_dir is not None:
-        stem = Path(out_dir) / f"{scenario.name}{tag}"
+        stem = Path(out_dir) / (name or scenario.name)
         write_csv(result, stem.with_suffix(".csv"))
         write_json(result, stem.with_suffix(".json"),
                    {"scenario": scenario.name, "description": scenario.description, "summary": summary})

@@ -41,3 +41,16 @@ class Sine:
         ph = w * (t - self.t_start)
         return (self.centre + self.amplitude * math.sin(ph), self.amplitude * w * math.cos(ph),
                 -self.amplitude * w * w * math.sin(ph))
+
+
+@dataclass(frozen=True)
+class SinePressure:
+    """Pressure demands for the pressure mode: chamber a sinusoidal, chamber b constant (Fig. 4)."""
+
+    mean: float = 300e3
+    amplitude: float = 50e3
+    frequency: float = 10.0
+    p_b: float = 200e3
+
+    def __call__(self, t: float):
+        return self.mean + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t), self.p_b

@@ -8,7 +8,7 @@ from fmu_src.pneumatic_impedance.controller.impedance_loop import pressure_split
 from fmu_src.pneumatic_impedance.cylinder import Cylinder
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
-from .reference import RampHold, Sine
+from .reference import RampHold, Sine, SinePressure
 
 PAPER_SETS = {"fig6": dict(m=0.5, b=200.0, k=800.0),
               "fig7": dict(m=1.0, b=400.0, k=1600.0),
@@ -48,10 +48,14 @@ class Scenario:
 
     def plant_parameters(self) -> dict:
         """Plant parameters; starts at rest at the reference's first point, with the chamber
-        pressures the controller's split (24) asks for at Fd = 0, so no start-up jump."""
+        pressures the controller's split (24) asks for at Fd = 0 (or the first pressure
+        demands in pressure mode), so no start-up jump."""
         psum = self.controller.get("psum", 400e3)
         p_atm = self.plant.get("p_atm", PLANT_VARIABLES["p_atm"].start)
-        pa0, pb0 = pressure_split(0.0, psum, Cylinder(), p_atm)
+        if self.pressure_demand is not None:
+            pa0, pb0 = self.pressure_demand(0.0)
+        else:
+            pa0, pb0 = pressure_split(0.0, psum, Cylinder(), p_atm)
         x0 = self.reference(0.0)[0]
         return {"x0": x0, "pa0": pa0, "pb0": pb0, **self.plant}
 
@@ -75,4 +79,18 @@ FREESPACE = Scenario(
     Sine(centre=0.075, amplitude=0.050, frequency=1.5, t_start=0.5), duration=3.5,
     controller={**PAPER_SETS["fig6"], "psum": 400e3}, tracking_window=(0.5 + 1 / 1.5, float("inf")))
 
-SCENARIOS = {s.name: s for s in (CONTACT, FREESPACE)}
+PRESSURE = Scenario(
+    "pressure",
+    "Pressure tracking (Fig. 4): chamber a follows 300 kPa + 50 kPa sin(2 pi 10 Hz t), chamber b "
+    "holds 200 kPa; the piston stays pressed on the wall at 55.6 mm (the paper's rig held it).",
+    RampHold(start=0.0556, end=0.0556, speed=1.0, t_start=0.0), duration=1.0,
+    plant={"wall_on": True, "wall_position": 0.0556},
+    controller={"mode": 2},
+    pressure_demand=SinePressure(300e3, 50e3, 10.0, 200e3),
+    tracking_window=(0.3, float("inf")))
+
+SCENARIOS = {s.name: s for s in (PRESSURE, FREESPACE, CONTACT)}
+
+STIFF_POSITION = dict(m=0.6, b=300.0, k=20000.0)
+"""A plain stiff position (PD) controller for comparison: no inertia shaping (m = M~),
+k = 20 kN/m, b = 300 N s/m, through the same pressure loops."""

@@ -1,0 +1,200 @@
+"""The report: Markdown and HTML (figures embedded), numbers read from the runs only."""
+from __future__ import annotations
+
+import base64
+import html
+import re
+from pathlib import Path
+
+from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS
+
+
+def _f(x, fmt="{:.2f}"):
+    return "n/a" if x is None else fmt.format(x)
+
+
+def _row(cells):
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def _table(head, rows):
+    return "\n".join([_row(head), _row(["---"] * len(head))] + [_row(r) for r in rows])
+
+
+def _band(run):
+    """Actuator-force band in which static friction lets the steady contact force settle."""
+    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+    p = {**PLANT_VARIABLES.defaults("parameter"), **run["result"].settings["parameters"]["plant"]}
+    c = run["result"].settings["parameters"]["controller"]
+    fd = c["k"] * (0.060 - float(run["result"]["x"][-1]))
+    r = p["breakaway_ratio"]
+    return fd, fd - r * p["coulomb_friction_pos"], fd + r * p["coulomb_friction_neg"]
+
+
+def build_markdown(runs: dict, step: float) -> str:
+    s = {k: v["summary"] for k, v in runs.items()}
+    md = ["# Zhu & Barth (ICRA 2005) reproduced with co-simulated FMUs", "",
+          f"Every number below was measured in this run: both FMUs on the fmpy master, "
+          f"communication step {step * 1e3:g} ms, default parameters unless stated. "
+          "Data: `data/*.csv` (first column `time`) and `data/*.json` (settings).", ""]
+
+    # targets
+    fs, p4 = s["freespace"], s["pressure"]
+    fs_err = max(s["freespace_estimates_x0.8"]["tracking_rms_m"], s["freespace_estimates_x1.2"]["tracking_rms_m"])
+    peaks = [s[f"contact_{f}"]["peak_contact_force_N"] for f in PAPER_SETS]
+    steady_dev = [abs(s[f"contact_{f}"]["steady_contact_force_N"] / s[f"contact_{f}"]["k_times_dx_N"] - 1)
+                  for f in PAPER_SETS]
+    md += ["## Targets", "", _table(["target", "measured", "met"], [
+        ["free-space RMS error <= 1 mm, matched model", f"{fs['tracking_rms_m'] * 1e3:.2f} mm",
+         "yes" if fs["tracking_rms_m"] <= 1e-3 else "no"],
+        ["free-space RMS error <= 2 mm, M~, B~, Fc~ off by 20 %", f"{fs_err * 1e3:.2f} mm (worse of x0.8, x1.2)",
+         "yes" if fs_err <= 2e-3 else "no"],
+        ["pressure RMS error <= 5 kPa at 10 Hz", f"{p4['pressure_rms_error_Pa'] / 1e3:.2f} kPa",
+         "yes" if p4["pressure_rms_error_Pa"] <= 5e3 else "no"],
+        ["pressure phase lag <= 10 deg at 10 Hz", f"{p4['phase_lag_deg']:.1f} deg",
+         "yes" if p4["phase_lag_deg"] <= 10 else "no"],
+        ["peak contact force grows with target inertia", " < ".join(f"{p:.1f} N" for p in peaks),
+         "yes" if peaks == sorted(peaks) and len(set(peaks)) == 3 else "no"],
+        ["steady contact force within 10 % of k dx", ", ".join(f"{100 * d:.0f} %" for d in steady_dev),
+         "yes" if max(steady_dev) <= 0.10 else "no (static friction, see below)"],
+    ]), ""]
+
+    # Fig. 4
+    md += ["## Fig. 4: pressure tracking", "",
+           runs["pressure"]["scenario"].description, "",
+           _table(["quantity", "value"], [
+               ["RMS error of Pa (after 0.3 s)", f"{p4['pressure_rms_error_Pa'] / 1e3:.2f} kPa"],
+               ["amplitude ratio at 10 Hz (least-squares fit)", f"{p4['amplitude_ratio']:.3f}"],
+               ["phase lag at 10 Hz", f"{p4['phase_lag_deg']:.1f} deg"],
+               ["RMS error of Pb (held at 200 kPa)", f"{p4['pb_rms_error_Pa'] / 1e3:.2f} kPa"]]),
+           "", "![Fig. 4](figures/fig4_pressure.png)", ""]
+
+    # Fig. 5
+    md += ["## Fig. 5: free-space tracking", "", runs["freespace"]["scenario"].description, "",
+           _table(["controller estimates M~, B~, Fc~", "RMS error", "max error"], [
+               [label, f"{s[k]['tracking_rms_m'] * 1e3:.2f} mm", f"{s[k]['tracking_max_m'] * 1e3:.2f} mm"]
+               for label, k in (("matched", "freespace"), ("x0.8", "freespace_estimates_x0.8"),
+                                ("x1.2", "freespace_estimates_x1.2"))]),
+           "", "![Fig. 5](figures/fig5_freespace.png)", ""]
+
+    # Figs. 6-8
+    rows = []
+    for fig, imp in PAPER_SETS.items():
+        r = runs[f"contact_{fig}"]
+        fd, lo, hi = _band(r)
+        rows.append([fig.replace("fig", "Fig. "), f"{imp['m']:g} / {imp['b']:g} / {imp['k']:g}",
+                     f"{PAPER_PEAK_FORCE[fig]:g} N", f"{r['summary']['peak_contact_force_N']:.1f} N",
+                     f"{r['summary']['steady_contact_force_N']:.1f} N", f"{r['summary']['k_times_dx_N']:.2f} N",
+                     f"{fd:.2f} N", f"{lo:.1f} .. {hi:.1f} N",
+                     f"{r['summary']['tracking_rms_m'] * 1e3:.2f} mm"])
+    md += ["## Figs. 6-8: free motion to contact", "", runs["contact_fig7"]["scenario"].description, "",
+           _table(["set", "m / b / k", "paper peak", "our peak", "our steady", "k dx (60 - 55.6 mm)",
+                   "k (60 mm - x_end)", "static-friction band", "tracking RMS before contact"], rows), "",
+           "The steady contact force differs from k dx because the piston comes to rest on the wall "
+           "and static friction (breakaway 1.3 x Coulomb) then carries part of the wall's push: the "
+           "actuator force is held at k (60 mm - x_end), and the contact force settles anywhere in the "
+           "band around it that friction can hold. The controller never sees this force (no load cell), "
+           "so it cannot remove the friction share.", ""]
+    md += [f"![{f}](figures/{f}_contact.png)" for f in PAPER_SETS] + ["", "![overlay](figures/contact_overlay.png)", ""]
+
+    # comparisons
+    comp = [("impedance, load-cell free (20), Fig. 7 set", "contact_fig7"),
+            ("impedance with load cell (3)-(4), Fig. 7 set", "contact_loadcell"),
+            ("stiff position control (m = M~, b = 300, k = 20000)", "contact_stiff_position"),
+            ("paper's controller without spool compensation", "contact_no_spool_compensation")]
+    md += ["## What the load-cell-free method buys", "",
+           "The same contact experiment with the classic force-feedback law (3)-(4) (load cell "
+           "in the loop), with a plain stiff position controller through the same pressure loops, and "
+           "with our spool compensation switched off:", "",
+           _table(["controller", "peak contact force", "steady contact force", "tracking RMS before contact"],
+                  [[label, f"{s[k].get('peak_contact_force_N', float('nan')):.1f} N",
+                    f"{s[k].get('steady_contact_force_N', float('nan')):.1f} N",
+                    f"{s[k].get('tracking_rms_m', float('nan')) * 1e3:.2f} mm"] for label, k in comp]), ""]
+    md += [f"![{k}](figures/{k}.png)" for _, k in comp[1:]] + [""]
+
+    # sensitivity
+    sens = [k for k in runs if k.startswith("sensitivity_")]
+    if sens:
+        base = s["contact_fig7"]
+        md += ["## Sensitivity to the unsourced plant parameters (Fig. 7 set)", "",
+               "One parameter at a time; the controller's estimate of the same quantity follows "
+               "(matched model), except for the wall, which the controller does not know.", "",
+               _table(["change", "peak contact force", "steady contact force"],
+                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N", f"{base['steady_contact_force_N']:.1f} N"]]
+                      + [[runs[k]["label"], _f(s[k].get("peak_contact_force_N"), "{:.1f} N"),
+                          _f(s[k].get("steady_contact_force_N"), "{:.1f} N")] for k in sens]), ""]
+
+    below = [100 * (1 - s[f"contact_{f}"]["peak_contact_force_N"] / PAPER_PEAK_FORCE[f]) for f in PAPER_SETS]
+    md += ["## Where we differ from the paper, and why", "",
+           f"- Our peak forces are {min(below):.0f}-{max(below):.0f} % below the paper's. The paper's wall "
+           "stiffness, moving mass and friction are unknown; the sensitivity table shows how they move the peak.",
+           "- The steady contact force is not k dx: static friction holds part of the wall's push (above).",
+           "- The controller carries a spool-dynamics compensation that the paper does not have: without it "
+           "the m = 1 and m = 2 sets oscillate in this model (the comparison table shows the Fig. 7 set). "
+           "The active damping b - B~ needs a force loop faster than the 95 Hz spool allows at 1 kHz sampling.",
+           "- The controller computes each sample from that instant's measurements (no extra sample of delay).", ""]
+
+    # parameters
+    fig7 = runs["contact_fig7"]["result"].settings["parameters"]
+    md += ["## Parameters used (Fig. 7 run; every other parameter at its documented default)", "",
+           _table(["FMU", "parameter", "value"],
+                  [[fmu, k, f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else v]
+                   for fmu, params in fig7.items() for k, v in params.items()]), "",
+           "Defaults and their sources: README.md, section Variables.", ""]
+    return "\n".join(md)
+
+
+def markdown_to_html(md: str, root: Path) -> str:
+    """A small Markdown subset (headings, tables, lists, images, code) to HTML; images embedded."""
+    out, in_table, in_list = [], False, False
+    for line in md.splitlines():
+        if in_table and not line.startswith("|"):
+            out.append("</table>")
+            in_table = False
+        if in_list and not line.startswith("- "):
+            out.append("</ul>")
+            in_list = False
+        if line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            out.append(f"<h{level}>{html.escape(line[level:].strip())}</h{level}>")
+        elif line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split(" | ")]
+            if set("".join(cells)) <= set("-"):
+                continue
+            tag = "th" if not in_table else "td"
+            if not in_table:
+                out.append("<table>")
+                in_table = True
+            out.append("<tr>" + "".join(f"<{tag}>{_inline(c)}</{tag}>" for c in cells) + "</tr>")
+        elif line.startswith("!["):
+            m = re.match(r"!\[(.*)\]\((.*)\)", line)
+            data = base64.b64encode((root / m.group(2)).read_bytes()).decode()
+            out.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
+        elif line.startswith("- "):
+            if not in_list:
+                out.append("<ul>")
+                in_list = True
+            out.append(f"<li>{_inline(line[2:])}</li>")
+        elif line.strip():
+            out.append(f"<p>{_inline(line)}</p>")
+    if in_table:
+        out.append("</table>")
+    if in_list:
+        out.append("</ul>")
+    style = ("body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
+             "td,th{border:1px solid #999;padding:2px 6px}img{max-width:100%}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Zhu & Barth reproduced</title>"
+            f"<style>{style}</style></head><body>\n" + "\n".join(out) + "\n</body></html>\n")
+
+
+def _inline(text: str) -> str:
+    text = html.escape(text)
+    return re.sub(r"`([^`]*)`", r"<code>\1</code>", text)
+
+
+def write_report(runs: dict, out: Path, step: float) -> tuple:
+    out = Path(out)
+    md = build_markdown(runs, step)
+    (out / "report.md").write_text(md, encoding="utf-8")
+    (out / "report.html").write_text(markdown_to_html(md, out), encoding="utf-8")
+    return out / "report.md", out / "report.html"
