@@ -21,14 +21,16 @@ if not SRC.is_dir():  # installed (non-editable): the sources live in the instal
     SRC = Path(_installed.__file__).resolve().parent
 PACKAGE = SRC / "pneumatic_impedance"
 FMUS = {"plant": SRC / "pneumatic_plant_fmu.py",
-        "controller": SRC / "impedance_controller_fmu.py"}
+        "controller": SRC / "impedance_controller_fmu.py",
+        "reference": SRC / "reference_trajectory_fmu.py"}
 """FMU role -> slave script; the FMU file is named after the slave class."""
 DEFAULT_DEST = Path("build") / "fmus"
 OPTIONS = dict(needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 
 def build(dest: Path | str = DEFAULT_DEST) -> dict:
-    """Build both FMUs into ``dest``; returns {role: path of the .fmu}."""
+    """Build the FMUs (plant, controller and, for SSP-driven masters, the reference
+    trajectory) into ``dest``; returns {role: path of the .fmu}."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     out = {}
@@ -70,9 +72,11 @@ def write_documentation(script: Path, folder: Path) -> None:
         from fmu_src.pneumatic_impedance.declarations import markdown_table
         from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
         from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+        from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
     finally:
         sys.path.pop(0)
-    decls = PLANT_VARIABLES if "plant" in script.stem else CONTROLLER_VARIABLES
+    decls = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES,
+             "reference": TRAJECTORY_VARIABLES}[next(r for r, s in FMUS.items() if s == script)]
     folder.mkdir(parents=True, exist_ok=True)
     rows = markdown_table(decls).splitlines()
     cells = [[c.strip().strip("`") for c in r.strip("|").split(" | ")] for r in rows if not r.startswith("|---")]

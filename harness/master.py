@@ -35,6 +35,10 @@ class Setup:
     record: Optional[Dict[str, List[str]]] = None
     """Instance -> variables to record; default: every output of every FMU and every source signal."""
     progress: Optional[Callable[[int, int], None]] = None
+    coupling: str = "gauss-seidel"
+    """"gauss-seidel": outputs read in data-flow order, so a direct-feedthrough FMU sees the
+    current instant's inputs; "jacobi": every output read before any input is set (as
+    parallel masters such as Ecos do), which delays feedthrough paths by one step."""
 
 
 @dataclass
@@ -85,6 +89,8 @@ def run(setup: Setup) -> Result:
     """Co-simulate ``setup``; never raises for an FMU failure (see ``Result.error``)."""
     wall0 = _time.perf_counter()
     h = setup.step
+    if setup.coupling not in ("gauss-seidel", "jacobi"):
+        raise ValueError(f"coupling {setup.coupling!r}: choose gauss-seidel or jacobi")
     n_steps = int(round((setup.stop_time - setup.start_time) / h))
     if n_steps < 1 or abs(n_steps * h - (setup.stop_time - setup.start_time)) > 1e-9 * h * n_steps:
         raise ValueError(f"stop_time - start_time = {setup.stop_time - setup.start_time:g} s "
@@ -111,8 +117,13 @@ def run(setup: Setup) -> Result:
         def exchange(t: float) -> None:
             """Sources first, then FMU outputs in data-flow order, to connected inputs."""
             for src, fn in setup.sources.items():
-                values = fn(t)
-                _deliver(handles, links[src], values)
+                _deliver(handles, links[src], fn(t))
+            if setup.coupling == "jacobi":
+                values = {name: dict(zip(out_names[name], handles[name].get(out_names[name])))
+                          for name in order if out_names[name]}
+                for name, vals in values.items():
+                    _deliver(handles, links[name], vals)
+                return
             for name in order:
                 names = out_names[name]
                 if names:
@@ -163,7 +174,8 @@ def run(setup: Setup) -> Result:
     cols = {} if data is None else {name: data[rows, j] for j, name in enumerate(columns.values())}
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": h,
-                "start_time": setup.start_time, "stop_time": setup.stop_time, "steps_done": int(rows.sum()) - 1}
+                "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
+                "steps_done": int(rows.sum()) - 1}
     return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0)
 
 

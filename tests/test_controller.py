@@ -129,9 +129,26 @@ def test_pressure_mode_tracks_constant_demands_on_a_held_piston():
     ctrl = ImpedanceController({"mode": 2})
     for _ in range(1500):
         o = plant.outputs
-        c = ctrl.output_at(dict(x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"], xd=0.0,
-                                xd_dot=0.0, xd_ddot=0.0, f_loadcell=0.0, pa_demand=3.5e5, pb_demand=1.5e5))
+        u = dict(x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"], xd=0.0,
+                 xd_dot=0.0, xd_ddot=0.0, f_loadcell=0.0, pa_demand=3.5e5, pb_demand=1.5e5)
+        c = ctrl.output_at(u)
         plant.step(1e-3, c["u_valve_a"], c["u_valve_b"])
-        ctrl.advance(1e-3, {})
+        ctrl.advance(1e-3, u)
     assert plant.outputs["pa"] == pytest.approx(3.5e5, abs=2e3)
     assert plant.outputs["pb"] == pytest.approx(1.5e5, abs=2e3)
+
+
+def test_a_late_input_redoes_the_instant_and_the_delay_option_removes_feedthrough():
+    base = dict(x_meas=0.05, pa_meas=2e5, pb_meas=2e5, xd=0.05, xd_dot=0.0, xd_ddot=0.0,
+                f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5)
+    late, direct = ImpedanceController(), ImpedanceController()
+    late.output_at(base)                      # outputs read before the instant's input came
+    late.advance(1e-3, dict(base, x_meas=0.051))
+    direct.output_at(dict(base, x_meas=0.051))
+    direct.advance(1e-3, dict(base, x_meas=0.051))
+    assert late.get_state() == direct.get_state()   # each measurement enters the state once
+    delayed = ImpedanceController({"computational_delay": True})
+    before = dict(delayed.output_at(base))
+    assert delayed.output_at(dict(base, x_meas=0.06)) == before   # no feedthrough
+    delayed.advance(1e-3, dict(base, x_meas=0.06))
+    assert delayed.outputs != before

@@ -52,7 +52,8 @@ class Var:
 
     ``causality`` is ``parameter``, ``input`` or ``output``.  ``depends_on``
     lists, for an output, the inputs it depends on directly (none: computed from
-    states only).  ``labels`` turns an Integer into an enumeration (1-based).
+    states only).  ``labels`` names the values 1, 2, ... of an Integer choice; it stays a
+    plain FMI Integer, since Ecos cannot set FMI Enumerations.
     ``strict_min``/``strict_max`` exclude the bound itself.
     """
 

@@ -167,7 +167,10 @@ class DeclaredSlave(Fmi2Slave):
             self.log(f"step from t = {current_time:.9g} s refused: {self._error}", Fmi2Status.error)
             return False
         try:
-            self.model.advance(step_size, self._inputs())
+            if getattr(self.model, "uses_host_time", False):  # a source: time from the master, no drift
+                self.model.advance(step_size, self._inputs(), t_end=current_time + step_size)
+            else:
+                self.model.advance(step_size, self._inputs())
         except FloatingPointError as e:
             self.log(f"step from t = {current_time:.9g} s of {step_size:.9g} s failed and was "
                      f"rolled back: {e}", Fmi2Status.discard)
@@ -204,10 +207,7 @@ class DeclaredSlave(Fmi2Slave):
         # attributes pythonfmu does not write
         for sv, var in zip(root.find("ModelVariables"), decls):
             child = sv[0]
-            if var.labels:
-                child.tag = "Enumeration"
-                child.set("declaredType", self._enum_name(var))
-            elif var.type == "Real":
+            if var.type == "Real":
                 child.set("unit", var.unit)
                 for key in ("min", "max", "nominal"):
                     value = getattr(var, key)
@@ -225,15 +225,6 @@ class DeclaredSlave(Fmi2Slave):
             u = SubElement(units, "Unit", name=name)
             SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
         root.insert(pos, units)
-        enums = [v for v in decls if v.labels]
-        if enums:
-            types = Element("TypeDefinitions")
-            for var in enums:
-                st = SubElement(types, "SimpleType", name=self._enum_name(var))
-                en = SubElement(st, "Enumeration")
-                for i, label in enumerate(var.labels):
-                    SubElement(en, "Item", name=label, value=str(i + 1), description=label)
-            root.insert(pos + 1, types)
         # ModelStructure with the real dependencies
         structure = root.find("ModelStructure")
         for child in list(structure):
@@ -252,6 +243,3 @@ class DeclaredSlave(Fmi2Slave):
             elif var.causality == "calculatedParameter":
                 SubElement(initial, "Unknown", index=str(index[var.name]), dependencies=" ".join(params))
         return root
-
-    def _enum_name(self, var):
-        return f"{self.modelName}.{var.name}"

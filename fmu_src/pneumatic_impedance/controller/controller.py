@@ -6,7 +6,12 @@ against the 1 ms period), and holds them until t_k+1.  So its outputs depend
 directly on its inputs (direct feedthrough), while the plant's sensor outputs
 depend on its states only: no algebraic loop.  ``output_at`` computes the
 sample of the current instant on demand (and recomputes it if the inputs of
-that instant change); ``advance`` runs the samples of a communication step.
+that instant change); ``advance`` runs the samples of a communication step, first
+redoing the current instant's sample if its inputs changed after the outputs were
+read.  So each measurement enters the controller's state exactly once, whatever the
+master's order: with a Jacobi master (every output read before any input is set,
+e.g. Ecos), the plant gets the valve commands of the previous instant's measurements,
+a clean one-sample delay.
 """
 from __future__ import annotations
 
@@ -32,6 +37,7 @@ class ImpedanceController:
         self.params = CONTROLLER_VARIABLES.checked(params or {}, "parameter")
         p = self.params
         self.mode = p["mode"]
+        self.delayed = bool(p["computational_delay"])
         self.ts = p["sample_period"]
         self.cyl = Cylinder(p["bore"], p["rod_diameter"], p["stroke"],
                             p["dead_volume_a"], p["dead_volume_b"])
@@ -53,6 +59,7 @@ class ImpedanceController:
         self.n_samples = 0
         self._sampled_now = False   # the sample of the current instant is done
         self._before_sample = None  # state before it, to redo it if the inputs change
+        self._sample_inputs = None  # the inputs it was computed from
         self.outputs = {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS,
                         "fd": 0.0, "pad": 0.0, "pbd": 0.0, "v_est": 0.0, "a_est": 0.0,
                         "s_a": 0.0, "s_b": 0.0}
@@ -101,23 +108,29 @@ class ImpedanceController:
         return n
 
     def output_at(self, u: dict) -> dict:
-        """Outputs of the sample at the current instant, computed from inputs ``u``."""
+        """Outputs of the sample at the current instant, computed from inputs ``u``
+        (with ``computational_delay``: the previous sample's outputs, whatever ``u``)."""
+        if self.delayed:
+            return self.outputs
         if self._sampled_now:
+            if u == self._sample_inputs:
+                return self.outputs
             self.set_state(self._before_sample)
         self._before_sample = self.get_state()
         self.sample(u)
-        self._sampled_now = True
+        self._sampled_now, self._sample_inputs = True, dict(u)
         return self.outputs
 
     def advance(self, h: float, u: dict) -> None:
         """Run the samples of the communication step [t, t+h) with held inputs ``u``."""
         n = self.samples_in(h)
+        if self._sampled_now and u != self._sample_inputs:
+            self.output_at(u)        # the instant's inputs changed after its outputs were read
         if not self._sampled_now:
             self.sample(u)
         for _ in range(n - 1):
             self.sample(u)
-        self._sampled_now = False
-        self._before_sample = None
+        self._sampled_now, self._before_sample, self._sample_inputs = False, None, None
 
     feedthrough = output_at
 
@@ -133,7 +146,8 @@ class ImpedanceController:
                 "velocity": self.velocity.get_state(), "acceleration": self.acceleration.get_state(),
                 "n_samples": self.n_samples, "outputs": dict(self.outputs),
                 "tunable": {n: self.params[n] for n in TUNABLE},
-                "sampled_now": self._sampled_now, "before_sample": self._before_sample}
+                "sampled_now": self._sampled_now, "before_sample": self._before_sample,
+                "sample_inputs": self._sample_inputs}
 
     def set_state(self, s: dict) -> None:
         for lp, st in zip(self.loops, s["loops"]):
@@ -146,3 +160,4 @@ class ImpedanceController:
         self.outputs = dict(s["outputs"])
         self.params.update(s["tunable"])
         self._sampled_now, self._before_sample = s.get("sampled_now", False), s.get("before_sample")
+        self._sample_inputs = s.get("sample_inputs")

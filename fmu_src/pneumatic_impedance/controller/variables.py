@@ -12,8 +12,8 @@ ALL_INPUTS = ("x_meas", "pa_meas", "pb_meas", "xd", "xd_dot", "xd_ddot", "f_load
 """The valve commands are computed at the sample instant from that instant's inputs."""
 
 CONTROLLER_VARIABLES = Declarations((
-    Var("mode", P, "1", "impedance: the paper's law (20) without load cell; pressure: track "
-        "pa_demand/pb_demand (Fig. 4); impedance_loadcell: classic law (3)-(4) with the load cell",
+    Var("mode", P, "1", "1 = impedance: the paper's law (20) without load cell; 2 = pressure: track "
+        "pa_demand/pb_demand (Fig. 4); 3 = impedance_loadcell: classic law (3)-(4) with the load cell",
         1, type="Integer", labels=MODES, group="mode"),
     # --- target impedance (19) ---
     Var("m", P, "kg", "Target inertia m of (19)", 1.0, 0.0, 1e3, strict_min=True, group="impedance", variability="tunable"),
@@ -52,6 +52,7 @@ CONTROLLER_VARIABLES = Declarations((
     # --- signal processing ---
     Var("velocity_cutoff", P, "Hz", "Roll-off of the differentiating filter position -> velocity (paper: 100 Hz)", 100.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
+    Var("computational_delay", P, "1", "false: each sample's valve commands are written at its own instant (direct feedthrough; needs a master that honours the declared dependencies, e.g. Gauss-Seidel); true: one sample of computational delay, outputs independent of the instant's inputs (for Jacobi masters such as Ecos; costs phase: the paper's m = 2 set then oscillates)", False, type="Boolean", group="timing"),
     Var("sample_period", P, "s", "Controller sample period; a communication step must be a whole multiple of it", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
     # --- inputs ---
     Var("x_meas", I, "m", "Measured position", 0.075, -1.0, 11.0, group="inputs"),
