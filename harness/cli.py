@@ -17,6 +17,7 @@ examples:
   python -m harness contact --m 2 --b 800 --k 3200 --wall-stiffness 1e6
   python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
   python -m harness build --fmu-dir build/fmus   only build the FMUs
+  python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
 
 Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
 """
@@ -41,7 +42,8 @@ def main(argv=None) -> int:
         prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the "
                     "pneumatic cylinder plant (FMU) on an fmpy master.", epilog=EPILOG)
-    parser.add_argument("what", choices=["build", *SCENARIOS, "all"], help="what to run")
+    parser.add_argument("what", choices=["build", "ssp", *SCENARIOS, "all"],
+                        help="what to run: build the FMUs, write the SSP archive, one experiment, or all")
     parser.add_argument("--m", type=float, help="target inertia m (kg)")
     parser.add_argument("--b", type=float, help="target damping b (N s/m)")
     parser.add_argument("--k", type=float, help="target stiffness k (N/m)")
@@ -60,6 +62,11 @@ def main(argv=None) -> int:
     for role, path in fmus.items():
         print(f"built {role} FMU: {path}")
     if args.what == "build":
+        return 0
+    if args.what == "ssp":
+        from .ssp import write_ssp
+        path = write_ssp(args.out / "loop.ssp", fmus)
+        print(f"wrote {path} (parameter sets fig4_pressure, fig5_freespace, fig6/7/8_contact)")
         return 0
 
     if args.what == "all":
