@@ -13,20 +13,21 @@ from fmu_src.pneumatic_impedance.controller.controller import ImpedanceControlle
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
 from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
 from harness.experiment import run_scenario, setup_for
 from harness.fmu_handle import CoSimulationError, FmuHandle
 from harness.scenarios import CONTACT, FREESPACE
 
 pytestmark = pytest.mark.fmu
-DECLS = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES}
+DECLS = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES, "reference": TRAJECTORY_VARIABLES}
 
 
-@pytest.mark.parametrize("role", ["plant", "controller"])
+@pytest.mark.parametrize("role", ["plant", "controller", "reference"])
 def test_validate_fmu_reports_nothing(fmus, role):
     assert validate_fmu(str(fmus[role])) == []
 
 
-@pytest.mark.parametrize("role", ["plant", "controller"])
+@pytest.mark.parametrize("role", ["plant", "controller", "reference"])
 def test_model_description_has_units_descriptions_and_real_dependencies(fmus, role):
     with zipfile.ZipFile(fmus[role]) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
@@ -44,8 +45,13 @@ def test_model_description_has_units_descriptions_and_real_dependencies(fmus, ro
     if role == "plant":   # sensors come from states: no feedthrough, no algebraic loop
         assert all(not deps[n] for n in ("x_meas", "pa_meas", "pb_meas", "f_loadcell"))
         assert deps["a"] == {"f_ext"}
-    else:
+    elif role == "controller":
         assert {"x_meas", "pa_meas", "pb_meas"} <= deps["u_valve_a"]
+    else:
+        assert not any(deps.values())
+    assert root.find("DefaultExperiment") is not None and root.find("LogCategories") is not None
+    assert root.find("CoSimulation").get("canGetAndSetFMUstate") == "true"
+    assert root.find("CoSimulation").get("canSerializeFMUstate") == "true"
 
 
 def _initialised(fmus, role, params=None):
@@ -156,3 +162,16 @@ def test_calculated_parameters_are_readable_and_consistent(fmus):
         assert nominal == pytest.approx(350 / 60000, rel=0.10)
     finally:
         h.close()
+
+
+def test_guid_and_version_change_when_the_code_changes(tmp_path):
+    import shutil
+    from fmu_src.pneumatic_impedance.fmi_adapter import source_digest
+    src = Path(__file__).resolve().parents[1] / "fmu_src" / "pneumatic_impedance"
+    copy = tmp_path / "pkg"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    before = source_digest(copy)
+    assert source_digest(copy) == before                       # stable for the same code
+    gas = copy / "gas.py"
+    gas.write_text(gas.read_text() + "\n# changed\n")
+    assert source_digest(copy) != before
