@@ -18,6 +18,7 @@ examples:
   python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
   python -m harness build --fmu-dir build/fmus   only build the FMUs
   python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
+  python -m harness bench --reps 5               speed, overhead, memory and accuracy figures
 
 Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
 """
@@ -42,7 +43,7 @@ def main(argv=None) -> int:
         prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the "
                     "pneumatic cylinder plant (FMU) on an fmpy master.", epilog=EPILOG)
-    parser.add_argument("what", choices=["build", "ssp", *SCENARIOS, "all"],
+    parser.add_argument("what", choices=["build", "ssp", "bench", *SCENARIOS, "all"],
                         help="what to run: build the FMUs, write the SSP archive, one experiment, or all")
     parser.add_argument("--m", type=float, help="target inertia m (kg)")
     parser.add_argument("--b", type=float, help="target damping b (N s/m)")
@@ -55,7 +56,13 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     parser.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
                         help="where the FMUs are built (default: build/fmus)")
+    parser.add_argument("--reps", type=int, default=5, help="bench: repetitions (default 5)")
     args = parser.parse_args(argv)
+
+    if args.what == "bench":
+        from .bench import main as bench
+        bench(args.reps, args.fmu_dir)
+        return 0
 
     import build_fmu
     fmus = build_fmu.build(args.fmu_dir)

@@ -35,6 +35,8 @@ class Setup:
     record: Optional[Dict[str, List[str]]] = None
     """Instance -> variables to record; default: every output of every FMU and every source signal."""
     progress: Optional[Callable[[int, int], None]] = None
+    timing: bool = False
+    """Measure the wall time of every FMU's doStep (``Result.timing``), for the benchmark."""
     coupling: str = "gauss-seidel"
     """"gauss-seidel": outputs read in data-flow order, so a direct-feedthrough FMU sees the
     current instant's inputs; "jacobi": every output read before any input is set (as
@@ -50,6 +52,8 @@ class Result:
     settings: dict
     error: Optional[str] = None
     wall_time: float = 0.0
+    timing: Optional[Dict[str, float]] = None
+    """Seconds spent in each FMU's doStep and in the whole stepping loop (``loop``)."""
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -99,6 +103,7 @@ def run(setup: Setup) -> Result:
     times = np.full(n_steps + 1, np.nan)
     data = None
     error = None
+    spent = None
     i = 0
     try:
         for name, path in setup.fmus.items():
@@ -151,6 +156,9 @@ def run(setup: Setup) -> Result:
             exchange(t0)
         for hd in handles.values():
             hd.call("fmi2ExitInitializationMode", hd.fmu.exitInitializationMode)
+        clock = _time.perf_counter
+        spent = {name: 0.0 for name in handles}
+        loop0 = clock()
         for i in range(n_steps + 1):
             t = t0 + i * h
             for hd in handles.values():
@@ -159,10 +167,16 @@ def run(setup: Setup) -> Result:
             sample(i, t)
             if i == n_steps:
                 break
-            for hd in handles.values():
-                hd.call("fmi2DoStep", hd.fmu.doStep, t, h)
+            for name, hd in handles.items():
+                if setup.timing:
+                    c0 = clock()
+                    hd.call("fmi2DoStep", hd.fmu.doStep, t, h)
+                    spent[name] += clock() - c0
+                else:
+                    hd.call("fmi2DoStep", hd.fmu.doStep, t, h)
             if setup.progress is not None and i % 100 == 0:
                 setup.progress(i, n_steps)
+        spent["loop"] = clock() - loop0
         if setup.progress is not None:
             setup.progress(n_steps, n_steps)
     except CoSimulationError as e:
@@ -176,7 +190,8 @@ def run(setup: Setup) -> Result:
                 "connections": [list(c) for c in setup.connections], "step": h,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
                 "steps_done": int(rows.sum()) - 1}
-    return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0)
+    return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
+                  spent if setup.timing else None)
 
 
 def _deliver(handles, links, values) -> None:

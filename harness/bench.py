@@ -1,0 +1,188 @@
+"""Benchmark of the closed loop (issue 6): prints figures, asserts nothing.
+
+    python -m harness bench [--reps 5]
+
+Contact experiment (Fig. 7 set), 4 s simulated, 1 ms communication step, the plant at
+its default rtol (the accuracy of tests/test_step_size.py).  All figures are medians
+over the repetitions, with min..max; ratios are taken within this one run, since the
+machine is shared and noisy.
+"""
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from .experiment import setup_for
+from .master import run
+from .scenarios import CONTACT
+
+
+def _stats(xs):
+    return statistics.median(xs), min(xs), max(xs)
+
+
+def _fmt(xs, unit="", scale=1.0, digits=2):
+    med, lo, hi = _stats([x * scale for x in xs])
+    return f"{med:.{digits}f} {unit} ({lo:.{digits}f}..{hi:.{digits}f})"
+
+
+def monolithic(setup) -> float:
+    """The same physics called directly (fmu_src, no FMI), same order; returns wall seconds."""
+    from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+    from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+    t0 = time.perf_counter()
+    plant = PlantSimulator(setup.parameters["plant"])
+    ctrl = ImpedanceController(setup.parameters["controller"])
+    source = setup.sources["reference"]
+    h = setup.step
+    n = int(round(setup.stop_time / h))
+    for i in range(n):
+        o = plant.outputs
+        u = dict(source(i * h), x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"],
+                 f_loadcell=o["f_loadcell"])
+        c = ctrl.output_at(u)
+        plant.advance(h, {"u_valve_a": c["u_valve_a"], "u_valve_b": c["u_valve_b"], "f_ext": 0.0})
+        ctrl.advance(h, u)
+    return time.perf_counter() - t0
+
+
+def ssp_for_masters(fmus: dict) -> Path:
+    """The Fig. 7 loop as an SSP, with the controller's computational_delay on, so that a
+    Jacobi master (Ecos) and the fmpy master compute the same, stable trajectory."""
+    from .ssp import paper_parameter_sets, write_ssp
+    sets = paper_parameter_sets()
+    s = {k: dict(v) for k, v in sets["fig7_contact"].items()}
+    s["controller"]["computational_delay"] = True
+    return write_ssp(Path(tempfile.mkdtemp(prefix="bench_")) / "loop.ssp", fmus, parameter_sets={"fig7_delay": s})
+
+
+def ecos_run(ssp: Path, duration: float) -> float | None:
+    """Wall seconds of the loop from the .ssp under Ecos, or None without ecospy."""
+    try:
+        from ecospy import EcosSimulation
+    except (ImportError, OSError):
+        return None
+    t0 = time.perf_counter()
+    sim = EcosSimulation(ssp_path=str(ssp), step_size=1e-3)
+    sim.init(parameter_set="fig7_delay")
+    sim.step(int(round(duration / 1e-3)))
+    sim.terminate()
+    return time.perf_counter() - t0
+
+
+def fmpy_ssp_run(ssp: Path, duration: float) -> float:
+    from .ssp import read_ssp
+    setup = replace(read_ssp(ssp, "fig7_delay", stop_time=duration), record={"plant": ["x"]})
+    t0 = time.perf_counter()
+    run(setup)
+    return time.perf_counter() - t0
+
+
+def peak_memory(fmu_dir: Path, duration: float) -> float:
+    """Peak resident memory (MB) of a fresh process running the contact loop for ``duration``."""
+    code = (f"import resource, sys; sys.path[:0] = {sys.path!r}\n"
+            "import build_fmu\nfrom harness.experiment import setup_for\nfrom harness.master import run\n"
+            "from harness.scenarios import CONTACT\n"
+            f"fmus = build_fmu.build({str(fmu_dir)!r})\n"
+            f"r = run(setup_for(CONTACT, fmus, duration={duration}))\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def plant_accuracy() -> dict:
+    """Plant error against the scipy DOP853 reference of tests/test_step_size.py, at 1 ms."""
+    import numpy as np
+    root = Path(__file__).resolve().parents[1] / "tests"
+    sys.path.insert(0, str(root))
+    try:
+        from reference_solver import reference_run
+        from test_step_size import DURATION, HOLD, PLANT, commands
+    finally:
+        sys.path.remove(str(root))
+    from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+    t, y = reference_run(PLANT, commands, HOLD, DURATION, rtol=1e-11, method="DOP853")
+    sim = PlantSimulator(PLANT)
+    xs, ps = [sim.outputs["x"]], [sim.outputs["pa"]]
+    for i in range(int(round(DURATION / 1e-3))):
+        sim.step(1e-3, *commands(i * 1e-3))
+        if (i + 1) % 5 == 0:
+            xs.append(sim.outputs["x"])
+            ps.append(sim.outputs["pa"])
+    return {"max_dx_m": float(np.max(np.abs(np.array(xs) - y[:, 0]))),
+            "max_dpa_Pa": float(np.max(np.abs(np.array(ps) - y[:, 2])))}
+
+
+def main(reps: int = 5, fmu_dir: Path | None = None) -> dict:
+    import build_fmu
+    fmu_dir = Path(fmu_dir or tempfile.mkdtemp(prefix="bench_fmus_"))
+    fmus = build_fmu.build(fmu_dir)
+    duration, h = 4.0, 1e-3
+    n = int(round(duration / h))
+    base = replace(setup_for(CONTACT, fmus, duration=duration), timing=True)
+    lean = replace(base, record={"plant": ["x", "f_contact"]})
+    walls, lean_walls, plant_us, ctrl_us, over_us, lean_over_us, mono = [], [], [], [], [], [], []
+    for _ in range(reps):
+        r = run(base)
+        walls.append(r.wall_time)
+        plant_us.append(r.timing["plant"] / n * 1e6)
+        ctrl_us.append(r.timing["controller"] / n * 1e6)
+        over_us.append((r.timing["loop"] - r.timing["plant"] - r.timing["controller"]) / n * 1e6)
+        r = run(lean)
+        lean_walls.append(r.wall_time)
+        lean_over_us.append((r.timing["loop"] - r.timing["plant"] - r.timing["controller"]) / n * 1e6)
+        mono.append(monolithic(base))
+    ssp = ssp_for_masters(fmus)
+    ecos = [e for e in (ecos_run(ssp, duration) for _ in range(max(1, reps // 2))) if e is not None]
+    fmpy_ssp = [fmpy_ssp_run(ssp, duration) for _ in range(max(1, reps // 2))] if ecos else []
+    scaling = {d: _stats([run(setup_for(CONTACT, fmus, duration=d)).wall_time for _ in range(2)])[0]
+               for d in (1.0, 4.0, 16.0)}
+    steps = {}
+    for s in (1e-4, 1e-3, 5e-3):   # below 1 ms the controller samples at the step itself
+        ctrl = {"sample_period": s} if s < 1e-3 else {}
+        res = [run(setup_for(CONTACT, fmus, step=s, duration=duration, controller=ctrl)) for _ in range(2)]
+        if any(r.error for r in res):
+            raise RuntimeError(res[0].error)
+        steps[s] = _stats([r.wall_time for r in res])[0]
+    mem = {d: peak_memory(fmu_dir, d) for d in (15.0, 60.0)}
+    acc = plant_accuracy()
+    figures = {
+        "wall_s": _stats(walls), "rtf": _stats([duration / w for w in walls]),
+        "plant_doStep_us": _stats(plant_us), "controller_doStep_us": _stats(ctrl_us),
+        "master_overhead_us": _stats(over_us), "master_overhead_lean_us": _stats(lean_over_us),
+        "lean_wall_s": _stats(lean_walls), "monolithic_s": _stats(mono),
+        "cosim_over_monolithic": statistics.median(walls) / statistics.median(mono),
+        "ecos_s": _stats(ecos) if ecos else None,
+        "fmpy_ssp_s": _stats(fmpy_ssp) if fmpy_ssp else None,
+        "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
+        "wall_vs_duration_s": scaling, "wall_vs_step_s": steps, "peak_memory_MB": mem,
+        "plant_accuracy": acc}
+    print(f"contact experiment, {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions "
+          "(median, min..max)")
+    print(f"  fmpy master wall time       {_fmt(walls, 's')}   real-time factor {_fmt([duration / w for w in walls], '', 1, 1)}")
+    print(f"  per macro step: plant doStep {_fmt(plant_us, 'us', 1, 0)}, controller doStep {_fmt(ctrl_us, 'us', 1, 0)}, "
+          f"master overhead {_fmt(over_us, 'us', 1, 0)} recording all 32 signals, "
+          f"{_fmt(lean_over_us, 'us', 1, 0)} recording 2")
+    print("    (the controller's sample runs in fmi2GetReal at the sample instant, so it is counted as overhead)")
+    print(f"  wall time recording 2 signals {_fmt(lean_walls, 's')}   real-time factor "
+          f"{_fmt([duration / w for w in lean_walls], '', 1, 1)}")
+    print(f"  monolithic (fmu_src, no FMI) {_fmt(mono, 's')}   co-simulation / monolithic {figures['cosim_over_monolithic']:.2f}")
+    if ecos:
+        print(f"  same .ssp (computational_delay on): Ecos {_fmt(ecos, 's')}, fmpy master {_fmt(fmpy_ssp, 's')}, "
+              f"fmpy master / Ecos {figures['fmpy_over_ecos']:.2f}")
+    else:
+        print("  Ecos: ecospy not usable here (needs libtbb12)")
+    print("  wall time vs duration: " + ", ".join(f"{d:g} s -> {w:.2f} s ({w / d:.3f} s per s)" for d, w in scaling.items()))
+    print("  wall time vs step (4 s; at 0.1 ms the controller samples at 0.1 ms): "
+          + ", ".join(f"{s * 1e3:g} ms -> {w:.2f} s" for s, w in steps.items()))
+    print("  peak memory of a fresh process: " + ", ".join(f"{d:g} s run -> {m:.0f} MB" for d, m in mem.items()))
+    print(f"  plant accuracy at 1 ms vs DOP853 rtol 1e-11: max |dx| {acc['max_dx_m'] * 1e6:.2f} um, "
+          f"max |dpa| {acc['max_dpa_Pa']:.2f} Pa")
+    print(json.dumps(figures, default=str))
+    return figures
