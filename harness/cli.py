@@ -19,6 +19,11 @@ examples:
   python -m harness build --fmu-dir build/fmus   only build the FMUs
   python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
   python -m harness bench --reps 5               speed, overhead, memory and accuracy figures
+  python -m harness sweep --grid controller.m=0.5,1,2 --grid controller.k=800,1600,3200
+                                                 contact experiment over an m x k grid on a dask
+                                                 LocalCluster; results/sweep/sweep.csv and a heat map
+  python -m harness sweep --paper-line --name line    peak force along zeta = 5, wn = 40
+  python -m harness sweep --random controller.mass_est=0.48:0.72 --samples 50 --scheduler tcp://host:8786
 
 Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
 """
@@ -38,12 +43,43 @@ def _progress(label: str):
     return show
 
 
+def _sweep(args, fmus) -> int:
+    import time
+    from . import sweep as sw
+    from .sweep_plots import heat_map, paper_line
+    if args.paper_line:
+        cases = [{"controller.m": m, "controller.b": 400 * m, "controller.k": 1600 * m}
+                 for m in (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5)]
+    else:
+        spec = {k: [float(x) for x in v.split(",")] for k, v in (g.split("=", 1) for g in args.grid)}
+        cases = sw.grid(spec) if spec else [{}]
+        if args.random:
+            rspec = {k: tuple(float(x) for x in v.split(":")) for k, v in (r.split("=", 1) for r in args.random)}
+            cases = [{**c, **r} for c in cases for r in sw.random_cases(rspec, args.samples, args.seed)]
+    table = args.out / "sweep" / f"{args.name}.csv"
+    t0 = time.perf_counter()
+    stats = sw.sweep(args.scenario, cases, table, {k: fmus[k] for k in ("plant", "controller")},
+                     scheduler=args.scheduler, workers=args.workers, step=args.step, duration=args.duration,
+                     progress=_progress("sweep") or (lambda k, n: print(f"  {k}/{n} cases done", flush=True)))
+    wall = time.perf_counter() - t0
+    rows = sw.read_table(table)
+    if args.paper_line:
+        paper_line(rows, table.with_name(f"{args.name}_paper_line"))
+    elif {"controller.m", "controller.k"} <= set(rows[0]):
+        heat_map(rows, table.with_name(f"{args.name}_heat_map"))
+    parquet = sw.write_parquet(table)
+    print(f"wrote {table}" + (f" and {parquet}" if parquet else "") + f": {stats['ran']} cases run "
+          f"({stats['failed']} failed), {stats['skipped']} already done; "
+          f"{60 * stats['ran'] / wall:.1f} cases per minute" if stats["ran"] else f"wrote {table}: nothing to run")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the "
                     "pneumatic cylinder plant (FMU) on an fmpy master.", epilog=EPILOG)
-    parser.add_argument("what", choices=["build", "ssp", "bench", *SCENARIOS, "all"],
+    parser.add_argument("what", choices=["build", "ssp", "bench", "sweep", *SCENARIOS, "all"],
                         help="what to run: build the FMUs, write the SSP archive, one experiment, or all")
     parser.add_argument("--m", type=float, help="target inertia m (kg)")
     parser.add_argument("--b", type=float, help="target damping b (N s/m)")
@@ -57,6 +93,19 @@ def main(argv=None) -> int:
     parser.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
                         help="where the FMUs are built (default: build/fmus)")
     parser.add_argument("--reps", type=int, default=5, help="bench: repetitions (default 5)")
+    sw = parser.add_argument_group("sweep", "design studies on dask.distributed")
+    sw.add_argument("--scenario", default="contact", choices=list(SCENARIOS), help="scenario to sweep")
+    sw.add_argument("--grid", action="append", default=[], metavar="FMU.NAME=V1,V2,..",
+                    help="grid values of one parameter, e.g. controller.m=0.5,1,2 (repeatable)")
+    sw.add_argument("--random", action="append", default=[], metavar="FMU.NAME=LOW:HIGH",
+                    help="uniform random range of one parameter (repeatable), with --samples and --seed")
+    sw.add_argument("--samples", type=int, default=20, help="random cases (default 20)")
+    sw.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    sw.add_argument("--paper-line", action="store_true",
+                    help="m from 0.25 to 2.5 kg with b = 400 m, k = 1600 m (zeta 5, wn 40), as in Figs. 6-8")
+    sw.add_argument("--workers", type=int, help="LocalCluster workers (default: the machine's cores)")
+    sw.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://host:8786")
+    sw.add_argument("--name", default="sweep", help="table name: <out>/sweep/<name>.csv (default sweep)")
     args = parser.parse_args(argv)
 
     if args.what == "bench":
@@ -68,6 +117,8 @@ def main(argv=None) -> int:
     fmus = build_fmu.build(args.fmu_dir)
     for role, path in fmus.items():
         print(f"built {role} FMU: {path}")
+    if args.what == "sweep":
+        return _sweep(args, fmus)
     if args.what == "build":
         return 0
     if args.what == "ssp":

@@ -1,0 +1,41 @@
+"""A small sweep on a dask LocalCluster: one row per case, failures recorded, resumable."""
+import math
+
+import pytest
+
+from harness import sweep as sw
+
+pytestmark = pytest.mark.fmu
+
+
+def test_grid_and_random_cases_are_reproducible():
+    assert sw.grid({"controller.m": [1, 2], "controller.k": [3, 4]}) == [
+        {"controller.m": 1, "controller.k": 3}, {"controller.m": 1, "controller.k": 4},
+        {"controller.m": 2, "controller.k": 3}, {"controller.m": 2, "controller.k": 4}]
+    a = sw.random_cases({"plant.moving_mass": (0.4, 1.0)}, 5, seed=3)
+    assert a == sw.random_cases({"plant.moving_mass": (0.4, 1.0)}, 5, seed=3)
+    assert all(0.4 <= c["plant.moving_mass"] <= 1.0 for c in a)
+
+
+def test_settling_time():
+    t = [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert sw.settling_time(t, [0, 5, 9, 10, 10], 1.0, band=0.5) == 1.0
+
+
+def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
+    cases = [{"controller.m": 0.5}, {"controller.m": 1.0}, {"controller.m": 2.0},
+             {"controller.m": 0.0}]                      # the last is illegal: m must be > 0
+    table = tmp_path / "sweep.csv"
+    roles = {k: fmus[k] for k in ("plant", "controller")}
+    stats = sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)
+    assert stats == {"cases": 4, "skipped": 0, "failed": 1, "ran": 4}
+    rows = {r["controller.m"]: r for r in sw.read_table(table)}
+    assert set(rows) == {0.5, 1.0, 2.0, 0.0}
+    assert "m = 0 kg is outside the allowed range (0, 1000] kg" in rows[0.0]["error"]
+    for m in (0.5, 1.0, 2.0):
+        assert rows[m]["error"] == ""
+        assert all(math.isfinite(rows[m][k]) for k in ("peak_contact_force_N", "max_chamber_pressure_Pa"))
+    assert rows[0.5]["peak_contact_force_N"] < rows[2.0]["peak_contact_force_N"]
+    # a rerun resumes: nothing is computed again
+    assert sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)["skipped"] == 4
+    assert len(sw.read_table(table)) == 4
