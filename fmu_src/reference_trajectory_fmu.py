@@ -13,6 +13,8 @@ from pathlib import Path
 
 
 def _bundled_package(name="pneumatic_impedance"):
+    # Repeated in each FMU script on purpose: it has to run before any bundled module
+    # can be imported, so it cannot live in one.
     here = Path(__file__).resolve().parent
     init = here / name / "__init__.py"
     folder = hashlib.sha1(str(here).encode()).hexdigest()[:10]

@@ -135,12 +135,18 @@ def build_markdown(runs: dict, step: float) -> str:
            "- The controller computes each sample from that instant's measurements (no extra sample of delay).", ""]
 
     # parameters
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
     fig7 = runs["contact_fig7"]["result"].settings["parameters"]
-    md += ["## Parameters used (Fig. 7 run; every other parameter at its documented default)", "",
-           _table(["FMU", "parameter", "value"],
-                  [[fmu, k, f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else v]
-                   for fmu, params in fig7.items() for k, v in params.items()]), "",
-           "Defaults and their sources: README.md, section Variables.", ""]
+    rows = []
+    for fmu, decls in (("plant", PLANT_VARIABLES), ("controller", CONTROLLER_VARIABLES)):
+        values = {**decls.defaults("parameter"), **fig7.get(fmu, {})}
+        for k, v in values.items():
+            shown = f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+            rows.append([fmu, k, shown, decls[k].unit, "set by the scenario" if k in fig7.get(fmu, {}) else "default"])
+    md += ["## Parameters used (Fig. 7 run; the other runs differ as stated in their sections)", "",
+           _table(["FMU", "parameter", "value", "unit", "origin"], rows), "",
+           "Sources of the defaults: README.md, section Variables, and ../shared/reference/parameters.md.", ""]
     return "\n".join(md)
 
 
