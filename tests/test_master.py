@@ -44,3 +44,17 @@ def test_the_closed_loop_is_ordered_plant_before_controller(fmus):
     finally:
         for h in handles.values():
             h.close()
+
+
+def test_two_runs_with_the_same_settings_and_noise_seed_give_identical_csvs(fmus, tmp_path):
+    from harness.experiment import setup_for
+    from harness.scenarios import CONTACT
+    paths = []
+    for k in range(2):
+        res = run(setup_for(CONTACT, fmus, duration=2.0, plant={"noise_on": True, "quantization_on": True,
+                                                                "noise_seed": 42}))
+        assert res.error is None
+        paths.append(write_csv(res, tmp_path / f"run{k}.csv"))
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    other = run(setup_for(CONTACT, fmus, duration=2.0, plant={"noise_on": True, "noise_seed": 43}))
+    assert not np.array_equal(other["x_meas"], res["x_meas"])   # the seed matters
