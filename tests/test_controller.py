@@ -152,3 +152,34 @@ def test_a_late_input_redoes_the_instant_and_the_delay_option_removes_feedthroug
     assert delayed.output_at(dict(base, x_meas=0.06)) == before   # no feedthrough
     delayed.advance(1e-3, dict(base, x_meas=0.06))
     assert delayed.outputs != before
+
+
+def _inputs(**kw):
+    return dict(dict(x_meas=0.05, pa_meas=2e5, pb_meas=2e5, xd=0.05, xd_dot=0.0, xd_ddot=0.0,
+                     f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5), **kw)
+
+
+@pytest.mark.parametrize("bad, code", [(dict(x_meas=float("nan")), 1), (dict(pa_meas=5e6), 2),
+                                       (dict(x_meas=0.3), 2)])
+def test_an_implausible_measurement_sends_both_valves_to_closed_centre(bad, code):
+    c = ImpedanceController()
+    c.output_at(_inputs(pa_meas=1.5e5))
+    c.advance(1e-3, _inputs(pa_meas=1.5e5))
+    out = c.output_at(_inputs(**bad))
+    assert out["fault"] == code and out["u_valve_a"] == 5.0 and out["u_valve_b"] == 5.0
+    assert len(c.messages) == 1 and "safe state" in c.messages[0]
+    c.advance(1e-3, _inputs(**bad))
+    assert c.output_at(_inputs())["fault"] == code      # latched
+
+
+def test_a_frozen_position_during_a_ramp_trips_the_monitor_but_a_reference_at_rest_does_not():
+    c = ImpedanceController()
+    for k in range(2000):                               # 2 s at rest, x constant: fine
+        c.output_at(_inputs())
+        c.advance(1e-3, _inputs())
+    assert c.outputs["fault"] == 0
+    for k in range(1000):                               # the reference ramps at 30 mm/s, x frozen
+        u = _inputs(xd=0.05 + 0.03e-3 * k, xd_dot=0.03)
+        c.output_at(u)
+        c.advance(1e-3, u)
+    assert c.outputs["fault"] == 3 and c.outputs["u_valve_a"] == 5.0

@@ -149,6 +149,7 @@ def test_contact_settles_to_k_times_the_wall_offset_within_the_static_friction_b
     assert x_end == pytest.approx(0.0556 + wall_deflection, abs=1e-6)
     assert fd - 1.3 * p["coulomb_friction_pos"] - 1.0 <= steady <= fd + 1.3 * p["coulomb_friction_neg"] + 1.0
     assert np.ptp(result["f_contact"][-500:]) < 1.0   # settled, not oscillating
+    assert result["fault"].max() == 0                  # the monitor does not mistake contact for a fault
     assert summary["peak_contact_force_N"] < 60.0
 
 
@@ -175,3 +176,14 @@ def test_guid_and_version_change_when_the_code_changes(tmp_path):
     gas = copy / "gas.py"
     gas.write_text(gas.read_text() + "\n# changed\n")
     assert source_digest(copy) != before
+
+
+def test_the_controller_fmu_logs_a_warning_when_it_goes_to_its_safe_state(fmus):
+    h = _initialised(fmus, "controller")
+    try:
+        h.set({"x_meas": 0.5})                          # 0.5 m on a 150 mm stroke
+        assert h.get(["fault", "u_valve_a", "u_valve_b"]) == [2, 5.0, 5.0]
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        assert any(status == "warning" and "x_meas = 0.5" in msg for status, _, msg in h.log)
+    finally:
+        h.close()

@@ -135,6 +135,7 @@ class DeclaredSlave(Fmi2Slave):
             if self._inputs_fresh:
                 self.model.feedthrough(self._inputs())
                 self._inputs_fresh = False
+                self._drain_messages()
             self._last_outputs = self.model.outputs
         except Exception as e:  # noqa: BLE001 - never let an exception reach pythonfmu
             self._refuse(f"output {name} could not be computed: {e}")
@@ -179,7 +180,14 @@ class DeclaredSlave(Fmi2Slave):
             self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
             return False
         self._inputs_fresh = True
+        self._drain_messages()
         return True
+
+    def _drain_messages(self):
+        """Warnings the model raised (e.g. the controller's safe state) go to the host's log."""
+        messages = getattr(self.model, "messages", None)
+        while messages:
+            self.log(messages.pop(0), Fmi2Status.warning)
 
     # --- FMU state: all of it, not only the registered variables ---------------------
     def _get_fmu_state(self):

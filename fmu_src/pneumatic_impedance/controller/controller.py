@@ -19,6 +19,7 @@ from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
 from .filters import DifferentiatingFilter
+from .monitor import MeasurementMonitor
 from .impedance_loop import (clamp_demands, friction_compensation, impedance_force,
                              loadcell_impedance_force, pressure_split)
 from .pressure_loop import SlidingModePressureLoop
@@ -53,6 +54,8 @@ class ImpedanceController:
         self.compensators = ([SpoolCompensator(p["valve_frequency_est"], p["valve_damping_est"],
                                                p["valve_compensation_frequency"], self.ts)
                               for _ in range(2)] if p["valve_compensation"] else [])
+        self.monitor = MeasurementMonitor(p)
+        self.messages = []          # warnings for the host's log, drained by the FMU adapter
         self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
         self.calculated = {}
@@ -62,11 +65,18 @@ class ImpedanceController:
         self._sample_inputs = None  # the inputs it was computed from
         self.outputs = {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS,
                         "fd": 0.0, "pad": 0.0, "pbd": 0.0, "v_est": 0.0, "a_est": 0.0,
-                        "s_a": 0.0, "s_b": 0.0}
+                        "s_a": 0.0, "s_b": 0.0, "fault": 0}
 
     def sample(self, u: dict) -> dict:
         """One sample period with inputs ``u`` (names of ``CONTROLLER_VARIABLES``)."""
         p, cyl = self.params, self.cyl
+        if self.monitor.fault or self.monitor.check(u):
+            if not self.outputs["fault"]:
+                self.messages.append(self.monitor.message)
+            self.n_samples += 1
+            self.outputs = dict(self.outputs, u_valve_a=VALVE_CENTRE_VOLTS, u_valve_b=VALVE_CENTRE_VOLTS,
+                                fault=self.monitor.fault)
+            return self.outputs
         x = u["x_meas"]
         v = self.velocity.update(x)
         a = self.acceleration.update(v)
@@ -95,7 +105,7 @@ class ImpedanceController:
         self.outputs = {
             "u_valve_a": opening_to_volts(z_a), "u_valve_b": opening_to_volts(z_b),
             "fd": cyl.force(pad, pbd, p["p_atm"]), "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
-            "s_a": self.loops[0].s, "s_b": self.loops[1].s}
+            "s_a": self.loops[0].s, "s_b": self.loops[1].s, "fault": 0}
         return self.outputs
 
     def samples_in(self, h: float) -> int:
@@ -141,7 +151,7 @@ class ImpedanceController:
         self.params[name] = CONTROLLER_VARIABLES[name].check(value)
 
     def get_state(self) -> dict:
-        return {"loops": [lp.get_state() for lp in self.loops],
+        return {"loops": [lp.get_state() for lp in self.loops], "monitor": self.monitor.get_state(),
                 "compensators": [c.get_state() for c in self.compensators],
                 "velocity": self.velocity.get_state(), "acceleration": self.acceleration.get_state(),
                 "n_samples": self.n_samples, "outputs": dict(self.outputs),
@@ -152,6 +162,7 @@ class ImpedanceController:
     def set_state(self, s: dict) -> None:
         for lp, st in zip(self.loops, s["loops"]):
             lp.set_state(st)
+        self.monitor.set_state(s["monitor"])
         for c, st in zip(self.compensators, s["compensators"]):
             c.set_state(st)
         self.velocity.set_state(s["velocity"])

@@ -54,6 +54,11 @@ CONTROLLER_VARIABLES = Declarations((
     Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("computational_delay", P, "1", "false: each sample's valve commands are written at its own instant (direct feedthrough; needs a master that honours the declared dependencies, e.g. Gauss-Seidel); true: one sample of computational delay, outputs independent of the instant's inputs (for Jacobi masters such as Ecos; costs phase: the paper's m = 2 set then oscillates)", False, type="Boolean", group="timing"),
     Var("sample_period", P, "s", "Controller sample period; a communication step must be a whole multiple of it", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
+    # --- plausibility monitor and safe state (monitor.py) ---
+    Var("monitor_on", P, "1", "Watch the measurements; on an implausible one close both valves (5 V), latched", True, type="Boolean", group="monitor"),
+    Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
+    Var("frozen_timeout", P, "s", "A position unchanged during more than this much reference motion is implausible (frozen sensor or stall)", 0.5, 0.0, 1e3, strict_min=True, group="monitor"),
+    Var("frozen_motion", P, "m", "How far xd must move during a frozen position to trip the monitor", 1e-3, 0.0, 1.0, strict_min=True, group="monitor"),
     # --- inputs ---
     Var("x_meas", I, "m", "Measured position", 0.075, -1.0, 11.0, group="inputs"),
     Var("pa_meas", I, "Pa", "Measured pressure of chamber a, absolute", 101325.0, 0.0, 1e7, nominal=1e5, group="inputs"),
@@ -74,4 +79,5 @@ CONTROLLER_VARIABLES = Declarations((
     Var("a_est", O, "m/s2", "Acceleration estimate (30 Hz differentiating filter)", depends_on=("x_meas",), group="outputs"),
     Var("s_a", O, "Pa", "Sliding surface (8) of chamber a", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
     Var("s_b", O, "Pa", "Sliding surface (8) of chamber b", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
+    Var("fault", O, "1", "0 ok; safe state since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen", None, 0, 3, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
 ))

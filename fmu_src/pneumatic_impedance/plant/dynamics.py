@@ -17,8 +17,6 @@ from ..gas import OrificeFlow
 from .variables import ANR_DENSITY
 
 X, V, PA, PB, ZA, ZDA, ZB, ZDB = range(8)
-N_STATES = 8
-STATE_NAMES = ("x", "v", "pa", "pb", "spool_a", "spool_a_rate", "spool_b", "spool_b_rate")
 STATE_NOMINALS = (0.15, 1.0, 1e5, 1e5, 1.0, 600.0, 1.0, 600.0)
 """Typical magnitudes, for the integrator's absolute error scale."""
 

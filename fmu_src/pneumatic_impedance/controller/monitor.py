@@ -1,0 +1,68 @@
+"""Plausibility monitor of the controller's measurements, and its safe state.
+
+A measurement that is not finite, outside its plausible range, or a position that
+stays bit-identical while the reference keeps moving (for more than
+``frozen_timeout`` of moving reference and ``frozen_motion`` of travel) trips the
+monitor.  From the position alone a frozen sensor and a piston blocked while the
+reference runs on look the same, so a long stall trips it too; the paper's
+contact run (0.15 s of ramp beyond the wall) stays well inside the defaults.  It latches: both valves go
+to the closed centre (5 V), which holds the air in the chambers, and the reason is
+reported once as a warning and as the output ``fault``.
+"""
+from __future__ import annotations
+
+import math
+
+OK, NOT_FINITE, OUT_OF_RANGE, FROZEN = 0, 1, 2, 3
+REASONS = {NOT_FINITE: "not finite", OUT_OF_RANGE: "outside its plausible range", FROZEN: "frozen"}
+
+
+class MeasurementMonitor:
+    def __init__(self, p: dict):
+        self.on = bool(p["monitor_on"])
+        margin = p["monitor_x_margin"]
+        self.x_range = (-margin, p["stroke"] + margin)
+        self.p_range = (0.5 * p["p_atm"], 1.2 * p["p_supply"])
+        self.timeout, self.motion, self.ts = p["frozen_timeout"], p["frozen_motion"], p["sample_period"]
+        self.fault = OK
+        self.message = ""
+        self._last_x = self._last_xd = None
+        self._frozen_for = 0.0
+        self._xd_at_freeze = None
+
+    def check(self, u: dict) -> int:
+        """Update with one sample's inputs; returns the (latched) fault code."""
+        if not self.on or self.fault != OK:
+            return self.fault
+        for name, (lo, hi) in (("x_meas", self.x_range), ("pa_meas", self.p_range), ("pb_meas", self.p_range)):
+            value = u[name]
+            if not math.isfinite(value):
+                return self._trip(NOT_FINITE, f"{name} = {value!r}")
+            if not lo <= value <= hi:
+                return self._trip(OUT_OF_RANGE, f"{name} = {value:.6g} outside [{lo:.6g}, {hi:.6g}]")
+        x, xd = u["x_meas"], u["xd"]
+        if x != self._last_x:
+            self._frozen_for, self._xd_at_freeze = 0.0, xd
+        elif xd != self._last_xd:        # frozen position while the reference moves
+            self._frozen_for += self.ts
+            travel = abs(xd - self._xd_at_freeze)
+            if self._frozen_for > self.timeout and travel > self.motion:
+                return self._trip(FROZEN, f"x_meas = {x:.6g} m unchanged during {self._frozen_for:.3g} s "
+                                          f"of reference motion ({travel * 1e3:.3g} mm)")
+        else:
+            self._xd_at_freeze = xd      # reference at rest: nothing to compare with
+        self._last_x, self._last_xd = x, xd
+        return OK
+
+    def _trip(self, code: int, detail: str) -> int:
+        self.fault = code
+        self.message = (f"implausible measurement ({REASONS[code]}): {detail}; "
+                        "safe state: both valves closed (5 V), latched")
+        return code
+
+    def get_state(self):
+        return [self.fault, self.message, self._last_x, self._last_xd, self._frozen_for, self._xd_at_freeze]
+
+    def set_state(self, s):
+        (self.fault, self.message, self._last_x, self._last_xd, self._frozen_for,
+         self._xd_at_freeze) = s
