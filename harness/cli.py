@@ -92,6 +92,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     parser.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
                         help="where the FMUs are built (default: build/fmus)")
+    parser.add_argument("--retry-discard", type=int, default=0, metavar="N",
+                        help="on fmi2Discard restore all FMUs and redo the step in up to 2**N sub-steps")
     parser.add_argument("--reps", type=int, default=5, help="bench: repetitions (default 5)")
     sw = parser.add_argument_group("sweep", "design studies on dask.distributed")
     sw.add_argument("--scenario", default="contact", choices=list(SCENARIOS), help="scenario to sweep")
@@ -152,7 +154,9 @@ def main(argv=None) -> int:
         if args.wall_stiffness is not None:
             plant["wall_stiffness"] = args.wall_stiffness
         result, summary = run_scenario(scenario, fmus, args.out, step=args.step, duration=args.duration,
-                                       plant=plant, progress=_progress(name))
+                                       plant=plant, progress=_progress(name), retry_discard=args.retry_discard)
+        for t, fmu, n in result.retries:
+            print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
         if not result.error:
             if name == "pressure":
                 figures.pressure_figure(result, args.out / name)

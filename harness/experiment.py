@@ -14,7 +14,8 @@ from .scenarios import Scenario
 
 
 def setup_for(scenario: Scenario, fmus: dict, step: float = 1e-3, duration: Optional[float] = None,
-              plant: Optional[dict] = None, controller: Optional[dict] = None, progress=None) -> Setup:
+              plant: Optional[dict] = None, controller: Optional[dict] = None, progress=None,
+              retry_discard: int = 0) -> Setup:
     """The co-simulation of ``scenario`` with optional parameter overrides."""
     return Setup(
         fmus={"plant": Path(fmus["plant"]), "controller": Path(fmus["controller"])},
@@ -23,7 +24,7 @@ def setup_for(scenario: Scenario, fmus: dict, step: float = 1e-3, duration: Opti
                     "controller": {**scenario.controller_parameters(), **(controller or {})}},
         sources={"reference": scenario.source()},
         step=step, stop_time=duration if duration is not None else scenario.duration,
-        progress=progress)
+        progress=progress, retry_discard=retry_discard)
 
 
 def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:

@@ -35,6 +35,10 @@ class Setup:
     record: Optional[Dict[str, List[str]]] = None
     """Instance -> variables to record; default: every output of every FMU and every source signal."""
     progress: Optional[Callable[[int, int], None]] = None
+    retry_discard: int = 0
+    """On fmi2Discard: restore every FMU's state saved before the step and redo the step with
+    the discarding FMU in 2, 4, ... 2**retry_discard sub-steps (0: no retry, the run stops).
+    Saving the states costs time every step, hence off by default."""
     timing: bool = False
     """Measure the wall time of every FMU's doStep (``Result.timing``), for the benchmark."""
     coupling: str = "gauss-seidel"
@@ -54,6 +58,8 @@ class Result:
     wall_time: float = 0.0
     timing: Optional[Dict[str, float]] = None
     """Seconds spent in each FMU's doStep and in the whole stepping loop (``loop``)."""
+    retries: List[tuple] = field(default_factory=list)
+    """(time, FMU, sub-steps) of every step redone after an fmi2Discard."""
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -104,6 +110,7 @@ def run(setup: Setup) -> Result:
     data = None
     error = None
     spent = None
+    retries: list = []
     i = 0
     try:
         for name, path in setup.fmus.items():
@@ -167,6 +174,9 @@ def run(setup: Setup) -> Result:
             sample(i, t)
             if i == n_steps:
                 break
+            if setup.retry_discard:
+                _step_with_retry(handles, t, h, setup.retry_discard, retries)
+                continue
             for name, hd in handles.items():
                 if setup.timing:
                     c0 = clock()
@@ -191,7 +201,31 @@ def run(setup: Setup) -> Result:
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
                 "steps_done": int(rows.sum()) - 1}
     return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
-                  spent if setup.timing else None)
+                  spent if setup.timing else None, retries)
+
+
+def _step_with_retry(handles, t: float, h: float, levels: int, retries: list) -> None:
+    """One macro step; on fmi2Discard restore all FMUs and sub-step the one that discarded."""
+    saved = {name: hd.call("fmi2GetFMUstate", hd.fmu.getFMUstate) for name, hd in handles.items()}
+    try:
+        substeps = {name: 1 for name in handles}
+        for level in range(levels + 1):
+            try:
+                for name, hd in handles.items():
+                    n = substeps[name]
+                    for k in range(n):
+                        hd.call("fmi2DoStep", hd.fmu.doStep, t + k * h / n, h / n)
+                return
+            except CoSimulationError as e:
+                if e.status != "discard" or level == levels:
+                    raise
+                for name, hd in handles.items():
+                    hd.call("fmi2SetFMUstate", hd.fmu.setFMUstate, saved[name])
+                substeps[e.fmu] *= 2
+                retries.append((t, e.fmu, substeps[e.fmu]))
+    finally:
+        for name, hd in handles.items():
+            hd.fmu.freeFMUstate(saved[name])
 
 
 def _deliver(handles, links, values) -> None:

@@ -58,3 +58,24 @@ def test_two_runs_with_the_same_settings_and_noise_seed_give_identical_csvs(fmus
     assert paths[0].read_bytes() == paths[1].read_bytes()
     other = run(setup_for(CONTACT, fmus, duration=2.0, plant={"noise_on": True, "noise_seed": 43}))
     assert not np.array_equal(other["x_meas"], res["x_meas"])   # the seed matters
+
+
+def test_on_discard_the_master_restores_all_fmus_and_substeps_the_one_that_discarded(fmus, tmp_path):
+    import sys
+    from pathlib import Path
+    from pythonfmu.builder import FmuBuilder
+    script = Path(__file__).resolve().parent / "fmus" / "picky_integrator_fmu.py"
+    before = list(sys.path)
+    picky = FmuBuilder.build_FMU(script, dest=tmp_path, canGetAndSetFMUstate=True)
+    sys.path[:] = before
+    sys.modules.pop("picky_integrator_fmu", None)
+    setup = Setup(fmus={"plant": fmus["plant"], "picky": picky}, connections=[], step=1e-3, stop_time=0.01,
+                  record={"picky": ["x"], "plant": ["x"]}, retry_discard=3)
+    res = run(setup)
+    assert res.error is None
+    assert res["picky.x"][-1] == pytest.approx(0.01, rel=1e-12)      # every step redone, none lost
+    assert res.retries[0] == (0.0, "picky", 2) and res.retries[1] == (0.0, "picky", 4)
+    assert len(res.retries) == 20                                      # 2 retries in each of 10 steps
+    # without retry the run stops at the first step, with the FMU named
+    res = run(Setup(fmus={"picky": picky}, connections=[], step=1e-3, stop_time=0.01, record={"picky": ["x"]}))
+    assert "FMU 'picky': fmi2DoStep failed with status discard" in res.error
