@@ -19,6 +19,7 @@ examples:
   python -m harness build --fmu-dir build/fmus   only build the FMUs
   python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
   python -m harness bench --reps 5               speed, overhead, memory and accuracy figures
+  python -m harness faults                       the contact experiment with one physical fault each
   python -m harness sweep --grid controller.m=0.5,1,2 --grid controller.k=800,1600,3200
                                                  contact experiment over an m x k grid on a dask
                                                  LocalCluster; results/sweep/sweep.csv and a heat map
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
         prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the "
                     "pneumatic cylinder plant (FMU) on an fmpy master.", epilog=EPILOG)
-    parser.add_argument("what", choices=["build", "ssp", "bench", "sweep", *SCENARIOS, "all"],
+    parser.add_argument("what", choices=["build", "ssp", "bench", "sweep", "faults", *SCENARIOS, "all"],
                         help="what to run: build the FMUs, write the SSP archive, one experiment, or all")
     parser.add_argument("--m", type=float, help="target inertia m (kg)")
     parser.add_argument("--b", type=float, help="target damping b (N s/m)")
@@ -121,6 +122,11 @@ def main(argv=None) -> int:
         print(f"built {role} FMU: {path}")
     if args.what == "sweep":
         return _sweep(args, fmus)
+    if args.what == "faults":
+        from .faults import run_faults
+        rows = run_faults(fmus, args.out)
+        print(f"wrote {args.out / 'faults.md'}: {sum(r['completed'] for r in rows)}/{len(rows)} fault runs completed")
+        return 0
     if args.what == "build":
         return 0
     if args.what == "ssp":

@@ -49,6 +49,8 @@ class PlantSimulator:
         if self.mode == STUCK:
             self.y[V] = 0.0
         self.f_ext = 0.0
+        self._x_frozen = None
+        self._h_last = 0.0
         self.calculated = self.model.calculated_parameters()
         self._measure()
 
@@ -60,18 +62,26 @@ class PlantSimulator:
         left as it was before the call, so a host can retry with smaller steps."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
-        saved = (self.t, list(self.y), self.mode, list(self.z_cmd), self.h, self.f_ext, self.n_events)
+        saved = (self.t, list(self.y), self.mode, list(self.z_cmd), self.h, self.f_ext, self.n_events,
+                 self.model.ps)
         try:
             self._integrate(h, u_valve_a, u_valve_b, f_ext)
         except FloatingPointError:
-            (self.t, self.y, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events) = saved
+            (self.t, self.y, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events,
+             self.model.ps) = saved
             raise
+        self._h_last = h
         self._measure()
 
     def _integrate(self, h, u_valve_a, u_valve_b, f_ext):
-        width = self.params["valve_hysteresis"] * 2.0   # fraction of the spool stroke -1..1
-        self.z_cmd = [play(self.z_cmd[0], volts_to_opening(u_valve_a), width),
-                      play(self.z_cmd[1], volts_to_opening(u_valve_b), width)]
+        p = self.params
+        width = p["valve_hysteresis"] * 2.0   # fraction of the spool stroke -1..1
+        z_a = play(self.z_cmd[0], volts_to_opening(u_valve_a), width)
+        if self.t >= p["fault_valve_a_stuck_time"]:
+            z_a = self.z_cmd[0]                           # fault: spool a stuck
+        self.z_cmd = [z_a, play(self.z_cmd[1], volts_to_opening(u_valve_b), width)]
+        if self.t >= p["fault_supply_time"]:
+            self.model.ps = self.model.patm               # fault: supply lost
         self.f_ext = f_ext
         if self.mode == STUCK or self.y[V] == 0.0:
             # inputs jump at communication points: a piston at rest may break away now
@@ -144,6 +154,12 @@ class PlantSimulator:
         f_contact = contact_force_magnitude(m.wall_force(y[X], v))
         acc = self._rhs(y)[1]
         x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(y[X], y[PA], y[PB], f_contact)
+        p = self.params
+        if self.t >= p["fault_x_freeze_time"]:            # fault: position reading frozen
+            x_meas = self._x_frozen if self._x_frozen is not None else x_meas
+            self._x_frozen = x_meas
+        if p["fault_x_spike_time"] <= self.t < p["fault_x_spike_time"] + self._h_last:
+            x_meas += p["fault_x_spike"]                  # fault: one-step spike
         self.outputs = {
             "x_meas": x_meas, "pa_meas": pa_meas, "pb_meas": pb_meas, "f_loadcell": f_cell,
             "x": y[X], "v": v, "a": acc, "pa": y[PA], "pb": y[PB],
@@ -156,13 +172,15 @@ class PlantSimulator:
     def get_state(self) -> dict:
         """All internal state as plain JSON-able values."""
         return {"t": self.t, "y": list(self.y), "mode": self.mode, "z_cmd": list(self.z_cmd),
-                "h": self.h, "f_ext": self.f_ext, "n_events": self.n_events,
+                "h": self.h, "f_ext": self.f_ext, "n_events": self.n_events, "ps": self.model.ps,
+                "x_frozen": self._x_frozen, "h_last": self._h_last,
                 "rng": self.sensors.get_state(), "outputs": dict(self.outputs)}
 
     def set_state(self, s: dict) -> None:
         self.t, self.y, self.mode = s["t"], list(s["y"]), s["mode"]
         self.z_cmd, self.h, self.f_ext = list(s["z_cmd"]), s["h"], s["f_ext"]
         self.n_events = s["n_events"]
+        self.model.ps, self._x_frozen, self._h_last = s["ps"], s["x_frozen"], s["h_last"]
         self.sensors.set_state(s["rng"])
         self.outputs = dict(s["outputs"])
 

@@ -56,6 +56,12 @@ PLANT_VARIABLES = Declarations((
     Var("p_sensor_max", P, "Pa", "Pressure sensor full scale, gauge (PX202-200GV: 200 psig); readings are absolute, clipped to [p_atm, p_atm + this]", 1379e3, 0.0, 1e8, strict_min=True, group="sensors"),
     Var("f_noise_std", P, "N", "Load cell noise, standard deviation (est.)", 0.2, 0.0, 1e4, group="sensors"),
     Var("f_quantum", P, "N", "Load cell quantum (est.)", 0.05, 0.0, 1e4, group="sensors"),
+    # --- fault injection (each applied from the first communication point at or after its time) ---
+    Var("fault_supply_time", P, "s", "Supply pressure drops to atmospheric from this time (1e9: never)", 1e9, 0.0, 1e9, group="faults"),
+    Var("fault_valve_a_stuck_time", P, "s", "Spool of valve a sticks at its command of this time (1e9: never)", 1e9, 0.0, 1e9, group="faults"),
+    Var("fault_x_freeze_time", P, "s", "Position reading freezes at its value of this time (1e9: never)", 1e9, 0.0, 1e9, group="faults"),
+    Var("fault_x_spike_time", P, "s", "Position reading jumps by fault_x_spike for one communication step (1e9: never)", 1e9, 0.0, 1e9, group="faults"),
+    Var("fault_x_spike", P, "m", "Size of the position spike", 0.1, -1.0, 1.0, group="faults"),
     # --- initial state ---
     Var("x0", P, "m", "Initial position", 0.075, 0.0, 10.0, group="initial"),
     Var("v0", P, "m/s", "Initial velocity", 0.0, -100.0, 100.0, group="initial"),
