@@ -70,6 +70,8 @@ class DeclaredSlave(Fmi2Slave):
         self.version = f"{__version__}+{digest[:10]}"
         self.default_experiment = DefaultExperiment(0.0, self.default_stop, self.default_step)
         self.values = {v.name: v.start for v in self.declarations if v.causality in ("parameter", "input")}
+        self._input_names = self.declarations.names("input")
+        self._parameter_names = self.declarations.names("parameter")
         self.model = None
         self._model_stale = True     # parameters changed since the model was built
         self._inputs_fresh = False   # inputs changed since the outputs were computed
@@ -118,10 +120,10 @@ class DeclaredSlave(Fmi2Slave):
         self.values[var.name] = value
 
     def _inputs(self):
-        return {n: self.values[n] for n in self.declarations.names("input")}
+        return {n: self.values[n] for n in self._input_names}
 
     def _params(self):
-        return {n: self.values[n] for n in self.declarations.names("parameter")}
+        return {n: self.values[n] for n in self._parameter_names}
 
     def _ensure_model(self):
         if self.model is None or (self._model_stale and self.phase != "stepping"):
