@@ -100,6 +100,8 @@ def plant_accuracy() -> dict:
     """Plant error against the scipy DOP853 reference of tests/test_step_size.py, at 1 ms."""
     import numpy as np
     root = Path(__file__).resolve().parents[1] / "tests"
+    if not (root / "reference_solver.py").exists():   # an installed copy without the tests
+        return {"max_dx_m": float("nan"), "max_dpa_Pa": float("nan")}
     sys.path.insert(0, str(root))
     try:
         from reference_solver import reference_run

@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS, SCENARIOS
+from .scenarios import SCENARIOS
 
 EPILOG = """\
 examples:

@@ -124,7 +124,6 @@ def run(setup: Setup) -> Result:
         links = {name: [c for c in setup.connections if c.src == name and c.dst in handles]
                  for name in list(handles) + list(setup.sources)}
         out_names = {name: sorted({c.src_var for c in links[name]}) for name in handles}
-        rec_fmu = {inst: names for inst, names in record.items() if inst in handles}
 
         def exchange(t: float) -> None:
             """Sources first, then FMU outputs in data-flow order, to connected inputs."""

@@ -4,7 +4,6 @@ import pytest
 
 from harness.connections import CLOSED_LOOP
 from harness.fmu_handle import FmuHandle
-from harness.master import data_flow_order
 from harness.scenarios import CONTACT
 
 pytestmark = pytest.mark.fmu

@@ -1,10 +1,9 @@
 """Plant physics against what must be true: conservation, analytic rates, steady states."""
 import math
 
-import numpy as np
 import pytest
 
-from fmu_src.pneumatic_impedance.plant.dynamics import PA, PB, STUCK, V, X, ZA, PlantModel
+from fmu_src.pneumatic_impedance.plant.dynamics import PA, PB, STUCK, PlantModel
 from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
