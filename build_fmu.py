@@ -1,11 +1,14 @@
-"""Build both FMUs (plant and controller) with pythonfmu.
+"""Build the FMUs (plant, controller, reference trajectory).
 
-    python build_fmu.py [--dest build/fmus]
+    python build_fmu.py [--dest build/fmus] [--runtime auto|native|pythonfmu]
 
-Each FMU bundles its slave script and its own copy of the plain-Python package
-``fmu_src/pneumatic_impedance``; numpy/scipy are not needed by the FMUs, only the
-Python standard library.  The FMUs run in any process that has Python 3 loaded
-(see README, "Using the controller FMU in your own system model").
+pythonfmu packages each FMU: its slave script and its own copy of the plain-Python
+package ``fmu_src/pneumatic_impedance``; numpy/scipy are not needed by the FMUs, only
+the Python standard library.  The linux64 binary is then replaced by the project's own
+FMI runtime (``fmu_src/fmi2_runtime``), which answers bad values and illegal calls with
+fmi2Error instead of pythonfmu's fmi2Fatal; ``auto`` falls back to pythonfmu's binary,
+with a warning, where no C compiler is found.  The FMUs run in any process that has
+Python 3 loaded (see README, "Using the controller FMU in your own system model").
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import argparse
 import shutil
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parent / "fmu_src"
@@ -28,15 +32,23 @@ DEFAULT_DEST = Path("build") / "fmus"
 OPTIONS = dict(needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 
-def build(dest: Path | str = DEFAULT_DEST) -> dict:
+RUNTIMES = ("auto", "native", "pythonfmu")
+
+
+def build(dest: Path | str = DEFAULT_DEST, runtime: str = "auto") -> dict:
     """Build the FMUs (plant, controller and, for SSP-driven masters, the reference
-    trajectory) into ``dest``; returns {role: path of the .fmu}."""
+    trajectory) into ``dest``; returns {role: path of the .fmu}.
+
+    ``runtime``: ``native`` (the project's linux64 binary, an error if it cannot be
+    compiled), ``pythonfmu`` (pythonfmu's binary) or ``auto`` (native where possible)."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime {runtime!r}: one of {', '.join(RUNTIMES)}")
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     out = {}
     path_before, modules_before = list(sys.path), set(sys.modules)
     try:
-        _build_into(dest, out)
+        _build_into(dest, out, runtime)
     finally:
         # pythonfmu imports the scripts by their bare names and leaves the script folder on
         # sys.path: undo both, or a later FMU instance in this process would run these
@@ -49,10 +61,26 @@ def build(dest: Path | str = DEFAULT_DEST) -> dict:
     return out
 
 
-def _build_into(dest: Path, out: dict) -> None:
+def _native_runtime(tmp: Path, runtime: str) -> Path | None:
+    """The compiled runtime, or None for pythonfmu's binary."""
+    if runtime == "pythonfmu":
+        return None
+    from fmu_src.fmi2_runtime import RuntimeBuildError, compile_runtime
+    try:
+        return compile_runtime(tmp / "fmi2_python_runtime.so")
+    except RuntimeBuildError as e:
+        if runtime == "native":
+            raise
+        warnings.warn(f"the FMUs keep pythonfmu's binary (bad calls give fmi2Fatal, not fmi2Error): {e}")
+        return None
+
+
+def _build_into(dest: Path, out: dict, runtime: str) -> None:
     from pythonfmu.builder import FmuBuilder
+    from fmu_src.fmi2_runtime import install
 
     with tempfile.TemporaryDirectory(prefix="zb_fmu_") as tmp:
+        library = _native_runtime(Path(tmp), runtime)
         # copy the package without caches, so the FMU holds sources only
         pkg = Path(tmp) / PACKAGE.name
         shutil.copytree(PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
@@ -61,6 +89,8 @@ def _build_into(dest: Path, out: dict) -> None:
             write_documentation(script, docs)
             out[role] = Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg],
                                                   documentation_folder=docs, **OPTIONS))
+            if library is not None:
+                install(out[role], library)
 
 
 def _declarations() -> dict:
@@ -128,6 +158,9 @@ def update_readme(path: Path) -> bool:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dest", default=str(DEFAULT_DEST), help="output folder (default: %(default)s)")
+    parser.add_argument("--runtime", choices=RUNTIMES, default="auto",
+                        help="FMI binary: the project's (native), pythonfmu's, or native where "
+                             "a C compiler is found (default: %(default)s)")
     parser.add_argument("--readme", action="store_true",
                         help="regenerate the README's variable tables and sign conventions instead")
     args = parser.parse_args(argv)
@@ -135,7 +168,7 @@ def main(argv=None) -> int:
         changed = update_readme(Path(__file__).resolve().parent / "README.md")
         print("README.md " + ("updated" if changed else "already current"))
         return 0
-    for role, path in build(args.dest).items():
+    for role, path in build(args.dest, args.runtime).items():
         print(f"{role}: {path}")
     return 0
 

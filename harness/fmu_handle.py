@@ -45,9 +45,10 @@ class FmuHandle:
         self.fmu.setDebugLogging(True, [])
 
     def _logger(self, env, instance, status, category, message):
+        # an FMI log message is a printf format: the FMU writes a literal '%' as '%%'
         self.log.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
                          (category or b"").decode(errors="replace"),
-                         (message or b"").decode(errors="replace")))
+                         (message or b"").decode(errors="replace").replace("%%", "%")))
 
     # --- calls -----------------------------------------------------------------------
     def call(self, what: str, fn, *args, **kwargs):

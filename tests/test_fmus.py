@@ -68,22 +68,14 @@ def _initialised(fmus, role, params=None):
 def test_a_bad_input_is_refused_with_its_name_and_range_and_nothing_crashes(fmus, value):
     h = _initialised(fmus, "plant")
     try:
-        h.set({"u_valve_a": value})
-        assert "u_valve_a" in h.log[-1][2] and "[0, 10] V" in h.log[-1][2]
+        with pytest.raises(CoSimulationError, match=r"u_valve_a.*\[0, 10\] V") as refused:
+            h.set({"u_valve_a": value})
+        assert refused.value.status == "error" and refused.value.call == "fmi2SetReal"
         assert h.get(["u_valve_a"]) == [5.0]          # the value was not taken
-        with pytest.raises(CoSimulationError, match="u_valve_a"):
+        with pytest.raises(CoSimulationError, match="error state since: u_valve_a") as again:
             h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        assert again.value.status == "error"
         assert all(np.isfinite(h.get(["x", "pa", "pb", "a"])))
-    finally:
-        h.close()
-
-
-def test_a_step_that_is_not_a_multiple_of_the_sample_period_is_refused(fmus):
-    h = _initialised(fmus, "controller")
-    try:
-        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 2e-3)
-        with pytest.raises(CoSimulationError, match="not a whole multiple of sample_period"):
-            h.call("fmi2DoStep", h.fmu.doStep, 2e-3, 1.5e-3)
     finally:
         h.close()
 

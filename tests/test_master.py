@@ -24,13 +24,14 @@ def test_an_fmu_failure_stops_the_run_names_fmu_call_time_and_log_and_keeps_the_
                   step=1e-3, stop_time=0.05, record={"plant": ["x", "pa"]})
     res = run(setup)
     assert res.error is not None
-    for part in ("'plant'", "fmi2DoStep", "t = 0.011", "u_valve_a = 12 V", "[0, 10]"):
+    for part in ("'plant'", "fmi2SetReal", "status error", "t = 0.011", "u_valve_a = 12 V", "[0, 10]"):
         assert part in res.error
-    assert res.time[-1] == pytest.approx(0.011) and len(res["x"]) == 12
+    # the exchange at 0.011 s failed: the data end with the last complete row, at 0.010 s
+    assert res.time[-1] == pytest.approx(0.010) and len(res["x"]) == 11
     write_csv(res, tmp_path / "r.csv")
     write_json(res, tmp_path / "r.json")
     rows = list(csv.reader(open(tmp_path / "r.csv")))
-    assert rows[0] == ["time", "x", "pa"] and len(rows) == 13
+    assert rows[0] == ["time", "x", "pa"] and len(rows) == 12
     assert "u_valve_a" in (tmp_path / "r.json").read_text()
 
 

@@ -1,21 +1,30 @@
-"""The one module that knows pythonfmu: a slave class driven by declarations.
+"""The one module that knows the FMI calls: a slave class driven by declarations.
 
 A concrete FMU names its ``declarations`` (``declarations.Declarations``) and a
 ``model_factory`` (parameters dict -> model).  The model is plain Python with
 ``outputs`` (dict), ``advance(h, inputs)``, ``feedthrough(inputs)``,
 ``retune(name, value)``, ``get_state()`` and ``set_state(state)``.  This class
 only copies values in and out, checks ranges and the FMI call sequence, and
-writes the modelDescription extras (units, ranges, enumerations, dependencies).
+writes the modelDescription extras (units, ranges, dependencies).
 
-No Python exception may leave this class: pythonfmu 0.7 turns one into fmi2Fatal
-and frees the Python instance, after which the next call crashes the host.  So
-a refused value is logged (status error, naming the variable, the value and the
-allowed range) and not stored, and the FMU then refuses to step: the next
-fmi2DoStep logs the reason and returns fmi2Discard.
+Each FMI call has a method ``fmi2_<call>`` that returns its FMI status; the
+project's own runtime (``fmu_src/fmi2_runtime``, the FMU's linux64 binary) calls
+them.  A refused value or an illegal call is logged (naming the variable, the
+value and the allowed range, or the call and the FMU's state) and answered with
+fmi2Error, after which the FMU stays in its error state, as FMI 2.0 prescribes,
+until fmi2SetFMUstate restores a state saved before the error, or fmi2Reset.  A
+numerical failure inside a step is rolled back and answered with fmi2Discard.
+
+pythonfmu's own binary (still used where ours cannot be compiled, and for win64)
+calls the pythonfmu methods instead (``do_step``, ``set_real``, ...).  It turns any
+exception into fmi2Fatal and then crashes the host, so on that path nothing
+raises: a refusal is logged and latched, and the next fmi2DoStep returns False,
+which pythonfmu reports as fmi2Discard, its only failure status.
 """
 from __future__ import annotations
 
 import hashlib
+import math
 import sys
 import uuid
 from pathlib import Path
@@ -28,6 +37,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 from . import __version__
 from .declarations import UNITS, Declarations, RangeError
 
+OK, WARNING, DISCARD, ERROR = (int(Fmi2Status.ok), int(Fmi2Status.warning),
+                               int(Fmi2Status.discard), int(Fmi2Status.error))
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _GLOBALS_REFS = []
 """pythonfmu 0.7.0's loader (findClass) releases a reference to the slave script's
@@ -35,6 +46,14 @@ module dict that it never took, once per fmi2Instantiate; after two or three
 instances in one process the dict is freed and the host crashes.  Each instance
 takes one reference here to balance it (see tests/test_fmus.py, many instances)."""
 _BASE_UNITS = ("kg", "m", "s", "A", "K")
+
+
+class FmiCallError(Exception):
+    """A call refused with an FMI status; ``logged``: the message is already in the log."""
+
+    def __init__(self, message: str, fmi_status: int = ERROR, logged: bool = False):
+        super().__init__(message)
+        self.fmi_status, self.logged = fmi_status, logged
 
 
 def source_digest(*roots: Path) -> str:
@@ -51,7 +70,7 @@ def source_digest(*roots: Path) -> str:
 
 
 class DeclaredSlave(Fmi2Slave):
-    """pythonfmu slave whose variables, checks and XML come from ``declarations``."""
+    """Slave whose variables, checks and XML come from ``declarations``."""
 
     declarations: Declarations = None
     model_factory = None
@@ -69,17 +88,46 @@ class DeclaredSlave(Fmi2Slave):
         self.guid = uuid.uuid5(uuid.NAMESPACE_URL, f"{self.modelName}:{digest}")
         self.version = f"{__version__}+{digest[:10]}"
         self.default_experiment = DefaultExperiment(0.0, self.default_stop, self.default_step)
-        self.values = {v.name: v.start for v in self.declarations if v.causality in ("parameter", "input")}
         self._input_names = self.declarations.names("input")
         self._parameter_names = self.declarations.names("parameter")
+        self._by_vr = list(self.declarations)   # value reference = registration order
+        self._read_plans = {}                   # value-reference tuple -> how to read it
+        self._reset()
+        for var in self.declarations:
+            self.register_variable(self._fmi_variable(var))
+
+    def _reset(self):
+        """Back to the freshly instantiated FMU (fmi2Instantiate, fmi2Reset)."""
+        self.values = {v.name: v.start for v in self.declarations if v.causality in ("parameter", "input")}
         self.model = None
         self._model_stale = True     # parameters changed since the model was built
         self._inputs_fresh = False   # inputs changed since the outputs were computed
-        self.phase = "instantiated"  # -> initialization -> stepping
-        self._error = None           # why the FMU refuses to step, if it does
+        self.phase = "instantiated"  # -> initialization -> stepping -> terminated
+        self._error = None           # why the FMU is in its error state, if it is
         self._last_outputs = {}
-        for var in self.declarations:
-            self.register_variable(self._fmi_variable(var))
+
+    # --- refusals and the error state ------------------------------------------------
+    def _refuse(self, msg: str) -> int:
+        """Log an error and enter the error state (the first reason is kept)."""
+        self.log(msg, Fmi2Status.error)
+        if self._error is None:
+            self._error = msg
+        return ERROR
+
+    def _refuse_in_error_state(self, call: str) -> int:
+        self.log(f"{call} refused: the FMU is in its error state since: {self._error} "
+                 f"(restore a state saved before it with fmi2SetFMUstate, or call fmi2Reset)",
+                 Fmi2Status.error)
+        return ERROR
+
+    def _expect_phase(self, call: str, *phases: str) -> int:
+        """OK if the FMU is in one of ``phases`` and not in its error state, else ERROR."""
+        if self._error is not None:
+            return self._refuse_in_error_state(call)
+        if self.phase not in phases:
+            return self._refuse(f"{call} is not allowed now: the FMU is {self.phase} "
+                                f"(allowed when {' or '.join(phases)})")
+        return OK
 
     # --- variables -------------------------------------------------------------------
     def _fmi_variable(self, var):
@@ -94,30 +142,28 @@ class DeclaredSlave(Fmi2Slave):
         return cls(var.name, start=var.start, getter=lambda n=var.name: self.values[n],
                    setter=lambda value, v=var: self._set(v, value), **kw)
 
-    def _refuse(self, msg: str) -> None:
-        """Log an error and remember it: the FMU will not step until it is cleared."""
-        self.log(msg, Fmi2Status.error)
-        self._error = msg
-
-    def _set(self, var, value):
+    def _set(self, var, value) -> int:
+        if var.causality not in ("parameter", "input"):
+            return self._refuse(f"{var.name} is a {var.causality}: it cannot be set; value {value!r} refused")
         try:
             value = var.check(value)
         except RangeError as e:
             return self._refuse(f"{e}; value refused")
         if var.causality == "parameter":
-            if self.phase == "stepping":
+            if self.phase in ("stepping", "terminated"):
                 if var.fmi_variability != "tunable":
                     return self._refuse(f"{var.name} is a fixed parameter: it can only be set "
                                         f"before fmi2ExitInitializationMode; value {value!r} refused")
                 try:
                     self.model.retune(var.name, value)
-                except Exception as e:  # noqa: BLE001 - never let an exception reach pythonfmu
+                except Exception as e:  # noqa: BLE001 - a refusal, not a crash of the host
                     return self._refuse(f"{var.name} = {value!r} refused: {e}")
             else:
                 self._model_stale = True
         else:
             self._inputs_fresh = True
         self.values[var.name] = value
+        return OK
 
     def _inputs(self):
         return {n: self.values[n] for n in self._input_names}
@@ -126,20 +172,24 @@ class DeclaredSlave(Fmi2Slave):
         return {n: self.values[n] for n in self._parameter_names}
 
     def _ensure_model(self):
-        if self.model is None or (self._model_stale and self.phase != "stepping"):
+        if self.model is None or (self._model_stale and self.phase not in ("stepping", "terminated")):
             self.model = type(self).model_factory(self._params())
             self._model_stale = False
             self._inputs_fresh = True
 
+    def _refresh_outputs(self):
+        """Outputs for the current inputs (the feedthrough runs once per change of inputs)."""
+        self._ensure_model()
+        if self._inputs_fresh:
+            self.model.feedthrough(self._inputs())
+            self._inputs_fresh = False
+            self._drain_messages()
+        self._last_outputs = self.model.outputs
+
     def _output(self, name):
         try:
-            self._ensure_model()
-            if self._inputs_fresh:
-                self.model.feedthrough(self._inputs())
-                self._inputs_fresh = False
-                self._drain_messages()
-            self._last_outputs = self.model.outputs
-        except Exception as e:  # noqa: BLE001 - never let an exception reach pythonfmu
+            self._refresh_outputs()
+        except Exception as e:  # noqa: BLE001 - pythonfmu's path: never raise
             self._refuse(f"output {name} could not be computed: {e}")
         return self._last_outputs.get(name, 0)
 
@@ -147,28 +197,120 @@ class DeclaredSlave(Fmi2Slave):
         try:
             self._ensure_model()
             return self.model.calculated[name]
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:  # noqa: BLE001 - pythonfmu's path: never raise
             self._refuse(f"calculated parameter {name} could not be computed: {e}")
             return 0.0
 
-    # --- FMI calls -------------------------------------------------------------------
-    def enter_initialization_mode(self):
-        self.phase = "initialization"
+    # --- FMI calls: getting and setting values (the project's runtime) ---------------
+    def _read_plan(self, vrs, fmi_type):
+        """(needs outputs, needs the model, [(source, name)]) for a value-reference tuple."""
+        plan = self._read_plans.get((vrs, fmi_type))
+        if plan is None:
+            items = []
+            for vr in vrs:
+                var = self._variable(vr, fmi_type)
+                items.append(({"output": "out", "calculatedParameter": "calc"}.get(var.causality, "value"),
+                              var.name))
+            plan = (any(s == "out" for s, _ in items), any(s != "value" for s, _ in items), items)
+            self._read_plans[(vrs, fmi_type)] = plan
+        return plan
 
-    def exit_initialization_mode(self):
+    def _variable(self, vr, fmi_type):
+        if not 0 <= vr < len(self._by_vr):
+            raise FmiCallError(f"no variable has value reference {vr} "
+                               f"(this FMU has 0..{len(self._by_vr) - 1})")
+        var = self._by_vr[vr]
+        if var.type != fmi_type:
+            raise FmiCallError(f"{var.name} (value reference {vr}) is a {var.type}, not a {fmi_type}")
+        return var
+
+    def _get(self, vrs, fmi_type):
+        outputs, model, items = self._read_plan(vrs, fmi_type)
+        if model:
+            try:
+                if outputs:
+                    self._refresh_outputs()
+                else:
+                    self._ensure_model()
+            except Exception as e:  # noqa: BLE001 - inconsistent parameters, a failed feedthrough
+                self._refuse(f"the outputs could not be computed: {e}")
+                raise FmiCallError(str(e), logged=True) from None
+        values, out = self.values, self._last_outputs
+        calc = self.model.calculated if model else None
+        return [out[n] if s == "out" else values[n] if s == "value" else calc[n] for s, n in items]
+
+    def fmi2_get_real(self, vrs):
+        return self._get(vrs, "Real")
+
+    def fmi2_get_integer(self, vrs):
+        return [int(v) for v in self._get(vrs, "Integer")]
+
+    def fmi2_get_boolean(self, vrs):
+        return [bool(v) for v in self._get(vrs, "Boolean")]
+
+    def fmi2_get_string(self, vrs):
+        raise FmiCallError("this FMU has no String variables")
+
+    def _set_many(self, call, vrs, values, fmi_type) -> int:
+        if self._error is not None:
+            return self._refuse_in_error_state(call)
+        if self.phase == "terminated":
+            return self._refuse(f"{call} after fmi2Terminate is not allowed")
+        status = OK
+        for vr, value in zip(vrs, values):
+            try:
+                var = self._variable(vr, fmi_type)
+            except FmiCallError as e:
+                status = self._refuse(f"{call}: {e}")
+                continue
+            status = max(status, self._set(var, value))
+        return status
+
+    def fmi2_set_real(self, vrs, values) -> int:
+        return self._set_many("fmi2SetReal", vrs, values, "Real")
+
+    def fmi2_set_integer(self, vrs, values) -> int:
+        return self._set_many("fmi2SetInteger", vrs, values, "Integer")
+
+    def fmi2_set_boolean(self, vrs, values) -> int:
+        return self._set_many("fmi2SetBoolean", vrs, values, "Boolean")
+
+    def fmi2_set_string(self, vrs, values) -> int:
+        return self._refuse("fmi2SetString: this FMU has no String variables")
+
+    # --- FMI calls: the call sequence ------------------------------------------------
+    def fmi2_setup_experiment(self, start_time, stop_time, tolerance) -> int:
+        status = self._expect_phase("fmi2SetupExperiment", "instantiated")
+        if status == OK and not math.isfinite(start_time):
+            return self._refuse(f"fmi2SetupExperiment: start time {start_time!r} is not finite")
+        return status
+
+    def fmi2_enter_initialization_mode(self) -> int:
+        status = self._expect_phase("fmi2EnterInitializationMode", "instantiated")
+        if status == OK:
+            self.phase = "initialization"
+        return status
+
+    def fmi2_exit_initialization_mode(self) -> int:
+        status = self._expect_phase("fmi2ExitInitializationMode", "initialization")
+        if status != OK:
+            return status
         try:
             self._ensure_model()
-        except Exception as e:  # noqa: BLE001
-            self._refuse(f"parameters refused: {e}")
+        except Exception as e:  # noqa: BLE001 - inconsistent parameters
+            return self._refuse(f"parameters refused: {e}")
         self.phase = "stepping"
+        return OK
 
-    def do_step(self, current_time, step_size):
-        if self.phase != "stepping":
-            self._refuse(f"fmi2DoStep called before fmi2ExitInitializationMode "
-                         f"(state: {self.phase})")
+    def fmi2_do_step(self, current_time, step_size) -> int:
         if self._error is not None:
-            self.log(f"step from t = {current_time:.9g} s refused: {self._error}", Fmi2Status.error)
-            return False
+            return self._refuse_in_error_state(f"fmi2DoStep at t = {current_time:.9g} s")
+        if self.phase != "stepping":
+            return self._refuse(f"fmi2DoStep called when the FMU is {self.phase}: only allowed "
+                                f"after fmi2ExitInitializationMode and before fmi2Terminate")
+        if not (math.isfinite(step_size) and step_size > 0 and math.isfinite(current_time)):
+            return self._refuse(f"fmi2DoStep at t = {current_time!r} s: the communication step "
+                                f"{step_size!r} s must be positive and finite")
         try:
             if getattr(self.model, "uses_host_time", False):  # a source: time from the master, no drift
                 self.model.advance(step_size, self._inputs(), t_end=current_time + step_size)
@@ -177,13 +319,22 @@ class DeclaredSlave(Fmi2Slave):
         except FloatingPointError as e:
             self.log(f"step from t = {current_time:.9g} s of {step_size:.9g} s failed and was "
                      f"rolled back: {e}", Fmi2Status.discard)
-            return False
+            return DISCARD
         except Exception as e:  # noqa: BLE001
-            self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
-            return False
+            return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
         self._drain_messages()
-        return True
+        return OK
+
+    def fmi2_terminate(self) -> int:
+        if self._error is None and self.phase != "stepping":
+            return self._refuse(f"fmi2Terminate called when the FMU is {self.phase}")
+        self.phase = "terminated"
+        return OK
+
+    def fmi2_reset(self) -> int:
+        self._reset()
+        return OK
 
     def _drain_messages(self):
         """Warnings the model raised (e.g. the controller's safe state) go to the host's log."""
@@ -197,7 +348,7 @@ class DeclaredSlave(Fmi2Slave):
                 "model": self.model.get_state() if self.model is not None else None,
                 "inputs_fresh": self._inputs_fresh}
 
-    def _set_fmu_state(self, state):
+    def _set_fmu_state(self, state) -> int:
         try:
             self.values = dict(state["values"])
             self.phase, self._error = state["phase"], state["error"]
@@ -207,7 +358,33 @@ class DeclaredSlave(Fmi2Slave):
                 self.model.set_state(state["model"])
             self._inputs_fresh = state["inputs_fresh"]
         except Exception as e:  # noqa: BLE001
-            self._refuse(f"FMU state could not be restored: {e}")
+            return self._refuse(f"FMU state could not be restored: {e}")
+        return OK
+
+    def fmi2_get_state(self):
+        return self._get_fmu_state()
+
+    def fmi2_set_state(self, state) -> int:
+        return self._set_fmu_state(state)
+
+    def fmi2_serialize(self, state) -> bytes:
+        return self._fmu_state_to_bytes(state)
+
+    def fmi2_deserialize(self, data: bytes):
+        try:
+            return self._fmu_state_from_bytes(data)
+        except ValueError as e:
+            raise FmiCallError(f"not a serialized state of this FMU: {e}") from None
+
+    # --- pythonfmu's runtime (win64, or no C compiler at build time) -----------------
+    def enter_initialization_mode(self):
+        self.fmi2_enter_initialization_mode()
+
+    def exit_initialization_mode(self):
+        self.fmi2_exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        return self.fmi2_do_step(current_time, step_size) <= WARNING
 
     # --- modelDescription ------------------------------------------------------------
     def to_xml(self, model_options=dict()):

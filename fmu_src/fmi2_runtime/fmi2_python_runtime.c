@@ -1,0 +1,683 @@
+/* FMI 2.0 co-simulation runtime for an FMU whose model is a Python class.
+ *
+ * This project's own replacement for the binary pythonfmu 0.7 ships.  It exists
+ * because pythonfmu's turns every Python exception into fmi2Fatal and frees the
+ * Python instance, so an FMU could never answer a bad call with fmi2Error and stay
+ * usable.  Here:
+ *   - each FMI call runs one method of the slave (``fmi_adapter.DeclaredSlave``,
+ *     methods ``fmi2_*``) that returns its FMI status (0 ok .. 3 error);
+ *   - a Python exception becomes fmi2Error (or the ``fmi_status`` the exception
+ *     carries) with its message, and a traceback if it is not an expected refusal;
+ *     the instance stays alive for fmi2GetXXX, fmi2SetFMUstate, fmi2Reset, fmi2FreeInstance;
+ *   - messages the slave queued (``log_queue``) go to the host's logger after each
+ *     call; warnings and errors always, ok-status messages only with debug logging on.
+ * Like pythonfmu's binary it does not link libpython: it runs in a process that
+ * already has Python loaded (any Python host), or in a C/C++ host that preloads
+ * libpython (LD_PRELOAD), in which case it initialises the interpreter itself.
+ * The Python slave is found through resources/slavemodule.txt (written by pythonfmu's
+ * packager) and imported under a name private to the folder the FMU was unpacked to.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#define OK fmi2OK
+#define ERROR fmi2Error
+#define N_CACHE 8
+
+typedef struct {                 /* a value-reference array seen before, as a Python tuple */
+    fmi2ValueReference *vr;
+    size_t n;
+    PyObject *tuple;
+} VrCache;
+
+typedef struct {
+    PyObject *slave;
+    fmi2CallbackFunctions cb;
+    char *name;
+    int logging_on;
+    size_t n_categories;
+    char **categories;
+    VrCache cache[N_CACHE];
+    int next_cache;
+    PyObject *strings;           /* keeps the last fmi2GetString results alive */
+    double last_time;            /* end of the last successful step */
+} Instance;
+
+typedef struct {
+    PyObject *state;
+} State;
+
+static const char *HELPERS =
+    "import hashlib, importlib.util, sys, traceback\n"
+    "from pathlib import Path\n"
+    "from urllib.parse import unquote, urlparse\n"
+    "def load(uri):\n"
+    "    res = Path(unquote(urlparse(uri).path) if uri.startswith('file:') else uri).resolve()\n"
+    "    stem = (res / 'slavemodule.txt').read_text().strip()\n"
+    "    name = f'_fmi2rt_{stem}_{hashlib.sha1(str(res).encode()).hexdigest()[:10]}'\n"
+    "    module = sys.modules.get(name)\n"
+    "    if module is None:\n"
+    "        spec = importlib.util.spec_from_file_location(name, res / (stem + '.py'))\n"
+    "        module = importlib.util.module_from_spec(spec)\n"
+    "        sys.modules[name] = module\n"
+    "        try:\n"
+    "            spec.loader.exec_module(module)\n"
+    "        except BaseException:\n"
+    "            del sys.modules[name]\n"
+    "            raise\n"
+    "    found = [c for c in vars(module).values() if isinstance(c, type)\n"
+    "             and c.__module__ == name and hasattr(c, 'fmi2_do_step')]\n"
+    "    if len(found) != 1:\n"
+    "        raise ImportError(f'{stem}.py must define one slave class with fmi2_do_step, not {len(found)}')\n"
+    "    return found[0], str(res)\n"
+    "def describe(exc):\n"
+    "    status = getattr(exc, 'fmi_status', None)\n"
+    "    if status is not None:\n"
+    "        return int(status), '' if getattr(exc, 'logged', False) else str(exc)\n"
+    "    return 3, 'internal error: ' + ''.join(\n"
+    "        traceback.format_exception(type(exc), exc, exc.__traceback__)).rstrip()\n";
+
+static PyObject *helpers;       /* dict of the functions above */
+static pthread_mutex_t init_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* ---- logging ------------------------------------------------------------------------ */
+
+static int category_enabled(const Instance *in, const char *category)
+{
+    if (!in->logging_on) return 0;
+    if (in->n_categories == 0) return 1;
+    for (size_t i = 0; i < in->n_categories; i++)
+        if (category && strcmp(in->categories[i], category) == 0) return 1;
+    return 0;
+}
+
+/* The logger's message is a printf format: a literal '%' must be written '%%'. */
+static void emit(const Instance *in, fmi2Status status, const char *category, const char *msg)
+{
+    if (!in->cb.logger || !msg || !*msg) return;
+    if (status == OK && !category_enabled(in, category)) return;
+    size_t n = strlen(msg), extra = 0;
+    for (size_t i = 0; i < n; i++) extra += msg[i] == '%';
+    char *text = malloc(n + extra + 1), *p = text;
+    if (!text) return;
+    for (size_t i = 0; i < n; i++) {
+        *p++ = msg[i];
+        if (msg[i] == '%') *p++ = '%';
+    }
+    *p = '\0';
+    in->cb.logger(in->cb.componentEnvironment, in->name, status, category ? category : "logAll", text);
+    free(text);
+}
+
+/* Hand the slave's queued messages (pythonfmu LogMsg: status, category, msg) to the host. */
+static void drain(const Instance *in)
+{
+    if (!in->slave) return;
+    PyObject *queue = PyObject_GetAttrString(in->slave, "log_queue");
+    if (!queue || !PyList_Check(queue)) {
+        Py_XDECREF(queue);
+        PyErr_Clear();
+        return;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(queue);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = PyList_GET_ITEM(queue, i);
+        PyObject *st = PyObject_GetAttrString(item, "status");
+        PyObject *cat = PyObject_GetAttrString(item, "category");
+        PyObject *msg = PyObject_GetAttrString(item, "msg");
+        long status = st ? PyLong_AsLong(st) : ERROR;
+        const char *c = (cat && PyUnicode_Check(cat)) ? PyUnicode_AsUTF8(cat) : NULL;
+        const char *m = (msg && PyUnicode_Check(msg)) ? PyUnicode_AsUTF8(msg) : NULL;
+        PyErr_Clear();
+        if (status < OK || status > fmi2Fatal) status = ERROR;
+        emit(in, (fmi2Status)status, c, m);
+        Py_XDECREF(st);
+        Py_XDECREF(cat);
+        Py_XDECREF(msg);
+    }
+    if (n) PyList_SetSlice(queue, 0, n, NULL);
+    Py_DECREF(queue);
+    PyErr_Clear();
+}
+
+/* The pending Python exception, logged; returns the FMI status it stands for. */
+static fmi2Status fail(const Instance *in, const char *call)
+{
+    PyObject *type, *value, *tb;
+    PyErr_Fetch(&type, &value, &tb);
+    PyErr_NormalizeException(&type, &value, &tb);
+    if (value && tb) PyException_SetTraceback(value, tb);
+    fmi2Status status = ERROR;
+    char text[160];
+    drain(in);
+    PyObject *describe = helpers ? PyDict_GetItemString(helpers, "describe") : NULL;
+    PyObject *r = (describe && value) ? PyObject_CallOneArg(describe, value) : NULL;
+    if (r && PyTuple_Check(r) && PyTuple_GET_SIZE(r) == 2) {
+        long s = PyLong_AsLong(PyTuple_GET_ITEM(r, 0));
+        const char *m = PyUnicode_AsUTF8(PyTuple_GET_ITEM(r, 1));
+        status = (s >= fmi2Warning && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
+        if (m && *m) {
+            size_t len = strlen(call) + strlen(m) + 3;
+            char *full = malloc(len);
+            if (full) {
+                snprintf(full, len, "%s: %s", call, m);
+                emit(in, status, "logStatusError", full);
+                free(full);
+            }
+        }
+    } else {
+        snprintf(text, sizeof text, "%s: a Python error that could not be described", call);
+        emit(in, ERROR, "logStatusError", text);
+    }
+    Py_XDECREF(r);
+    Py_XDECREF(type);
+    Py_XDECREF(value);
+    Py_XDECREF(tb);
+    PyErr_Clear();
+    return status;
+}
+
+/* A slave method returned ``r`` (an int status, or None for ok). */
+static fmi2Status status_of(const Instance *in, PyObject *r, const char *call)
+{
+    if (!r) return fail(in, call);
+    long s = (r == Py_None) ? OK : PyLong_AsLong(r);
+    Py_DECREF(r);
+    if (s == -1 && PyErr_Occurred()) return fail(in, call);
+    drain(in);
+    return (s >= OK && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
+}
+
+/* ---- Python ----------------------------------------------------------------------- */
+
+static int ensure_python(void)
+{
+    pthread_mutex_lock(&init_lock);
+    if (!Py_IsInitialized()) {           /* a C/C++ host with libpython preloaded */
+        Py_InitializeEx(0);
+        PyEval_SaveThread();             /* every call takes the GIL with PyGILState_Ensure */
+    }
+    int ok = 1;
+    if (!helpers) {
+        PyGILState_STATE g = PyGILState_Ensure();
+        PyObject *d = PyDict_New();
+        PyObject *r = d ? PyRun_String(HELPERS, Py_file_input, d, d) : NULL;
+        if (r) {
+            helpers = d;
+        } else {
+            PyErr_Print();
+            Py_XDECREF(d);
+            ok = 0;
+        }
+        Py_XDECREF(r);
+        PyGILState_Release(g);
+    }
+    pthread_mutex_unlock(&init_lock);
+    return ok;
+}
+
+/* The value references as a tuple of ints, reused while the host repeats the same array. */
+static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)
+{
+    for (int i = 0; i < N_CACHE; i++) {
+        VrCache *e = &in->cache[i];
+        if (e->tuple && e->n == n && memcmp(e->vr, vr, n * sizeof *vr) == 0) return e->tuple;
+    }
+    PyObject *t = PyTuple_New((Py_ssize_t)n);
+    if (!t) return NULL;
+    for (size_t i = 0; i < n; i++) PyTuple_SET_ITEM(t, (Py_ssize_t)i, PyLong_FromUnsignedLong(vr[i]));
+    VrCache *e = &in->cache[in->next_cache];
+    in->next_cache = (in->next_cache + 1) % N_CACHE;
+    Py_XDECREF(e->tuple);
+    free(e->vr);
+    e->vr = malloc(n * sizeof *vr + 1);
+    if (!e->vr) {
+        e->tuple = NULL;
+        Py_DECREF(t);
+        return PyErr_NoMemory();
+    }
+    memcpy(e->vr, vr, n * sizeof *vr);
+    e->n = n;
+    e->tuple = t;
+    return t;
+}
+
+#define ENTER(call)                                        \
+    Instance *in = (Instance *)c;                          \
+    const char *call_ = (call);                            \
+    if (!in || !in->slave) return ERROR;                   \
+    PyGILState_STATE gil_ = PyGILState_Ensure();           \
+    fmi2Status st_ = OK;
+#define LEAVE()                                            \
+    PyGILState_Release(gil_);                              \
+    return st_;
+
+static fmi2Status call0(fmi2Component c, const char *call, const char *method)
+{
+    ENTER(call)
+    st_ = status_of(in, PyObject_CallMethod(in->slave, method, NULL), call_);
+    LEAVE()
+}
+
+/* ---- FMI functions: common ------------------------------------------------------ */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    Instance *in = calloc(1, sizeof *in);
+    if (!in) return NULL;
+    if (functions) in->cb = *functions;
+    in->name = strdup(instanceName ? instanceName : "");
+    in->logging_on = loggingOn;
+    if (fmuType != fmi2CoSimulation) {
+        emit(in, ERROR, "logStatusError", "fmi2Instantiate: this FMU supports co-simulation only");
+        free(in->name);
+        free(in);
+        return NULL;
+    }
+    if (!fmuResourceLocation || !ensure_python()) {
+        emit(in, ERROR, "logStatusError", "fmi2Instantiate: no resource location, or Python could not start");
+        free(in->name);
+        free(in);
+        return NULL;
+    }
+    PyGILState_STATE g = PyGILState_Ensure();
+    PyObject *found = PyObject_CallFunction(PyDict_GetItemString(helpers, "load"), "s", fmuResourceLocation);
+    PyObject *slave = NULL;
+    if (found) {
+        PyObject *kwargs = Py_BuildValue("{s:s,s:O,s:O}", "instance_name", in->name,
+                                         "resources", PyTuple_GET_ITEM(found, 1),
+                                         "visible", visible ? Py_True : Py_False);
+        PyObject *args = PyTuple_New(0);
+        slave = (kwargs && args) ? PyObject_Call(PyTuple_GET_ITEM(found, 0), args, kwargs) : NULL;
+        Py_XDECREF(kwargs);
+        Py_XDECREF(args);
+        Py_DECREF(found);
+    }
+    int ok = slave != NULL;
+    if (!ok) fail(in, "fmi2Instantiate");
+    if (ok && fmuGUID) {                 /* the modelDescription must be this code's */
+        PyObject *guid = PyObject_GetAttrString(slave, "guid");
+        PyObject *text = guid ? PyObject_Str(guid) : NULL;
+        const char *s = text ? PyUnicode_AsUTF8(text) : NULL;
+        const char *want = fmuGUID[0] == '{' ? fmuGUID + 1 : fmuGUID;
+        if (!s || strncmp(s, want, strlen(s)) != 0) {
+            char msg[256];
+            snprintf(msg, sizeof msg, "fmi2Instantiate: GUID %.80s does not match this FMU's code (%.80s)",
+                     fmuGUID, s ? s : "?");
+            emit(in, ERROR, "logStatusError", msg);
+            ok = 0;
+        }
+        Py_XDECREF(text);
+        Py_XDECREF(guid);
+        PyErr_Clear();
+    }
+    if (ok) {
+        in->slave = slave;
+        drain(in);
+    } else {
+        Py_XDECREF(slave);
+    }
+    PyGILState_Release(g);
+    if (!ok) {
+        free(in->name);
+        free(in);
+        return NULL;
+    }
+    return in;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *in = (Instance *)c;
+    if (!in) return;
+    if (in->slave) {
+        PyGILState_STATE g = PyGILState_Ensure();
+        drain(in);
+        for (int i = 0; i < N_CACHE; i++) {
+            Py_XDECREF(in->cache[i].tuple);
+            free(in->cache[i].vr);
+        }
+        Py_XDECREF(in->strings);
+        Py_CLEAR(in->slave);
+        PyGILState_Release(g);
+    }
+    for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
+    free(in->categories);
+    free(in->name);
+    free(in);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Instance *in = (Instance *)c;
+    if (!in) return ERROR;
+    for (size_t i = 0; i < in->n_categories; i++) free(in->categories[i]);
+    free(in->categories);
+    in->categories = NULL;
+    in->n_categories = 0;
+    in->logging_on = loggingOn;
+    if (nCategories && categories) {
+        in->categories = calloc(nCategories, sizeof *in->categories);
+        if (!in->categories) return ERROR;
+        for (size_t i = 0; i < nCategories; i++) in->categories[i] = strdup(categories[i] ? categories[i] : "");
+        in->n_categories = nCategories;
+    }
+    return OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    ENTER("fmi2SetupExperiment")
+    PyObject *tol = toleranceDefined ? PyFloat_FromDouble(tolerance) : (Py_INCREF(Py_None), Py_None);
+    PyObject *stop = stopTimeDefined ? PyFloat_FromDouble(stopTime) : (Py_INCREF(Py_None), Py_None);
+    PyObject *start = PyFloat_FromDouble(startTime);
+    in->last_time = startTime;
+    st_ = status_of(in, PyObject_CallMethod(in->slave, "fmi2_setup_experiment", "OOO", start, stop, tol), call_);
+    Py_XDECREF(tol);
+    Py_XDECREF(stop);
+    Py_XDECREF(start);
+    LEAVE()
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    return call0(c, "fmi2EnterInitializationMode", "fmi2_enter_initialization_mode");
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    return call0(c, "fmi2ExitInitializationMode", "fmi2_exit_initialization_mode");
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) { return call0(c, "fmi2Terminate", "fmi2_terminate"); }
+fmi2Status fmi2Reset(fmi2Component c) { return call0(c, "fmi2Reset", "fmi2_reset"); }
+
+/* ---- getting and setting values ----------------------------------------------------- */
+
+/* Call slave.<method>(vrs) and check that it returned a sequence of nvr values. */
+static PyObject *get_values(Instance *in, const char *method, const fmi2ValueReference vr[], size_t nvr)
+{
+    PyObject *vrs = vr_tuple(in, vr, nvr);
+    if (!vrs) return NULL;
+    PyObject *r = PyObject_CallMethod(in->slave, method, "(O)", vrs);
+    if (!r) return NULL;
+    PyObject *seq = PySequence_Fast(r, "the slave's getter must return a sequence");
+    Py_DECREF(r);
+    if (seq && (size_t)PySequence_Fast_GET_SIZE(seq) != nvr) {
+        Py_DECREF(seq);
+        PyErr_Format(PyExc_ValueError, "%s returned the wrong number of values", method);
+        return NULL;
+    }
+    return seq;
+}
+
+#define GETTER(NAME, CTYPE, METHOD, CONVERT)                                                  \
+    fmi2Status NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CTYPE value[]) \
+    {                                                                                         \
+        ENTER(#NAME)                                                                          \
+        if (nvr) {                                                                            \
+            PyObject *seq = get_values(in, METHOD, vr, nvr);                                  \
+            if (!seq) {                                                                       \
+                st_ = fail(in, call_);                                                        \
+            } else {                                                                          \
+                for (size_t i = 0; i < nvr; i++) {                                            \
+                    PyObject *item = PySequence_Fast_GET_ITEM(seq, (Py_ssize_t)i);            \
+                    value[i] = CONVERT;                                                       \
+                }                                                                             \
+                Py_DECREF(seq);                                                               \
+                st_ = PyErr_Occurred() ? fail(in, call_) : (drain(in), OK);                   \
+            }                                                                                 \
+        }                                                                                     \
+        LEAVE()                                                                               \
+    }
+
+GETTER(fmi2GetReal, fmi2Real, "fmi2_get_real", PyFloat_AsDouble(item))
+GETTER(fmi2GetInteger, fmi2Integer, "fmi2_get_integer", (fmi2Integer)PyLong_AsLong(item))
+GETTER(fmi2GetBoolean, fmi2Boolean, "fmi2_get_boolean", PyObject_IsTrue(item) == 1)
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    ENTER("fmi2GetString")
+    if (nvr) {
+        PyObject *seq = get_values(in, "fmi2_get_string", vr, nvr);
+        if (!seq) {
+            st_ = fail(in, call_);
+        } else {
+            for (size_t i = 0; i < nvr; i++)
+                value[i] = PyUnicode_AsUTF8(PySequence_Fast_GET_ITEM(seq, (Py_ssize_t)i));
+            Py_XSETREF(in->strings, seq);      /* the strings stay valid until the next call */
+            st_ = PyErr_Occurred() ? fail(in, call_) : (drain(in), OK);
+        }
+    }
+    LEAVE()
+}
+
+#define SETTER(NAME, CTYPE, METHOD, BOX)                                                      \
+    fmi2Status NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,               \
+                    const CTYPE value[])                                                      \
+    {                                                                                         \
+        ENTER(#NAME)                                                                          \
+        if (nvr) {                                                                            \
+            PyObject *vrs = vr_tuple(in, vr, nvr);                                            \
+            PyObject *vals = vrs ? PyTuple_New((Py_ssize_t)nvr) : NULL;                       \
+            if (vals)                                                                         \
+                for (size_t i = 0; i < nvr; i++) PyTuple_SET_ITEM(vals, (Py_ssize_t)i, BOX);  \
+            st_ = status_of(in, vals ? PyObject_CallMethod(in->slave, METHOD, "OO", vrs, vals) \
+                                     : NULL, call_);                                          \
+            Py_XDECREF(vals);                                                                 \
+        }                                                                                     \
+        LEAVE()                                                                               \
+    }
+
+SETTER(fmi2SetReal, fmi2Real, "fmi2_set_real", PyFloat_FromDouble(value[i]))
+SETTER(fmi2SetInteger, fmi2Integer, "fmi2_set_integer", PyLong_FromLong(value[i]))
+SETTER(fmi2SetBoolean, fmi2Boolean, "fmi2_set_boolean", PyBool_FromLong(value[i]))
+SETTER(fmi2SetString, fmi2String, "fmi2_set_string", PyUnicode_FromString(value[i] ? value[i] : ""))
+
+/* ---- FMU state ----------------------------------------------------------------------- */
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ENTER("fmi2GetFMUstate")
+    PyObject *s = PyObject_CallMethod(in->slave, "fmi2_get_state", NULL);
+    if (!s) {
+        st_ = fail(in, call_);
+    } else {
+        State *state = *FMUstate ? (State *)*FMUstate : calloc(1, sizeof(State));
+        if (!state) {
+            Py_DECREF(s);
+            st_ = ERROR;
+        } else {
+            Py_XSETREF(state->state, s);
+            *FMUstate = state;
+            drain(in);
+        }
+    }
+    LEAVE()
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    ENTER("fmi2SetFMUstate")
+    State *state = (State *)FMUstate;
+    if (!state || !state->state) {
+        emit(in, ERROR, "logStatusError", "fmi2SetFMUstate: no state given");
+        st_ = ERROR;
+    } else {
+        st_ = status_of(in, PyObject_CallMethod(in->slave, "fmi2_set_state", "(O)", state->state), call_);
+    }
+    LEAVE()
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ENTER("fmi2FreeFMUstate")
+    if (FMUstate && *FMUstate) {
+        State *state = (State *)*FMUstate;
+        Py_XDECREF(state->state);
+        free(state);
+        *FMUstate = NULL;
+    }
+    (void)call_;
+    LEAVE()
+}
+
+static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
+{
+    State *state = (State *)FMUstate;
+    if (!state || !state->state) {
+        PyErr_SetString(PyExc_ValueError, "no FMU state given");
+        return NULL;
+    }
+    PyObject *b = PyObject_CallMethod(in->slave, "fmi2_serialize", "(O)", state->state);
+    if (b && !PyBytes_Check(b)) {
+        Py_DECREF(b);
+        PyErr_SetString(PyExc_TypeError, "fmi2_serialize must return bytes");
+        return NULL;
+    }
+    return b;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    ENTER("fmi2SerializedFMUstateSize")
+    PyObject *b = serialized(in, FMUstate);
+    if (!b) {
+        st_ = fail(in, call_);
+    } else {
+        *size = (size_t)PyBytes_GET_SIZE(b);
+        Py_DECREF(b);
+    }
+    LEAVE()
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
+{
+    ENTER("fmi2SerializeFMUstate")
+    PyObject *b = serialized(in, FMUstate);
+    if (!b) {
+        st_ = fail(in, call_);
+    } else if ((size_t)PyBytes_GET_SIZE(b) > size) {
+        emit(in, ERROR, "logStatusError", "fmi2SerializeFMUstate: the buffer is smaller than fmi2SerializedFMUstateSize");
+        st_ = ERROR;
+        Py_DECREF(b);
+    } else {
+        memcpy(serializedState, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
+        Py_DECREF(b);
+    }
+    LEAVE()
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    ENTER("fmi2DeSerializeFMUstate")
+    PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
+    PyObject *s = b ? PyObject_CallMethod(in->slave, "fmi2_deserialize", "(O)", b) : NULL;
+    Py_XDECREF(b);
+    State *state = s ? calloc(1, sizeof(State)) : NULL;
+    if (!state) {
+        Py_XDECREF(s);
+        st_ = PyErr_Occurred() ? fail(in, call_) : ERROR;
+    } else {
+        state->state = s;
+        *FMUstate = state;
+    }
+    LEAVE()
+}
+
+/* ---- co-simulation ------------------------------------------------------------------- */
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    ENTER("fmi2DoStep")
+    (void)noSetFMUStatePriorToCurrentPoint;
+    PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
+    PyObject *h = PyFloat_FromDouble(communicationStepSize);
+    st_ = status_of(in, (t && h) ? PyObject_CallMethod(in->slave, "fmi2_do_step", "OO", t, h) : NULL, call_);
+    if (st_ <= fmi2Warning) in->last_time = currentCommunicationPoint + communicationStepSize;
+    Py_XDECREF(t);
+    Py_XDECREF(h);
+    LEAVE()
+}
+
+static fmi2Status unsupported(fmi2Component c, const char *what)
+{
+    Instance *in = (Instance *)c;
+    if (in) {
+        char msg[200];
+        snprintf(msg, sizeof msg, "%s is not supported by this FMU (see its modelDescription)", what);
+        emit(in, ERROR, "logStatusError", msg);
+    }
+    return ERROR;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep (doStep is synchronous)"); }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;                  /* only meaningful for asynchronous doStep */
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    Instance *in = (Instance *)c;
+    if (!in || s != fmi2LastSuccessfulTime) return fmi2Discard;
+    *value = in->last_time;
+    return OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    if (!c || s != fmi2Terminated) return fmi2Discard;
+    *value = fmi2False;                  /* the FMU never asks to end the simulation */
+    return OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives");
+}

@@ -1,0 +1,186 @@
+"""Illegal FMI calls get fmi2Error with a message naming the call, and the host survives.
+
+FMI 2.0: after fmi2Error only fmi2GetXXX, fmi2SetFMUstate (to a state saved before
+the error), fmi2Reset and fmi2FreeInstance are meaningful; the FMUs enforce that.
+"""
+import ctypes
+
+import numpy as np
+import pytest
+
+from harness.fmu_handle import CoSimulationError, FmuHandle
+
+pytestmark = pytest.mark.fmu
+
+
+def _handle(fmus, role, phase="stepping"):
+    h = FmuHandle(role, fmus[role])
+    if phase in ("initialization", "stepping"):
+        h.call("setup", h.fmu.setupExperiment, startTime=0.0)
+        h.call("enter", h.fmu.enterInitializationMode)
+    if phase == "stepping":
+        h.call("exit", h.fmu.exitInitializationMode)
+    return h
+
+
+def _refused(h, fn, *args, match):
+    """The call fails with fmi2Error and a message matching ``match``."""
+    with pytest.raises(CoSimulationError, match=match) as e:
+        h.call(getattr(fn, "__name__", "call"), fn, *args)
+    assert e.value.status == "error", e.value
+    return e.value
+
+
+@pytest.mark.parametrize("role", ["plant", "controller"])
+def test_do_step_before_initialization_is_an_error(fmus, role):
+    h = _handle(fmus, role, phase="instantiated")
+    try:
+        _refused(h, h.fmu.doStep, 0.0, 1e-3, match="fmi2DoStep called when the FMU is instantiated")
+        h.call("fmi2Reset", h.fmu.reset)                 # fmi2Reset leaves the error state
+        h.call("setup", h.fmu.setupExperiment, startTime=0.0)
+        h.call("enter", h.fmu.enterInitializationMode)
+        h.call("exit", h.fmu.exitInitializationMode)
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize("step", [0.0, -1e-3, float("nan"), float("inf")])
+def test_a_communication_step_that_is_not_positive_and_finite_is_an_error(fmus, step):
+    h = _handle(fmus, "plant")
+    try:
+        _refused(h, h.fmu.doStep, 0.0, step, match="must be positive and finite")
+        assert all(np.isfinite(h.get(["x", "pa", "pb"])))
+    finally:
+        h.close()
+
+
+def test_a_step_that_is_not_a_multiple_of_the_sample_period_is_an_error(fmus):
+    h = _handle(fmus, "controller")
+    try:
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 2e-3)
+        _refused(h, h.fmu.doStep, 2e-3, 1.5e-3, match="not a whole multiple of sample_period")
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize("role, name", [("plant", "bore"), ("controller", "mass_est")])
+def test_setting_a_fixed_parameter_after_initialization_is_an_error(fmus, role, name):
+    h = _handle(fmus, role)
+    try:
+        _refused(h, h.fmu.setReal, [h.vr(name)], [0.02 if name == "bore" else 0.7],
+                 match=f"{name} is a fixed parameter")
+    finally:
+        h.close()
+
+
+def test_stepping_again_after_an_error_is_an_error_until_a_saved_state_is_restored(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        saved = h.fmu.getFMUstate()
+        x_saved = h.get(["x"])
+        _refused(h, h.fmu.setReal, [h.vr("u_valve_a")], [11.0], match=r"u_valve_a = 11 V .*\[0, 10\]")
+        err = _refused(h, h.fmu.doStep, 1e-3, 1e-3, match="error state since: u_valve_a = 11 V")
+        assert "fmi2SetFMUstate" in str(err)             # the message says how to get out
+        _refused(h, h.fmu.setReal, [h.vr("u_valve_a")], [6.0], match="error state")
+        assert h.get(["x"]) == x_saved                  # outputs stay readable
+        h.fmu.setFMUstate(saved)
+        h.set({"u_valve_a": 6.0})
+        h.call("fmi2DoStep", h.fmu.doStep, 1e-3, 1e-3)
+        h.fmu.freeFMUstate(saved)
+    finally:
+        h.close()
+
+
+def test_wrong_value_references_types_and_causalities_are_errors(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        n = len(h.md.modelVariables)
+        _refused(h, h.fmu.getReal, [n + 5], match=f"no variable has value reference {n + 5}")
+        _refused(h, h.fmu.getInteger, [h.vr("x")], match="x .* is a Real, not a Integer")
+        h.call("fmi2Reset", h.fmu.reset)
+        h.call("setup", h.fmu.setupExperiment, startTime=0.0)
+        _refused(h, h.fmu.setReal, [h.vr("x")], [0.01], match="x is a output: it cannot be set")
+    finally:
+        h.close()
+
+
+def test_the_call_sequence_is_checked(fmus):
+    h = _handle(fmus, "controller", phase="initialization")
+    try:
+        _refused(h, h.fmu.enterInitializationMode, match="fmi2EnterInitializationMode is not allowed now")
+        h.call("fmi2Reset", h.fmu.reset)
+        _refused(h, h.fmu.exitInitializationMode, match="fmi2ExitInitializationMode is not allowed now")
+        h.call("fmi2Reset", h.fmu.reset)
+        h.call("setup", h.fmu.setupExperiment, startTime=0.0)
+        h.call("enter", h.fmu.enterInitializationMode)
+        h.call("exit", h.fmu.exitInitializationMode)
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        h.call("fmi2Terminate", h.fmu.terminate)
+        _refused(h, h.fmu.doStep, 1e-3, 1e-3, match="FMU is terminated")
+    finally:
+        h.close()
+
+
+def test_a_state_that_is_not_the_fmus_is_refused_at_deserialization(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        _refused(h, h.fmu.deSerializeFMUstate, b"\x00garbage", match="not a serialized state")
+    finally:
+        h.close()
+
+
+def test_a_modeldescription_of_other_code_is_refused_at_instantiation(fmus):
+    """A GUID that does not match the bundled code: fmi2Instantiate returns NULL with a message."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(fmus["plant"]))
+    folder = extract(str(fmus["plant"]))
+    messages = []
+    fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="wrong")
+    try:
+        with pytest.raises(Exception, match="instantiate"):
+            fmu.instantiate(loggingOn=True, callbacks=_callbacks(messages))
+        assert any("does not match this FMU's code" in m for m in messages)
+    finally:
+        fmu.freeLibrary()
+
+
+def _callbacks(messages):
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append(msg.decode()))
+    cb.allocateMemory = ctypes.cast(None, type(cb.allocateMemory))
+    cb.freeMemory = ctypes.cast(None, type(cb.freeMemory))
+    _callbacks.keep = cb                            # alive while the library may call it
+    return cb
+
+
+def test_with_pythonfmus_binary_a_refusal_still_stops_the_next_step(tmp_path):
+    """The fallback runtime (no C compiler, win64): pythonfmu cannot return fmi2Error from
+    fmi2SetReal, so the refusal is logged and the next fmi2DoStep is refused (fmi2Discard)."""
+    import build_fmu
+    fmus = build_fmu.build(tmp_path, runtime="pythonfmu")
+    h = _handle(fmus, "plant")
+    try:
+        h.set({"u_valve_a": 12.0})                      # accepted by pythonfmu's binary ...
+        assert h.log[-1][0] == "error" and "u_valve_a = 12 V" in h.log[-1][2]
+        with pytest.raises(CoSimulationError, match="u_valve_a = 12 V") as e:
+            h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        assert e.value.status == "discard"              # ... and the step refused
+        assert all(np.isfinite(h.get(["x", "pa", "pb"])))
+    finally:
+        h.close()
+
+
+def test_a_tunable_parameter_can_be_changed_while_stepping(fmus):
+    h = _handle(fmus, "controller")
+    try:
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        h.set({"psum": 3e5})
+        assert h.get(["psum"]) == [3e5]
+        h.call("fmi2DoStep", h.fmu.doStep, 1e-3, 1e-3)
+    finally:
+        h.close()
