@@ -65,7 +65,8 @@ def _write(rows: list, out: Path, p_atm: float) -> None:
     ps = CONTACT.plant_parameters().get("p_supply", 620e3)
     md = ["# Faults: the Fig. 7 contact experiment with one fault each", "",
           f"Physical bounds: atmosphere {p_atm / 1e3:.1f} kPa, supply {ps / 1e3:.0f} kPa. "
-          "Monitor codes: 1 not finite, 2 out of range, 3 frozen position (both valves then closed).", "",
+          "Monitor codes: 1 not finite, 2 out of range, 3 frozen position, 4 pressure tracking lost "
+          "(both valves then closed).", "",
           "| fault | completed | pressures min..max (kPa) | peak / final contact force (N) | x at end (mm) | monitor |",
           "|---|---|---|---|---|---|"]
     for r in rows:

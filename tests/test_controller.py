@@ -173,7 +173,7 @@ def test_an_implausible_measurement_sends_both_valves_to_closed_centre(bad, code
 
 
 def test_a_frozen_position_during_a_ramp_trips_the_monitor_but_a_reference_at_rest_does_not():
-    c = ImpedanceController()
+    c = ImpedanceController({"tracking_fault_timeout": 1e3})   # held pressures: only the position counts
     for k in range(2000):                               # 2 s at rest, x constant: fine
         c.output_at(_inputs())
         c.advance(1e-3, _inputs())
@@ -183,3 +183,22 @@ def test_a_frozen_position_during_a_ramp_trips_the_monitor_but_a_reference_at_re
         c.output_at(u)
         c.advance(1e-3, u)
     assert c.outputs["fault"] == 3 and c.outputs["u_valve_a"] == 5.0
+
+
+def test_the_monitor_trips_when_a_chamber_pressure_stays_far_from_its_demand():
+    """Pressure mode with a chamber that never follows its demand (a stuck valve, seen
+    from the controller): safe state after tracking_fault_timeout, not before."""
+    from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES, MODES
+    ctrl = ImpedanceController({"mode": MODES.index("pressure") + 1, "tracking_fault_pressure": 50e3,
+                                "tracking_fault_timeout": 0.1})
+    u = {**CONTROLLER_VARIABLES.defaults("input"), "pa_demand": 400e3, "pb_demand": 200e3,
+         "pa_meas": 340e3, "pb_meas": 200e3, "x_meas": 0.05}
+    faults = [ctrl.sample(u)["fault"] for _ in range(150)]
+    first = faults.index(4)
+    assert 100 <= first <= 101                          # 0.1 s of 1 ms samples
+    assert ctrl.outputs["u_valve_a"] == ctrl.outputs["u_valve_b"] == 5.0
+    assert "pa_meas" in ctrl.messages[0] and "stuck valve" in ctrl.messages[0]
+    ctrl2 = ImpedanceController({"mode": MODES.index("pressure") + 1})
+    u_ok = dict(u, pa_meas=360e3)                       # 40 kPa off: within the threshold
+    assert all(ctrl2.sample(u_ok)["fault"] == 0 for _ in range(500))

@@ -71,12 +71,7 @@ class ImpedanceController:
         """One sample period with inputs ``u`` (names of ``CONTROLLER_VARIABLES``)."""
         p, cyl = self.params, self.cyl
         if self.monitor.fault or self.monitor.check(u):
-            if not self.outputs["fault"]:
-                self.messages.append(self.monitor.message)
-            self.n_samples += 1
-            self.outputs = dict(self.outputs, u_valve_a=VALVE_CENTRE_VOLTS, u_valve_b=VALVE_CENTRE_VOLTS,
-                                fault=self.monitor.fault)
-            return self.outputs
+            return self._safe_state()
         x = u["x_meas"]
         v = self.velocity.update(x)
         a = self.acceleration.update(v)
@@ -93,6 +88,8 @@ class ImpedanceController:
                                               p["mass_est"], p["viscous_est"], ff)
             pad, pbd = pressure_split(fd, p["psum"], cyl, p["p_atm"])
         pad, pbd = clamp_demands(pad, pbd, p["p_atm"], p["p_supply"])
+        if self.monitor.check_tracking((u["pa_meas"], u["pb_meas"]), (pad, pbd)):
+            return self._safe_state()
         va, vb = cyl.volumes(x)
         area_a = self.loops[0].update(u["pa_meas"], pad, va, cyl.area_a * v)
         area_b = self.loops[1].update(u["pb_meas"], pbd, vb, -cyl.area_b * v)
@@ -106,6 +103,15 @@ class ImpedanceController:
             "u_valve_a": opening_to_volts(z_a), "u_valve_b": opening_to_volts(z_b),
             "fd": cyl.force(pad, pbd, p["p_atm"]), "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
             "s_a": self.loops[0].s, "s_b": self.loops[1].s, "fault": 0}
+        return self.outputs
+
+    def _safe_state(self) -> dict:
+        """The monitor tripped: both valves to the closed centre, reported once."""
+        if not self.outputs["fault"]:
+            self.messages.append(self.monitor.message)
+        self.n_samples += 1
+        self.outputs = dict(self.outputs, u_valve_a=VALVE_CENTRE_VOLTS, u_valve_b=VALVE_CENTRE_VOLTS,
+                            fault=self.monitor.fault)
         return self.outputs
 
     def samples_in(self, h: float) -> int:

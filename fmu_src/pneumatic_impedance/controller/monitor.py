@@ -3,7 +3,10 @@
 A measurement that is not finite, outside its plausible range, or a position that
 stays bit-identical while the reference keeps moving (for more than
 ``frozen_timeout`` of moving reference and ``frozen_motion`` of travel) trips the
-monitor.  From the position alone a frozen sensor and a piston blocked while the
+monitor.  So does a chamber pressure that stays more than ``tracking_fault_pressure``
+from its demand for longer than ``tracking_fault_timeout``: the inner loop has lost
+control of that chamber (a stuck spool, lost supply, a burst line); the controller
+cannot see the spool, so this is how it notices a stuck valve.  From the position alone a frozen sensor and a piston blocked while the
 reference runs on look the same, so a long stall trips it too; the paper's
 contact run (0.15 s of ramp beyond the wall) stays well inside the defaults.  It latches: both valves go
 to the closed centre (5 V), which holds the air in the chambers, and the reason is
@@ -13,8 +16,9 @@ from __future__ import annotations
 
 import math
 
-OK, NOT_FINITE, OUT_OF_RANGE, FROZEN = 0, 1, 2, 3
-REASONS = {NOT_FINITE: "not finite", OUT_OF_RANGE: "outside its plausible range", FROZEN: "frozen"}
+OK, NOT_FINITE, OUT_OF_RANGE, FROZEN, TRACKING_LOST = 0, 1, 2, 3, 4
+REASONS = {NOT_FINITE: "not finite", OUT_OF_RANGE: "outside its plausible range", FROZEN: "frozen",
+           TRACKING_LOST: "pressure tracking lost"}
 
 
 class MeasurementMonitor:
@@ -24,11 +28,13 @@ class MeasurementMonitor:
         self.x_range = (-margin, p["stroke"] + margin)
         self.p_range = (0.5 * p["p_atm"], 1.2 * p["p_supply"])
         self.timeout, self.motion, self.ts = p["frozen_timeout"], p["frozen_motion"], p["sample_period"]
+        self.track_dp, self.track_timeout = p["tracking_fault_pressure"], p["tracking_fault_timeout"]
         self.fault = OK
         self.message = ""
         self._last_x = self._last_xd = None
         self._frozen_for = 0.0
         self._xd_at_freeze = None
+        self._off_demand_for = [0, 0]       # samples each chamber has been far from its demand
 
     def check(self, u: dict) -> int:
         """Update with one sample's inputs; returns the (latched) fault code."""
@@ -54,15 +60,29 @@ class MeasurementMonitor:
         self._last_x, self._last_xd = x, xd
         return OK
 
+    def check_tracking(self, pressures, demands) -> int:
+        """Update with one sample's chamber pressures and demands (a, b); returns the fault code."""
+        if not self.on or self.fault != OK:
+            return self.fault
+        for i, (chamber, p, pd) in enumerate(zip("ab", pressures, demands)):
+            self._off_demand_for[i] = self._off_demand_for[i] + 1 if abs(p - pd) > self.track_dp else 0
+            if self._off_demand_for[i] * self.ts > self.track_timeout:
+                return self._trip(TRACKING_LOST, f"p{chamber}_meas = {p:.6g} Pa stayed more than "
+                                  f"{self.track_dp:.6g} Pa from its demand {pd:.6g} Pa for "
+                                  f"{self._off_demand_for[i] * self.ts:.3g} s (stuck valve, lost supply or a leak)")
+        return OK
+
     def _trip(self, code: int, detail: str) -> int:
         self.fault = code
-        self.message = (f"implausible measurement ({REASONS[code]}): {detail}; "
-                        "safe state: both valves closed (5 V), latched")
+        kind = "control lost" if code == TRACKING_LOST else "implausible measurement"
+        self.message = f"{kind} ({REASONS[code]}): {detail}; safe state: both valves closed (5 V), latched"
         return code
 
     def get_state(self):
-        return [self.fault, self.message, self._last_x, self._last_xd, self._frozen_for, self._xd_at_freeze]
+        return [self.fault, self.message, self._last_x, self._last_xd, self._frozen_for, self._xd_at_freeze,
+                list(self._off_demand_for)]
 
     def set_state(self, s):
         (self.fault, self.message, self._last_x, self._last_xd, self._frozen_for,
-         self._xd_at_freeze) = s
+         self._xd_at_freeze, off) = s
+        self._off_demand_for = list(off)

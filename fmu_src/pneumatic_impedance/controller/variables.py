@@ -59,6 +59,8 @@ CONTROLLER_VARIABLES = Declarations((
     Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
     Var("frozen_timeout", P, "s", "A position unchanged during more than this much reference motion is implausible (frozen sensor or stall)", 0.5, 0.0, 1e3, strict_min=True, group="monitor"),
     Var("frozen_motion", P, "m", "How far xd must move during a frozen position to trip the monitor", 1e-3, 0.0, 1.0, strict_min=True, group="monitor"),
+    Var("tracking_fault_pressure", P, "Pa", "A chamber pressure this far from its demand for longer than tracking_fault_timeout trips the monitor: pressure control lost (stuck valve, lost supply, leak)", 50e3, 0.0, 1e7, strict_min=True, nominal=1e5, group="monitor"),
+    Var("tracking_fault_timeout", P, "s", "How long a chamber pressure may stay further than tracking_fault_pressure from its demand before the monitor trips", 0.1, 0.0, 1e3, strict_min=True, group="monitor"),
     # --- inputs ---
     Var("x_meas", I, "m", "Measured position", 0.075, -1.0, 11.0, group="inputs"),
     Var("pa_meas", I, "Pa", "Measured pressure of chamber a, absolute", 101325.0, 0.0, 1e7, nominal=1e5, group="inputs"),
@@ -79,5 +81,5 @@ CONTROLLER_VARIABLES = Declarations((
     Var("a_est", O, "m/s2", "Acceleration estimate (30 Hz differentiating filter)", depends_on=("x_meas",), group="outputs"),
     Var("s_a", O, "Pa", "Sliding surface (8) of chamber a", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
     Var("s_b", O, "Pa", "Sliding surface (8) of chamber b", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
-    Var("fault", O, "1", "0 ok; safe state since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen", None, 0, 3, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
+    Var("fault", O, "1", "0 ok; safe state since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost", None, 0, 4, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
 ))
