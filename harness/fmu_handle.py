@@ -4,6 +4,7 @@ names the FMU, the call, the time and the FMU's own log text."""
 from __future__ import annotations
 
 import shutil
+from ctypes import c_double, c_int, c_uint
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -13,6 +14,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy import calloc, free
 
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+C_TYPES = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
 
 
 class CoSimulationError(RuntimeError):
@@ -43,6 +45,7 @@ class FmuHandle:
         self.time = 0.0
         self.call("instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
         self.fmu.setDebugLogging(True, [])
+        self._do_step = self.fmu._functions["fmi2DoStep"]   # raw ctypes function, for step()
 
     def _logger(self, env, instance, status, category, message):
         # an FMI log message is a printf format: the FMU writes a literal '%' as '%%'
@@ -60,6 +63,24 @@ class FmuHandle:
                                     if 0 <= e.status < len(STATUS) else str(e.status), self.log) from e
         except OSError as e:  # a crash inside the FMU's library
             raise CoSimulationError(self.name, what, self.time, "crash", self.log + [("", "", str(e))]) from e
+
+    def failed(self, call: str, status: int):
+        """Raise the CoSimulationError of a raw call that returned ``status``."""
+        raise CoSimulationError(self.name, call, self.time,
+                                STATUS[status] if 0 <= status < len(STATUS) else str(status), self.log)
+
+    def step(self, t: float, h: float) -> None:
+        """fmi2DoStep without fmpy's per-call wrapper (the master's hot path)."""
+        status = self._do_step(self.fmu.component, t, h, 1)
+        if status > 1:
+            self.failed("fmi2DoStep", status)
+
+    def ports(self, names, write: bool) -> list:
+        """``names`` as one Port per FMI type (Real, Integer, Boolean), in order of first use."""
+        by_kind: dict = {}
+        for name in names:
+            by_kind.setdefault(self.kind(name), []).append(name)
+        return [Port(self, kind, group, write) for kind, group in by_kind.items()]
 
     def vr(self, name: str) -> int:
         try:
@@ -121,3 +142,24 @@ class FmuHandle:
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+
+class Port:
+    """A fixed list of variables of one FMU and one type, exchanged through pre-allocated
+    ctypes arrays by the raw fmi2Get/fmi2Set function: no allocation per call (fmpy's
+    wrappers build two arrays and a list each time)."""
+
+    def __init__(self, handle: FmuHandle, kind: str, names: list, write: bool):
+        if kind not in C_TYPES:
+            raise TypeError(f"{handle.name}: cannot exchange {kind} variables")
+        self.handle, self.kind, self.names, self.n = handle, kind, list(names), len(names)
+        self.vr = (c_uint * self.n)(*[handle.vr(n) for n in names])
+        self.values = (C_TYPES[kind] * self.n)()
+        self.call_name = f"fmi2{'Set' if write else 'Get'}{kind}"
+        self._fn = handle.fmu._functions[self.call_name]
+
+    def transfer(self) -> None:
+        """Read the FMU's values into ``values``, or write ``values`` to it."""
+        status = self._fn(self.handle.fmu.component, self.vr, self.n, self.values)
+        if status > 1:
+            self.handle.failed(self.call_name, status)

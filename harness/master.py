@@ -16,6 +16,7 @@ from typing import Callable, Dict, List, Optional, Sequence
 import numpy as np
 
 from .connections import Connection
+from .exchange import Exchange
 from .fmu_handle import CoSimulationError, FmuHandle
 
 Source = Callable[[float], Dict[str, float]]
@@ -121,36 +122,8 @@ def run(setup: Setup) -> Result:
         columns = _column_names(record)
         data = np.full((n_steps + 1, len(columns)), np.nan)
         order = data_flow_order(handles, setup.connections)
-        links = {name: [c for c in setup.connections if c.src == name and c.dst in handles]
-                 for name in list(handles) + list(setup.sources)}
-        out_names = {name: sorted({c.src_var for c in links[name]}) for name in handles}
-
-        def exchange(t: float) -> None:
-            """Sources first, then FMU outputs in data-flow order, to connected inputs."""
-            for src, fn in setup.sources.items():
-                _deliver(handles, links[src], fn(t))
-            if setup.coupling == "jacobi":
-                values = {name: dict(zip(out_names[name], handles[name].get(out_names[name])))
-                          for name in order if out_names[name]}
-                for name, vals in values.items():
-                    _deliver(handles, links[name], vals)
-                return
-            for name in order:
-                names = out_names[name]
-                if names:
-                    _deliver(handles, links[name], dict(zip(names, handles[name].get(names))))
-
-        def sample(row: int, t: float) -> None:
-            times[row] = t
-            col = 0
-            for inst, names in record.items():
-                if inst in handles:
-                    vals = handles[inst].get(names)
-                else:
-                    src = setup.sources[inst](t)
-                    vals = [src[n] for n in names]
-                data[row, col:col + len(vals)] = vals
-                col += len(vals)
+        plan = Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
+        exchange = plan.exchange
 
         t0 = setup.start_time
         for name, hd in handles.items():
@@ -170,7 +143,8 @@ def run(setup: Setup) -> Result:
             for hd in handles.values():
                 hd.time = t
             exchange(t)
-            sample(i, t)
+            data[i] = plan.row()
+            times[i] = t            # the row is complete
             if i == n_steps:
                 break
             if setup.retry_discard:
@@ -179,10 +153,10 @@ def run(setup: Setup) -> Result:
             for name, hd in handles.items():
                 if setup.timing:
                     c0 = clock()
-                    hd.call("fmi2DoStep", hd.fmu.doStep, t, h)
+                    hd.step(t, h)
                     spent[name] += clock() - c0
                 else:
-                    hd.call("fmi2DoStep", hd.fmu.doStep, t, h)
+                    hd.step(t, h)
             if setup.progress is not None and i % 100 == 0:
                 setup.progress(i, n_steps)
         spent["loop"] = clock() - loop0
@@ -225,12 +199,3 @@ def _step_with_retry(handles, t: float, h: float, levels: int, retries: list) ->
     finally:
         for name, hd in handles.items():
             hd.fmu.freeFMUstate(saved[name])
-
-
-def _deliver(handles, links, values) -> None:
-    per_dst: Dict[str, dict] = {}
-    for c in links:
-        if c.src_var in values:
-            per_dst.setdefault(c.dst, {})[c.dst_var] = values[c.src_var]
-    for dst, vals in per_dst.items():
-        handles[dst].set(vals)

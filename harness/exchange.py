@@ -1,0 +1,109 @@
+"""The master's value exchange at a communication point, planned once per run.
+
+At each point the source values come first; then, FMU by FMU in data-flow order, the
+inputs known by then are set and the FMU's outputs read (Gauss-Seidel); last, the
+inputs fed by FMUs later in the order (backward links: the valve commands to the
+plant).  With coupling "jacobi" only source values are set before the reads, and every
+FMU-to-FMU value after all of them.  Each set and each read is one raw FMI call per
+FMU and type (``fmu_handle.Port``), with no allocation.  A recorded output comes from
+the exchange's own read unless it depends directly on an input set later in the
+exchange (or is not an output): those are read again once the exchange is done.
+"""
+from __future__ import annotations
+
+from typing import Dict, List, Sequence
+
+from .connections import Connection
+
+
+def _unique(names):
+    return list(dict.fromkeys(names))
+
+
+class Exchange:
+    """The exchange of one run: ``exchange(t)`` at each point, then ``row()`` to record."""
+
+    def __init__(self, handles: dict, sources: dict, connections: Sequence[Connection],
+                 order: List[str], coupling: str, record: Dict[str, List[str]]):
+        self.sources = sources
+        self.current: Dict[str, dict] = {}        # source name -> its values at this point
+        position = {name: k for k, name in enumerate(order)}
+        links = [c for c in connections if c.dst in handles and (c.src in handles or c.src in sources)]
+
+        def early(c: Connection) -> bool:
+            if c.src in sources:
+                return True
+            return coupling == "gauss-seidel" and position[c.src] < position[c.dst]
+
+        late_inputs = {n: {c.dst_var for c in links if c.dst == n and not early(c)} for n in handles}
+        where: Dict[tuple, tuple] = {}            # (instance, variable) -> (values array, index)
+        reads, self._late_reads = {}, []
+        for name in order:
+            hd = handles[name]
+            deps, outputs = hd.output_dependencies(), set(hd.names("output"))
+            recorded = _unique(record.get(name, []))
+            later = [v for v in recorded if v not in outputs or deps.get(v, set()) & late_inputs[name]]
+            now = _unique([c.src_var for c in links if c.src == name] + [v for v in recorded if v not in later])
+            reads[name] = hd.ports(now, write=False) if now else []
+            late = hd.ports(later, write=False) if later else []
+            self._late_reads += late
+            for port in reads[name] + late:       # late ports last: they win for the record
+                for i, v in enumerate(port.names):
+                    where[(name, v)] = (port.values, i)
+        exchanged = {(name, v): (port.values, i) for name in order for port in reads[name]
+                     for i, v in enumerate(port.names)}
+
+        def writes(name: str, conns: list) -> list:
+            if not conns:
+                return []
+            ports = handles[name].ports([c.dst_var for c in conns], write=True)
+            by_var = {c.dst_var: c for c in conns}
+            out = []
+            for port in ports:
+                fills = []
+                for j, var in enumerate(port.names):
+                    c = by_var[var]
+                    if c.src in sources:
+                        fills.append((j, None, c.src_var, c.src))
+                    else:
+                        arr, i = exchanged[(c.src, c.src_var)]
+                        fills.append((j, arr, i, None))
+                out.append((port, fills, port.kind != "Real"))
+            return out
+
+        self._steps = [(writes(n, [c for c in links if c.dst == n and early(c)]), reads[n]) for n in order]
+        self._late_writes = [w for n in order for w in writes(n, [c for c in links if c.dst == n and not early(c)])]
+        self.columns = []                         # per recorded column: (array, key, source)
+        for inst, names in record.items():
+            for v in names:
+                if inst in handles:
+                    arr, i = where[(inst, v)]
+                    self.columns.append((arr, i, None))
+                else:
+                    self.columns.append((None, v, inst))
+
+    def _write(self, port, fills, as_int) -> None:
+        values, current = port.values, self.current
+        for j, arr, key, src in fills:
+            x = arr[key] if src is None else current[src][key]
+            values[j] = int(x) if as_int else x
+        port.transfer()
+
+    def exchange(self, t: float) -> None:
+        """Sources, then each FMU's known inputs and its outputs, then the backward links."""
+        for name, fn in self.sources.items():
+            self.current[name] = fn(t)
+        for writes, reads in self._steps:
+            for w in writes:
+                self._write(*w)
+            for port in reads:
+                port.transfer()
+        for w in self._late_writes:
+            self._write(*w)
+
+    def row(self) -> list:
+        """The recorded values at this point (after ``exchange``)."""
+        for port in self._late_reads:
+            port.transfer()
+        current = self.current
+        return [arr[key] if src is None else current[src][key] for arr, key, src in self.columns]
