@@ -2,33 +2,33 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
 class Cylinder:
-    """Double-acting cylinder; see ``conventions`` for the sense of ``x``."""
+    """Double-acting cylinder; see ``conventions`` for the sense of ``x``.
+
+    The areas are computed once (they are read in every right-hand-side evaluation)."""
 
     bore: float = 0.020
     rod_diameter: float = 0.008
     stroke: float = 0.150
     dead_volume_a: float = 5e-6
     dead_volume_b: float = 5e-6
+    area_a: float = field(init=False)
+    """Cap-side piston area Aa (m^2)."""
+    area_rod: float = field(init=False)
+    """Rod area Ar (m^2)."""
+    area_b: float = field(init=False)
+    """Rod-side piston area Ab = Aa - Ar (m^2)."""
 
-    @property
-    def area_a(self) -> float:
-        """Cap-side piston area Aa (m^2)."""
-        return math.pi / 4.0 * self.bore ** 2
-
-    @property
-    def area_rod(self) -> float:
-        """Rod area Ar (m^2)."""
-        return math.pi / 4.0 * self.rod_diameter ** 2
-
-    @property
-    def area_b(self) -> float:
-        """Rod-side piston area Ab = Aa - Ar (m^2)."""
-        return self.area_a - self.area_rod
+    def __post_init__(self):
+        area_a = math.pi / 4.0 * self.bore ** 2
+        area_rod = math.pi / 4.0 * self.rod_diameter ** 2
+        object.__setattr__(self, "area_a", area_a)
+        object.__setattr__(self, "area_rod", area_rod)
+        object.__setattr__(self, "area_b", area_a - area_rod)
 
     def volumes(self, x: float):
         """Chamber volumes (Va, Vb) in m^3 at position ``x``."""

@@ -92,6 +92,7 @@ class DeclaredSlave(Fmi2Slave):
         self._parameter_names = self.declarations.names("parameter")
         self._by_vr = list(self.declarations)   # value reference = registration order
         self._read_plans = {}                   # value-reference tuple -> how to read it
+        self._write_plans = {}                  # value-reference tuple -> how to write it
         self._reset()
         for var in self.declarations:
             self.register_variable(self._fmi_variable(var))
@@ -251,19 +252,45 @@ class DeclaredSlave(Fmi2Slave):
     def fmi2_get_string(self, vrs):
         raise FmiCallError("this FMU has no String variables")
 
+    def _write_plan(self, vrs, fmi_type):
+        """Per value reference: (declaration, lo, hi), lo..hi the range of a Real input that
+        may take a value at once (the hot path), None for everything that needs the full
+        checks of ``_set``; or the FmiCallError of a bad value reference."""
+        plan = self._write_plans.get((vrs, fmi_type))
+        if plan is None:
+            plan = []
+            for vr in vrs:
+                try:
+                    var = self._variable(vr, fmi_type)
+                except FmiCallError as e:
+                    plan.append((None, e, None))
+                    continue
+                if var.causality == "input" and var.type == "Real":
+                    lo = -math.inf if var.min is None else (math.nextafter(var.min, math.inf)
+                                                            if var.strict_min else var.min)
+                    hi = math.inf if var.max is None else (math.nextafter(var.max, -math.inf)
+                                                           if var.strict_max else var.max)
+                    plan.append((var, lo, hi))
+                else:
+                    plan.append((var, None, None))
+            self._write_plans[(vrs, fmi_type)] = plan
+        return plan
+
     def _set_many(self, call, vrs, values, fmi_type) -> int:
         if self._error is not None:
             return self._refuse_in_error_state(call)
         if self.phase == "terminated":
             return self._refuse(f"{call} after fmi2Terminate is not allowed")
         status = OK
-        for vr, value in zip(vrs, values):
-            try:
-                var = self._variable(vr, fmi_type)
-            except FmiCallError as e:
-                status = self._refuse(f"{call}: {e}")
-                continue
-            status = max(status, self._set(var, value))
+        stored = self.values
+        for (var, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
+            if lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
+                stored[var.name] = value
+                self._inputs_fresh = True
+            elif var is None:
+                status = self._refuse(f"{call}: {lo}")
+            else:
+                status = max(status, self._set(var, value))
         return status
 
     def fmi2_set_real(self, vrs, values) -> int:

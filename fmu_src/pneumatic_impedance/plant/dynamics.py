@@ -45,6 +45,7 @@ class PlantModel:
         self.leak_area = self.leak_area_for(p["valve_leakage"], self.flow)
         self.wn = 2.0 * math.pi * p["valve_frequency"]
         self.zeta = p["valve_damping"]
+        self.wn2, self.two_zeta_wn = self.wn * self.wn, 2.0 * self.zeta * self.wn   # spool: 2nd order
         self.mass = p["moving_mass"]
         self.b_visc = p["viscous_friction"]
         self.fc_pos, self.fc_neg = p["coulomb_friction_pos"], p["coulomb_friction_neg"]
@@ -136,20 +137,24 @@ class PlantModel:
 
     # --- the right-hand side ----------------------------------------------------------
     def derivatives(self, y, mode: int, z_cmd_a: float, z_cmd_b: float, f_ext: float):
-        """dy/dt for state ``y`` in friction ``mode`` with held spool commands and force."""
-        x, v = y[X], y[V]
-        if mode == STUCK:
-            v = 0.0
-        va, vb = self.cyl.volumes(x)
-        dpa, _ = self.chamber_rate(y[ZA], y[PA], va, self.aa * v)
-        dpb, _ = self.chamber_rate(y[ZB], y[PB], vb, -self.ab * v)
+        """dy/dt for state ``y`` in friction ``mode`` with held spool commands and force.
+
+        The integrator's innermost call (about 12 per millisecond): the volumes and the
+        spool constants are written out here rather than called."""
+        x = y[X]
+        v = 0.0 if mode == STUCK else y[V]
+        cyl = self.cyl
+        va = cyl.dead_volume_a + self.aa * x
+        vb = cyl.dead_volume_b + self.ab * (self.stroke - x)
+        dpa = self.chamber_rate(y[ZA], y[PA], va, self.aa * v)[0]
+        dpb = self.chamber_rate(y[ZB], y[PB], vb, -self.ab * v)[0]
         if mode == STUCK:
             acc = 0.0
         else:
             f_app = self.applied_force(y, f_ext)
             acc = (f_app + self.friction(mode, v, f_app)) / self.mass     # (18)
-        wn2 = self.wn * self.wn
-        two_zw = 2.0 * self.zeta * self.wn
+        wn2, two_zw = self.wn2, self.two_zeta_wn
+        zda, zdb = y[ZDA], y[ZDB]
         return [v, acc, dpa, dpb,
-                y[ZDA], wn2 * (z_cmd_a - y[ZA]) - two_zw * y[ZDA],
-                y[ZDB], wn2 * (z_cmd_b - y[ZB]) - two_zw * y[ZDB]]
+                zda, wn2 * (z_cmd_a - y[ZA]) - two_zw * zda,
+                zdb, wn2 * (z_cmd_b - y[ZB]) - two_zw * zdb]
