@@ -1,6 +1,6 @@
 """Benchmark of the closed loop (issue 6): prints figures, asserts nothing.
 
-    python -m harness bench [--reps 5]
+    python -m harness bench [--reps 5] [--profile]
 
 Contact experiment (Fig. 7 set), 4 s simulated, 1 ms communication step, the plant at
 its default rtol (the accuracy of tests/test_step_size.py).  All figures are medians
@@ -32,24 +32,39 @@ def _fmt(xs, unit="", scale=1.0, digits=2):
     return f"{med:.{digits}f} {unit} ({lo:.{digits}f}..{hi:.{digits}f})"
 
 
-def monolithic(setup) -> float:
-    """The same physics called directly (fmu_src, no FMI), same order; returns wall seconds."""
+def monolithic(setup, split: dict | None = None) -> float:
+    """The same physics called directly (fmu_src, no FMI), same order; returns wall seconds.
+    With ``split`` (a dict), also adds the seconds of source, controller and plant to it
+    (the clock calls then cost a little themselves)."""
     from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
-    t0 = time.perf_counter()
+    clock = time.perf_counter
+    t0 = clock()
     plant = PlantSimulator(setup.parameters["plant"])
     ctrl = ImpedanceController(setup.parameters["controller"])
     source = setup.sources["reference"]
     h = setup.step
     n = int(round(setup.stop_time / h))
+    ts = tc = tp = 0.0
     for i in range(n):
+        c0 = clock() if split is not None else 0.0
         o = plant.outputs
         u = dict(source(i * h), x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"],
                  f_loadcell=o["f_loadcell"])
+        c1 = clock() if split is not None else 0.0
         c = ctrl.output_at(u)
+        c2 = clock() if split is not None else 0.0
         plant.advance(h, {"u_valve_a": c["u_valve_a"], "u_valve_b": c["u_valve_b"], "f_ext": 0.0})
+        c3 = clock() if split is not None else 0.0
         ctrl.advance(h, u)
-    return time.perf_counter() - t0
+        if split is not None:
+            c4 = clock()
+            ts, tc, tp = ts + c1 - c0, tc + (c2 - c1) + (c4 - c3), tp + c3 - c2
+    wall = clock() - t0
+    if split is not None:
+        for key, value in (("source", ts), ("controller", tc), ("plant", tp)):
+            split[key] = split.get(key, 0.0) + value
+    return wall
 
 
 def ssp_for_masters(fmus: dict) -> Path:
@@ -121,7 +136,44 @@ def plant_accuracy() -> dict:
             "max_dpa_Pa": float(np.max(np.abs(np.array(ps) - y[:, 2])))}
 
 
-def main(reps: int = 5, fmu_dir: Path | None = None) -> dict:
+PROFILE_GROUPS = (
+    ("plant physics (plant/, ode, gas, cylinder)", ("/plant/", "/ode.py", "/gas.py", "/cylinder.py")),
+    ("controller (controller/)", ("/controller/",)),
+    ("FMU adapter (fmi_adapter, declarations)", ("/fmi_adapter.py", "/declarations.py")),
+    ("master (harness/)", ("/harness/",)),
+)
+
+
+def profile(setup, top: int = 12) -> dict:
+    """Where one co-simulation run's time goes (cProfile; the FMUs' Python code runs in
+    this process, so it is seen too): seconds of own time per group, and the top functions.
+    The rest is the C side: ctypes, the FMI runtime, numpy."""
+    import cProfile
+    import pstats
+    prof = cProfile.Profile()
+    prof.enable()
+    run(setup)
+    prof.disable()
+    stats = pstats.Stats(prof).stats
+    groups = {name: 0.0 for name, _ in PROFILE_GROUPS}
+    groups["other (ctypes, FMI runtime, builtins, numpy)"] = 0.0
+    total = 0.0
+    for (filename, _, _), (_, _, own, _, _) in stats.items():
+        total += own
+        name = next((g for g, marks in PROFILE_GROUPS if any(m in filename for m in marks)),
+                    "other (ctypes, FMI runtime, builtins, numpy)")
+        groups[name] += own
+    ranked = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    print(f"profile of one run (cProfile, {total:.2f} s with its own overhead):")
+    for name, own in groups.items():
+        print(f"  {own / total * 100:5.1f} %  {name}")
+    print("  top functions by own time:")
+    for (filename, line, func), (_, calls, own, _, _) in ranked:
+        print(f"    {own / total * 100:5.1f} %  {calls:8d} calls  {func} ({Path(filename).name}:{line})")
+    return {name: own / total for name, own in groups.items()}
+
+
+def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False) -> dict:
     import build_fmu
     fmu_dir = Path(fmu_dir or tempfile.mkdtemp(prefix="bench_fmus_"))
     fmus = build_fmu.build(fmu_dir)
@@ -129,17 +181,27 @@ def main(reps: int = 5, fmu_dir: Path | None = None) -> dict:
     n = int(round(duration / h))
     base = replace(setup_for(CONTACT, fmus, duration=duration), timing=True)
     lean = replace(base, record={"plant": ["x", "f_contact"]})
-    walls, lean_walls, plant_us, ctrl_us, over_us, lean_over_us, mono = [], [], [], [], [], [], []
+    walls, lean_walls, loops, lean_loops, mono, per_step = [], [], [], [], [], {}
     for _ in range(reps):
-        r = run(base)
-        walls.append(r.wall_time)
-        plant_us.append(r.timing["plant"] / n * 1e6)
-        ctrl_us.append(r.timing["controller"] / n * 1e6)
-        over_us.append((r.timing["loop"] - r.timing["plant"] - r.timing["controller"]) / n * 1e6)
-        r = run(lean)
-        lean_walls.append(r.wall_time)
-        lean_over_us.append((r.timing["loop"] - r.timing["plant"] - r.timing["controller"]) / n * 1e6)
+        for setup, wall_list, loop_list in ((base, walls, loops), (lean, lean_walls, lean_loops)):
+            r = run(setup)
+            if r.error:
+                raise RuntimeError(r.error)
+            wall_list.append(r.wall_time)
+            loop_list.append(r.timing["loop"])
+            if setup is base:
+                t = r.timing
+                other = t["loop"] - t["plant"] - t["controller"] - t["exchange"] - t["record"]
+                for key, value in (("plant doStep", t["plant"]), ("controller doStep", t["controller"]),
+                                   ("exchange (sets, gets)", t["exchange"]), ("recording", t["record"]),
+                                   ("master loop, rest", other)):
+                    per_step.setdefault(key, []).append(value / n * 1e6)
         mono.append(monolithic(base))
+    split: dict = {}
+    monolithic(base, split)
+    mono_split = {k: v / n * 1e6 for k, v in split.items()}
+    fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(loops, mono)]
+    lean_fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(lean_loops, mono)]
     ssp = ssp_for_masters(fmus)
     ecos = [e for e in (ecos_run(ssp, duration) for _ in range(max(1, reps // 2))) if e is not None]
     fmpy_ssp = [fmpy_ssp_run(ssp, duration) for _ in range(max(1, reps // 2))] if ecos else []
@@ -156,10 +218,14 @@ def main(reps: int = 5, fmu_dir: Path | None = None) -> dict:
     acc = plant_accuracy()
     figures = {
         "wall_s": _stats(walls), "rtf": _stats([duration / w for w in walls]),
-        "plant_doStep_us": _stats(plant_us), "controller_doStep_us": _stats(ctrl_us),
-        "master_overhead_us": _stats(over_us), "master_overhead_lean_us": _stats(lean_over_us),
-        "lean_wall_s": _stats(lean_walls), "monolithic_s": _stats(mono),
+        "lean_wall_s": _stats(lean_walls), "lean_rtf": _stats([duration / w for w in lean_walls]),
+        "loop_s": _stats(loops), "start_up_s": _stats([w - lp for w, lp in zip(walls, loops)]),
+        "per_step_us": {k: _stats(v) for k, v in per_step.items()},
+        "monolithic_per_step_us": mono_split,
+        "fmi_cost_per_step_us": _stats(fmi_cost), "fmi_cost_lean_per_step_us": _stats(lean_fmi_cost),
+        "monolithic_s": _stats(mono),
         "cosim_over_monolithic": statistics.median(walls) / statistics.median(mono),
+        "cosim_loop_over_monolithic": statistics.median(loops) / statistics.median(mono),
         "ecos_s": _stats(ecos) if ecos else None,
         "fmpy_ssp_s": _stats(fmpy_ssp) if fmpy_ssp else None,
         "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
@@ -167,14 +233,19 @@ def main(reps: int = 5, fmu_dir: Path | None = None) -> dict:
         "plant_accuracy": acc}
     print(f"contact experiment, {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions "
           "(median, min..max)")
-    print(f"  fmpy master wall time       {_fmt(walls, 's')}   real-time factor {_fmt([duration / w for w in walls], '', 1, 1)}")
-    print(f"  per macro step: plant doStep {_fmt(plant_us, 'us', 1, 0)}, controller doStep {_fmt(ctrl_us, 'us', 1, 0)}, "
-          f"master overhead {_fmt(over_us, 'us', 1, 0)} recording all 32 signals, "
-          f"{_fmt(lean_over_us, 'us', 1, 0)} recording 2")
-    print("    (the controller's sample runs in fmi2GetReal at the sample instant, so it is counted as overhead)")
-    print(f"  wall time recording 2 signals {_fmt(lean_walls, 's')}   real-time factor "
+    print(f"  fmpy master, whole run     {_fmt(walls, 's')}   real-time factor {_fmt([duration / w for w in walls], '', 1, 1)}"
+          f"   (of which start-up: unpacking, loading, initialisation {_fmt([w - lp for w, lp in zip(walls, loops)], 's')})")
+    print(f"  recording 2 signals         {_fmt(lean_walls, 's')}   real-time factor "
           f"{_fmt([duration / w for w in lean_walls], '', 1, 1)}")
-    print(f"  monolithic (fmu_src, no FMI) {_fmt(mono, 's')}   co-simulation / monolithic {figures['cosim_over_monolithic']:.2f}")
+    print("  per macro step (all 32 signals recorded): " + ", ".join(
+        f"{k} {_fmt(v, 'us', 1, 1)}" for k, v in per_step.items()))
+    print("    (the controller's sample at the instant runs inside fmi2GetReal: it is part of the exchange)")
+    print("  the same physics monolithically, per step: " + ", ".join(
+        f"{k} {v:.1f} us" for k, v in mono_split.items()))
+    print(f"  FMI cost per macro step (co-simulation loop - monolithic run): {_fmt(fmi_cost, 'us', 1, 1)} "
+          f"recording 32 signals, {_fmt(lean_fmi_cost, 'us', 1, 1)} recording 2")
+    print(f"  monolithic (fmu_src, no FMI) {_fmt(mono, 's')}   co-simulation / monolithic "
+          f"{figures['cosim_over_monolithic']:.2f} (whole run), {figures['cosim_loop_over_monolithic']:.2f} (stepping loop)")
     if ecos:
         print(f"  same .ssp (computational_delay on): Ecos {_fmt(ecos, 's')}, fmpy master {_fmt(fmpy_ssp, 's')}, "
               f"fmpy master / Ecos {figures['fmpy_over_ecos']:.2f}")
@@ -186,5 +257,7 @@ def main(reps: int = 5, fmu_dir: Path | None = None) -> dict:
     print("  peak memory of a fresh process: " + ", ".join(f"{d:g} s run -> {m:.0f} MB" for d, m in mem.items()))
     print(f"  plant accuracy at 1 ms vs DOP853 rtol 1e-11: max |dx| {acc['max_dx_m'] * 1e6:.2f} um, "
           f"max |dpa| {acc['max_dpa_Pa']:.2f} Pa")
+    if with_profile:
+        figures["profile_shares"] = profile(lean)
     print(json.dumps(figures, default=str))
     return figures

@@ -18,7 +18,7 @@ examples:
   python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
   python -m harness build --fmu-dir build/fmus   only build the FMUs
   python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
-  python -m harness bench --reps 5               speed, overhead, memory and accuracy figures
+  python -m harness bench --reps 5 --profile     speed, overhead, memory and accuracy figures
   python -m harness faults                       the contact experiment with one physical fault each
   python -m harness sweep --grid controller.m=0.5,1,2 --grid controller.k=800,1600,3200
                                                  contact experiment over an m x k grid on a dask
@@ -96,6 +96,8 @@ def main(argv=None) -> int:
     parser.add_argument("--retry-discard", type=int, default=0, metavar="N",
                         help="on fmi2Discard restore all FMUs and redo the step in up to 2**N sub-steps")
     parser.add_argument("--reps", type=int, default=5, help="bench: repetitions (default 5)")
+    parser.add_argument("--profile", action="store_true",
+                        help="bench: also print where one run's time goes (cProfile, by module)")
     sw = parser.add_argument_group("sweep", "design studies on dask.distributed")
     sw.add_argument("--scenario", default="contact", choices=list(SCENARIOS), help="scenario to sweep")
     sw.add_argument("--grid", action="append", default=[], metavar="FMU.NAME=V1,V2,..",
@@ -113,7 +115,7 @@ def main(argv=None) -> int:
 
     if args.what == "bench":
         from .bench import main as bench
-        bench(args.reps, args.fmu_dir)
+        bench(args.reps, args.fmu_dir, with_profile=args.profile)
         return 0
 
     import build_fmu

@@ -58,7 +58,9 @@ class Result:
     error: Optional[str] = None
     wall_time: float = 0.0
     timing: Optional[Dict[str, float]] = None
-    """Seconds spent in each FMU's doStep and in the whole stepping loop (``loop``)."""
+    """Seconds spent in each FMU's doStep, in the value exchange (``exchange``: sets and
+    gets, which includes a feedthrough FMU's computation at the instant), in reading the
+    recorded values (``record``) and in the whole stepping loop (``loop``)."""
     retries: List[tuple] = field(default_factory=list)
     """(time, FMU, sub-steps) of every step redone after an fmi2Discard."""
 
@@ -137,13 +139,22 @@ def run(setup: Setup) -> Result:
             hd.call("fmi2ExitInitializationMode", hd.fmu.exitInitializationMode)
         clock = _time.perf_counter
         spent = {name: 0.0 for name in handles}
+        spent.update(exchange=0.0, record=0.0)
         loop0 = clock()
         for i in range(n_steps + 1):
             t = t0 + i * h
             for hd in handles.values():
                 hd.time = t
-            exchange(t)
-            data[i] = plan.row()
+            if setup.timing:
+                c0 = clock()
+                exchange(t)
+                c1 = clock()
+                data[i] = plan.row()
+                spent["exchange"] += c1 - c0
+                spent["record"] += clock() - c1
+            else:
+                exchange(t)
+                data[i] = plan.row()
             times[i] = t            # the row is complete
             if i == n_steps:
                 break

@@ -80,3 +80,41 @@ def test_on_discard_the_master_restores_all_fmus_and_substeps_the_one_that_disca
     # without retry the run stops at the first step, with the FMU named
     res = run(Setup(fmus={"picky": picky}, connections=[], step=1e-3, stop_time=0.01, record={"picky": ["x"]}))
     assert "FMU 'picky': fmi2DoStep failed with status discard" in res.error
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_recorded_values_are_those_the_fmus_exchanged_at_that_instant(fmus, coupling):
+    """The plant's recorded inputs (read back from it after the exchange) equal what the
+    controller sent; the controller's recorded inputs equal the plant's recorded sensor
+    outputs (Gauss-Seidel: same instant; Jacobi: the controller receives the plant's
+    outputs of the same instant too, the plant the controller's outputs read before)."""
+    from dataclasses import replace
+    from harness.experiment import setup_for
+    from harness.scenarios import CONTACT
+    setup = replace(setup_for(CONTACT, fmus, duration=0.3, controller={"computational_delay": True}),
+                    coupling=coupling,
+                    record={"plant": ["x_meas", "u_valve_a", "u_valve_b"],
+                            "controller": ["x_meas", "u_valve_a", "u_valve_b"]})
+    res = run(setup)
+    assert res.error is None
+    assert np.array_equal(res["plant.x_meas"], res["controller.x_meas"])
+    # with computational_delay the controller's outputs do not depend on the instant's inputs,
+    # so what the plant received equals the controller's recorded outputs in both couplings
+    assert np.array_equal(res["plant.u_valve_a"], res["controller.u_valve_a"])
+    assert np.array_equal(res["plant.u_valve_b"], res["controller.u_valve_b"])
+    assert np.ptp(res["plant.u_valve_a"]) > 0.1          # the commands do move
+
+
+def test_a_feedthrough_output_is_recorded_after_the_exchange_that_changes_it(fmus):
+    """Controller without computational delay (direct feedthrough): Gauss-Seidel sends and
+    records the same commands; Jacobi sends the commands read before the instant's inputs
+    were set, and records those after (re-read), which differ."""
+    from dataclasses import replace
+    from harness.experiment import setup_for
+    from harness.scenarios import CONTACT
+    record = {"plant": ["u_valve_a"], "controller": ["u_valve_a"]}
+    gs = run(replace(setup_for(CONTACT, fmus, duration=0.3), record=record))
+    jac = run(replace(setup_for(CONTACT, fmus, duration=0.3), record=record, coupling="jacobi"))
+    assert gs.error is None and jac.error is None
+    assert np.array_equal(gs["plant.u_valve_a"], gs["controller.u_valve_a"])
+    assert not np.array_equal(jac["plant.u_valve_a"], jac["controller.u_valve_a"])
