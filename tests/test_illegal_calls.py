@@ -100,6 +100,9 @@ def test_wrong_value_references_types_and_causalities_are_errors(fmus):
         _refused(h, h.fmu.getReal, [n + 5], match=f"no variable has value reference {n + 5}")
         _refused(h, h.fmu.getInteger, [h.vr("x")], match="x .* is a Real, not a Integer")
         h.call("fmi2Reset", h.fmu.reset)
+        _refused(h, h.fmu.setReal, [n + 7], [1.0], match=f"fmi2SetReal: no variable has value reference {n + 7}")
+        assert not any("internal error" in msg for _, _, msg in h.log)
+        h.call("fmi2Reset", h.fmu.reset)
         h.call("setup", h.fmu.setupExperiment, startTime=0.0)
         _refused(h, h.fmu.setReal, [h.vr("x")], [0.01], match="x is a output: it cannot be set")
     finally:
@@ -182,5 +185,25 @@ def test_a_tunable_parameter_can_be_changed_while_stepping(fmus):
         h.set({"psum": 3e5})
         assert h.get(["psum"]) == [3e5]
         h.call("fmi2DoStep", h.fmu.doStep, 1e-3, 1e-3)
+    finally:
+        h.close()
+
+
+def test_a_serialized_state_restores_into_a_state_the_host_passes_for_reuse(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        h.set({"u_valve_a": 7.0})
+        for k in range(50):
+            h.call("fmi2DoStep", h.fmu.doStep, k * 1e-3, 1e-3)
+        state = h.fmu.getFMUstate()
+        data = h.fmu.serializeFMUstate(state)
+        x_then = h.get(["x", "pa"])
+        for k in range(50, 80):
+            h.call("fmi2DoStep", h.fmu.doStep, k * 1e-3, 1e-3)
+        assert h.get(["x", "pa"]) != x_then
+        again = h.fmu.deSerializeFMUstate(data, state)     # into the existing state
+        h.fmu.setFMUstate(again)
+        assert h.get(["x", "pa"]) == x_then
+        h.fmu.freeFMUstate(again)
     finally:
         h.close()

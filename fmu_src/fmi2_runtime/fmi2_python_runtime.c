@@ -19,6 +19,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <limits.h>
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
@@ -35,8 +36,11 @@ typedef struct {                 /* a value-reference array seen before, as a Py
     PyObject *tuple;
 } VrCache;
 
+typedef struct State State;
+
 typedef struct {
     PyObject *slave;
+    State *states;               /* FMU states handed out, freed with the instance */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -48,9 +52,11 @@ typedef struct {
     double last_time;            /* end of the last successful step */
 } Instance;
 
-typedef struct {
-    PyObject *state;
-} State;
+struct State {
+    PyObject *state;             /* what the slave's fmi2_get_state returned */
+    PyObject *bytes;             /* its serialization, cached between Size and Serialize */
+    State *prev, *next;
+};
 
 static const char *HELPERS =
     "import hashlib, importlib.util, sys, traceback\n"
@@ -83,7 +89,28 @@ static const char *HELPERS =
     "        traceback.format_exception(type(exc), exc, exc.__traceback__)).rstrip()\n";
 
 static PyObject *helpers;       /* dict of the functions above */
+static void free_state(Instance *in, State *state);
 static pthread_mutex_t init_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* The slave's methods, interned once: the hot calls then cost no string building. */
+enum { M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
+       M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_SETUP, M_ENTER, M_EXIT, M_TERMINATE, M_RESET,
+       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, N_NAMES };
+static const char *NAMES[N_NAMES] = {
+    "fmi2_get_real", "fmi2_get_integer", "fmi2_get_boolean", "fmi2_get_string", "fmi2_set_real",
+    "fmi2_set_integer", "fmi2_set_boolean", "fmi2_set_string", "fmi2_do_step",
+    "fmi2_setup_experiment", "fmi2_enter_initialization_mode", "fmi2_exit_initialization_mode",
+    "fmi2_terminate", "fmi2_reset", "fmi2_get_state", "fmi2_set_state", "fmi2_serialize",
+    "fmi2_deserialize", "log_queue"};
+static PyObject *names[N_NAMES];
+
+/* slave.<method>(a, b): a and b may be NULL (fewer arguments); returns a new reference. */
+static PyObject *call(const Instance *in, int method, PyObject *a, PyObject *b)
+{
+    PyObject *args[4] = {NULL, in->slave, a, b};   /* args[0]: scratch for the offset flag */
+    size_t n = 1 + (a != NULL) + (a != NULL && b != NULL);
+    return PyObject_VectorcallMethod(names[method], args + 1, n | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
+}
 
 /* ---- logging ------------------------------------------------------------------------ */
 
@@ -118,15 +145,18 @@ static void emit(const Instance *in, fmi2Status status, const char *category, co
 static void drain(const Instance *in)
 {
     if (!in->slave) return;
-    PyObject *queue = PyObject_GetAttrString(in->slave, "log_queue");
+    PyObject *queue = PyObject_GetAttr(in->slave, names[M_LOG_QUEUE]);
     if (!queue || !PyList_Check(queue)) {
         Py_XDECREF(queue);
         PyErr_Clear();
         return;
     }
     Py_ssize_t n = PyList_GET_SIZE(queue);
+    PyObject *items = n ? PyList_GetSlice(queue, 0, n) : NULL;   /* the logger may log again */
+    if (items) PyList_SetSlice(queue, 0, n, NULL);
+    n = items ? PyList_GET_SIZE(items) : 0;
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *item = PyList_GET_ITEM(queue, i);
+        PyObject *item = PyList_GET_ITEM(items, i);
         PyObject *st = PyObject_GetAttrString(item, "status");
         PyObject *cat = PyObject_GetAttrString(item, "category");
         PyObject *msg = PyObject_GetAttrString(item, "msg");
@@ -140,9 +170,19 @@ static void drain(const Instance *in)
         Py_XDECREF(cat);
         Py_XDECREF(msg);
     }
-    if (n) PyList_SetSlice(queue, 0, n, NULL);
+    Py_XDECREF(items);
     Py_DECREF(queue);
     PyErr_Clear();
+}
+
+static const char *status_category(fmi2Status status)
+{
+    switch (status) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    case fmi2Fatal: return "logStatusFatal";
+    default: return "logStatusError";
+    }
 }
 
 /* The pending Python exception, logged; returns the FMI status it stands for. */
@@ -166,7 +206,7 @@ static fmi2Status fail(const Instance *in, const char *call)
             char *full = malloc(len);
             if (full) {
                 snprintf(full, len, "%s: %s", call, m);
-                emit(in, status, "logStatusError", full);
+                emit(in, status, status_category(status), full);
                 free(full);
             }
         }
@@ -197,27 +237,30 @@ static fmi2Status status_of(const Instance *in, PyObject *r, const char *call)
 
 static int ensure_python(void)
 {
-    pthread_mutex_lock(&init_lock);
+    pthread_mutex_lock(&init_lock);      /* only around the start of the interpreter */
     if (!Py_IsInitialized()) {           /* a C/C++ host with libpython preloaded */
         Py_InitializeEx(0);
         PyEval_SaveThread();             /* every call takes the GIL with PyGILState_Ensure */
     }
-    int ok = 1;
-    if (!helpers) {
-        PyGILState_STATE g = PyGILState_Ensure();
+    pthread_mutex_unlock(&init_lock);
+    PyGILState_STATE g = PyGILState_Ensure();
+    int ok = helpers != NULL;            /* the GIL serialises this part */
+    if (!ok) {
         PyObject *d = PyDict_New();
-        PyObject *r = d ? PyRun_String(HELPERS, Py_file_input, d, d) : NULL;
-        if (r) {
+        ok = d && PyDict_SetItemString(d, "__builtins__", PyEval_GetBuiltins()) == 0;  /* 3.9 */
+        PyObject *r = ok ? PyRun_String(HELPERS, Py_file_input, d, d) : NULL;
+        for (int i = 0; r && i < N_NAMES; i++)
+            if (!names[i] && !(names[i] = PyUnicode_InternFromString(NAMES[i]))) Py_CLEAR(r);
+        ok = r != NULL;
+        if (ok) {
             helpers = d;
         } else {
             PyErr_Print();
             Py_XDECREF(d);
-            ok = 0;
         }
         Py_XDECREF(r);
-        PyGILState_Release(g);
     }
-    pthread_mutex_unlock(&init_lock);
+    PyGILState_Release(g);
     return ok;
 }
 
@@ -230,7 +273,14 @@ static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)
     }
     PyObject *t = PyTuple_New((Py_ssize_t)n);
     if (!t) return NULL;
-    for (size_t i = 0; i < n; i++) PyTuple_SET_ITEM(t, (Py_ssize_t)i, PyLong_FromUnsignedLong(vr[i]));
+    for (size_t i = 0; i < n; i++) {
+        PyObject *o = PyLong_FromUnsignedLong(vr[i]);
+        if (!o) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, (Py_ssize_t)i, o);
+    }
     VrCache *e = &in->cache[in->next_cache];
     in->next_cache = (in->next_cache + 1) % N_CACHE;
     Py_XDECREF(e->tuple);
@@ -257,10 +307,10 @@ static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)
     PyGILState_Release(gil_);                              \
     return st_;
 
-static fmi2Status call0(fmi2Component c, const char *call, const char *method)
+static fmi2Status call0(fmi2Component c, const char *what, int method)
 {
-    ENTER(call)
-    st_ = status_of(in, PyObject_CallMethod(in->slave, method, NULL), call_);
+    ENTER(what)
+    st_ = status_of(in, call(in, method, NULL, NULL), call_);
     LEAVE()
 }
 
@@ -277,6 +327,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!in) return NULL;
     if (functions) in->cb = *functions;
     in->name = strdup(instanceName ? instanceName : "");
+    if (!in->name) {
+        free(in);
+        return NULL;
+    }
     in->logging_on = loggingOn;
     if (fmuType != fmi2CoSimulation) {
         emit(in, ERROR, "logStatusError", "fmi2Instantiate: this FMU supports co-simulation only");
@@ -310,7 +364,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         PyObject *text = guid ? PyObject_Str(guid) : NULL;
         const char *s = text ? PyUnicode_AsUTF8(text) : NULL;
         const char *want = fmuGUID[0] == '{' ? fmuGUID + 1 : fmuGUID;
-        if (!s || strncmp(s, want, strlen(s)) != 0) {
+        size_t len = strlen(want) - (fmuGUID[0] == '{' && strlen(want) && want[strlen(want) - 1] == '}');
+        if (!s || !*s || strlen(s) != len || strncmp(s, want, len) != 0) {
             char msg[256];
             snprintf(msg, sizeof msg, "fmi2Instantiate: GUID %.80s does not match this FMU's code (%.80s)",
                      fmuGUID, s ? s : "?");
@@ -348,6 +403,7 @@ void fmi2FreeInstance(fmi2Component c)
             free(in->cache[i].vr);
         }
         Py_XDECREF(in->strings);
+        while (in->states) free_state(in, in->states);
         Py_CLEAR(in->slave);
         PyGILState_Release(g);
     }
@@ -369,9 +425,18 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     in->logging_on = loggingOn;
     if (nCategories && categories) {
         in->categories = calloc(nCategories, sizeof *in->categories);
-        if (!in->categories) return ERROR;
-        for (size_t i = 0; i < nCategories; i++) in->categories[i] = strdup(categories[i] ? categories[i] : "");
-        in->n_categories = nCategories;
+        for (size_t i = 0; in->categories && i < nCategories; i++) {
+            in->categories[i] = strdup(categories[i] ? categories[i] : "");
+            in->n_categories = i + 1;
+            if (!in->categories[i]) {
+                in->logging_on = 0;      /* not "all categories" by accident */
+                return ERROR;
+            }
+        }
+        if (!in->categories) {
+            in->logging_on = 0;
+            return ERROR;
+        }
     }
     return OK;
 }
@@ -383,8 +448,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     PyObject *tol = toleranceDefined ? PyFloat_FromDouble(tolerance) : (Py_INCREF(Py_None), Py_None);
     PyObject *stop = stopTimeDefined ? PyFloat_FromDouble(stopTime) : (Py_INCREF(Py_None), Py_None);
     PyObject *start = PyFloat_FromDouble(startTime);
-    in->last_time = startTime;
-    st_ = status_of(in, PyObject_CallMethod(in->slave, "fmi2_setup_experiment", "OOO", start, stop, tol), call_);
+    st_ = status_of(in, (tol && stop && start) ? PyObject_CallMethodObjArgs(in->slave, names[M_SETUP], start, stop, tol, NULL)
+                                               : NULL, call_);
+    if (st_ <= fmi2Warning) in->last_time = startTime;
     Py_XDECREF(tol);
     Py_XDECREF(stop);
     Py_XDECREF(start);
@@ -393,34 +459,48 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    return call0(c, "fmi2EnterInitializationMode", "fmi2_enter_initialization_mode");
+    return call0(c, "fmi2EnterInitializationMode", M_ENTER);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    return call0(c, "fmi2ExitInitializationMode", "fmi2_exit_initialization_mode");
+    return call0(c, "fmi2ExitInitializationMode", M_EXIT);
 }
 
-fmi2Status fmi2Terminate(fmi2Component c) { return call0(c, "fmi2Terminate", "fmi2_terminate"); }
-fmi2Status fmi2Reset(fmi2Component c) { return call0(c, "fmi2Reset", "fmi2_reset"); }
+fmi2Status fmi2Terminate(fmi2Component c) { return call0(c, "fmi2Terminate", M_TERMINATE); }
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    fmi2Status st = call0(c, "fmi2Reset", M_RESET);
+    if (c && st <= fmi2Warning) ((Instance *)c)->last_time = 0.0;
+    return st;
+}
 
 /* ---- getting and setting values ----------------------------------------------------- */
 
 /* Call slave.<method>(vrs) and check that it returned a sequence of nvr values. */
-static PyObject *get_values(Instance *in, const char *method, const fmi2ValueReference vr[], size_t nvr)
+static PyObject *get_values(Instance *in, int method, const fmi2ValueReference vr[], size_t nvr)
 {
-    PyObject *vrs = vr_tuple(in, vr, nvr);
+    PyObject *vrs = vr_tuple(in, vr, nvr);          /* borrowed from the cache */
     if (!vrs) return NULL;
-    PyObject *r = PyObject_CallMethod(in->slave, method, "(O)", vrs);
+    PyObject *r = call(in, method, vrs, NULL);
     if (!r) return NULL;
-    PyObject *seq = PySequence_Fast(r, "the slave's getter must return a sequence");
+    PyObject *seq = PySequence_Tuple(r);            /* a snapshot the slave cannot change */
     Py_DECREF(r);
-    if (seq && (size_t)PySequence_Fast_GET_SIZE(seq) != nvr) {
+    if (seq && (size_t)PyTuple_GET_SIZE(seq) != nvr) {
         Py_DECREF(seq);
-        PyErr_Format(PyExc_ValueError, "%s returned the wrong number of values", method);
+        PyErr_Format(PyExc_ValueError, "%s returned the wrong number of values", NAMES[method]);
         return NULL;
     }
     return seq;
+}
+
+static fmi2Integer as_integer(PyObject *item)
+{
+    long v = PyLong_AsLong(item);
+    if (!PyErr_Occurred() && (v < INT_MIN || v > INT_MAX))
+        PyErr_Format(PyExc_OverflowError, "Integer value %ld does not fit fmi2Integer", v);
+    return (fmi2Integer)v;
 }
 
 #define GETTER(NAME, CTYPE, METHOD, CONVERT)                                                  \
@@ -432,8 +512,8 @@ static PyObject *get_values(Instance *in, const char *method, const fmi2ValueRef
             if (!seq) {                                                                       \
                 st_ = fail(in, call_);                                                        \
             } else {                                                                          \
-                for (size_t i = 0; i < nvr; i++) {                                            \
-                    PyObject *item = PySequence_Fast_GET_ITEM(seq, (Py_ssize_t)i);            \
+                for (size_t i = 0; i < nvr && !PyErr_Occurred(); i++) {                       \
+                    PyObject *item = PyTuple_GET_ITEM(seq, (Py_ssize_t)i);                    \
                     value[i] = CONVERT;                                                       \
                 }                                                                             \
                 Py_DECREF(seq);                                                               \
@@ -443,20 +523,20 @@ static PyObject *get_values(Instance *in, const char *method, const fmi2ValueRef
         LEAVE()                                                                               \
     }
 
-GETTER(fmi2GetReal, fmi2Real, "fmi2_get_real", PyFloat_AsDouble(item))
-GETTER(fmi2GetInteger, fmi2Integer, "fmi2_get_integer", (fmi2Integer)PyLong_AsLong(item))
-GETTER(fmi2GetBoolean, fmi2Boolean, "fmi2_get_boolean", PyObject_IsTrue(item) == 1)
+GETTER(fmi2GetReal, fmi2Real, M_GET_REAL, PyFloat_AsDouble(item))
+GETTER(fmi2GetInteger, fmi2Integer, M_GET_INTEGER, as_integer(item))
+GETTER(fmi2GetBoolean, fmi2Boolean, M_GET_BOOLEAN, PyObject_IsTrue(item) == 1)
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     ENTER("fmi2GetString")
     if (nvr) {
-        PyObject *seq = get_values(in, "fmi2_get_string", vr, nvr);
+        PyObject *seq = get_values(in, M_GET_STRING, vr, nvr);
         if (!seq) {
             st_ = fail(in, call_);
         } else {
-            for (size_t i = 0; i < nvr; i++)
-                value[i] = PyUnicode_AsUTF8(PySequence_Fast_GET_ITEM(seq, (Py_ssize_t)i));
+            for (size_t i = 0; i < nvr && !PyErr_Occurred(); i++)
+                value[i] = PyUnicode_AsUTF8(PyTuple_GET_ITEM(seq, (Py_ssize_t)i));
             Py_XSETREF(in->strings, seq);      /* the strings stay valid until the next call */
             st_ = PyErr_Occurred() ? fail(in, call_) : (drain(in), OK);
         }
@@ -472,38 +552,73 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         if (nvr) {                                                                            \
             PyObject *vrs = vr_tuple(in, vr, nvr);                                            \
             PyObject *vals = vrs ? PyTuple_New((Py_ssize_t)nvr) : NULL;                       \
-            if (vals)                                                                         \
-                for (size_t i = 0; i < nvr; i++) PyTuple_SET_ITEM(vals, (Py_ssize_t)i, BOX);  \
-            st_ = status_of(in, vals ? PyObject_CallMethod(in->slave, METHOD, "OO", vrs, vals) \
-                                     : NULL, call_);                                          \
+            for (size_t i = 0; vals && i < nvr; i++) {                                        \
+                PyObject *o = BOX;                                                            \
+                if (!o) {                                                                     \
+                    Py_CLEAR(vals);                                                           \
+                    break;                                                                    \
+                }                                                                             \
+                PyTuple_SET_ITEM(vals, (Py_ssize_t)i, o);                                     \
+            }                                                                                 \
+            st_ = status_of(in, vals ? call(in, METHOD, vrs, vals) : NULL, call_);            \
             Py_XDECREF(vals);                                                                 \
         }                                                                                     \
         LEAVE()                                                                               \
     }
 
-SETTER(fmi2SetReal, fmi2Real, "fmi2_set_real", PyFloat_FromDouble(value[i]))
-SETTER(fmi2SetInteger, fmi2Integer, "fmi2_set_integer", PyLong_FromLong(value[i]))
-SETTER(fmi2SetBoolean, fmi2Boolean, "fmi2_set_boolean", PyBool_FromLong(value[i]))
-SETTER(fmi2SetString, fmi2String, "fmi2_set_string", PyUnicode_FromString(value[i] ? value[i] : ""))
+SETTER(fmi2SetReal, fmi2Real, M_SET_REAL, PyFloat_FromDouble(value[i]))
+SETTER(fmi2SetInteger, fmi2Integer, M_SET_INTEGER, PyLong_FromLong(value[i]))
+SETTER(fmi2SetBoolean, fmi2Boolean, M_SET_BOOLEAN, PyBool_FromLong(value[i]))
+SETTER(fmi2SetString, fmi2String, M_SET_STRING, PyUnicode_FromString(value[i] ? value[i] : ""))
 
 /* ---- FMU state ----------------------------------------------------------------------- */
+
+static State *new_state(Instance *in)
+{
+    State *state = calloc(1, sizeof(State));
+    if (state) {                         /* listed with its instance, freed with it at the latest */
+        state->next = in->states;
+        if (in->states) in->states->prev = state;
+        in->states = state;
+    }
+    return state;
+}
+
+static void free_state(Instance *in, State *state)
+{
+    if (state->prev) state->prev->next = state->next;
+    else in->states = state->next;
+    if (state->next) state->next->prev = state->prev;
+    Py_XDECREF(state->state);
+    Py_XDECREF(state->bytes);
+    free(state);
+}
+
+/* Put ``s`` (a new reference) into *FMUstate, reusing the host's state if it passed one. */
+static fmi2Status keep_state(Instance *in, PyObject *s, fmi2FMUstate *FMUstate)
+{
+    State *state = *FMUstate ? (State *)*FMUstate : new_state(in);
+    if (!state) {
+        Py_DECREF(s);
+        emit(in, ERROR, "logStatusError", "out of memory for an FMU state");
+        return ERROR;
+    }
+    Py_XSETREF(state->state, s);
+    Py_CLEAR(state->bytes);
+    *FMUstate = state;
+    drain(in);
+    return OK;
+}
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2GetFMUstate")
-    PyObject *s = PyObject_CallMethod(in->slave, "fmi2_get_state", NULL);
-    if (!s) {
-        st_ = fail(in, call_);
+    PyObject *s = FMUstate ? call(in, M_GET_STATE, NULL, NULL) : NULL;
+    if (!FMUstate) {
+        emit(in, ERROR, "logStatusError", "fmi2GetFMUstate: no place for the state (NULL)");
+        st_ = ERROR;
     } else {
-        State *state = *FMUstate ? (State *)*FMUstate : calloc(1, sizeof(State));
-        if (!state) {
-            Py_DECREF(s);
-            st_ = ERROR;
-        } else {
-            Py_XSETREF(state->state, s);
-            *FMUstate = state;
-            drain(in);
-        }
+        st_ = s ? keep_state(in, s, FMUstate) : fail(in, call_);
     }
     LEAVE()
 }
@@ -516,7 +631,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         emit(in, ERROR, "logStatusError", "fmi2SetFMUstate: no state given");
         st_ = ERROR;
     } else {
-        st_ = status_of(in, PyObject_CallMethod(in->slave, "fmi2_set_state", "(O)", state->state), call_);
+        st_ = status_of(in, call(in, M_SET_STATE, state->state, NULL), call_);
     }
     LEAVE()
 }
@@ -525,15 +640,14 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2FreeFMUstate")
     if (FMUstate && *FMUstate) {
-        State *state = (State *)*FMUstate;
-        Py_XDECREF(state->state);
-        free(state);
+        free_state(in, (State *)*FMUstate);
         *FMUstate = NULL;
     }
     (void)call_;
     LEAVE()
 }
 
+/* The state's serialization (borrowed, cached in the state). */
 static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
 {
     State *state = (State *)FMUstate;
@@ -541,13 +655,16 @@ static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
         PyErr_SetString(PyExc_ValueError, "no FMU state given");
         return NULL;
     }
-    PyObject *b = PyObject_CallMethod(in->slave, "fmi2_serialize", "(O)", state->state);
-    if (b && !PyBytes_Check(b)) {
-        Py_DECREF(b);
-        PyErr_SetString(PyExc_TypeError, "fmi2_serialize must return bytes");
-        return NULL;
+    if (!state->bytes) {
+        PyObject *b = call(in, M_SERIALIZE, state->state, NULL);
+        if (b && !PyBytes_Check(b)) {
+            Py_DECREF(b);
+            PyErr_SetString(PyExc_TypeError, "fmi2_serialize must return bytes");
+            return NULL;
+        }
+        state->bytes = b;
     }
-    return b;
+    return state->bytes;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
@@ -558,7 +675,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
         st_ = fail(in, call_);
     } else {
         *size = (size_t)PyBytes_GET_SIZE(b);
-        Py_DECREF(b);
+        drain(in);
     }
     LEAVE()
 }
@@ -572,10 +689,9 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     } else if ((size_t)PyBytes_GET_SIZE(b) > size) {
         emit(in, ERROR, "logStatusError", "fmi2SerializeFMUstate: the buffer is smaller than fmi2SerializedFMUstateSize");
         st_ = ERROR;
-        Py_DECREF(b);
     } else {
         memcpy(serializedState, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
-        Py_DECREF(b);
+        drain(in);
     }
     LEAVE()
 }
@@ -585,15 +701,15 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 {
     ENTER("fmi2DeSerializeFMUstate")
     PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
-    PyObject *s = b ? PyObject_CallMethod(in->slave, "fmi2_deserialize", "(O)", b) : NULL;
+    PyObject *s = b ? call(in, M_DESERIALIZE, b, NULL) : NULL;
     Py_XDECREF(b);
-    State *state = s ? calloc(1, sizeof(State)) : NULL;
-    if (!state) {
+    if (!FMUstate) {
         Py_XDECREF(s);
-        st_ = PyErr_Occurred() ? fail(in, call_) : ERROR;
+        PyErr_Clear();
+        emit(in, ERROR, "logStatusError", "fmi2DeSerializeFMUstate: no place for the state (NULL)");
+        st_ = ERROR;
     } else {
-        state->state = s;
-        *FMUstate = state;
+        st_ = s ? keep_state(in, s, FMUstate) : fail(in, call_);
     }
     LEAVE()
 }
@@ -607,7 +723,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     (void)noSetFMUStatePriorToCurrentPoint;
     PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
     PyObject *h = PyFloat_FromDouble(communicationStepSize);
-    st_ = status_of(in, (t && h) ? PyObject_CallMethod(in->slave, "fmi2_do_step", "OO", t, h) : NULL, call_);
+    st_ = status_of(in, (t && h) ? call(in, M_DO_STEP, t, h) : NULL, call_);
     if (st_ <= fmi2Warning) in->last_time = currentCommunicationPoint + communicationStepSize;
     Py_XDECREF(t);
     Py_XDECREF(h);

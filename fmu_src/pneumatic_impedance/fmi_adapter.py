@@ -284,11 +284,11 @@ class DeclaredSlave(Fmi2Slave):
         status = OK
         stored = self.values
         for (var, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
-            if lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
+            if var is None:                     # a bad value reference; lo holds the error
+                status = self._refuse(f"{call}: {lo}")
+            elif lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
                 stored[var.name] = value
                 self._inputs_fresh = True
-            elif var is None:
-                status = self._refuse(f"{call}: {lo}")
             else:
                 status = max(status, self._set(var, value))
         return status
@@ -354,8 +354,9 @@ class DeclaredSlave(Fmi2Slave):
         return OK
 
     def fmi2_terminate(self) -> int:
-        if self._error is None and self.phase != "stepping":
-            return self._refuse(f"fmi2Terminate called when the FMU is {self.phase}")
+        status = self._expect_phase("fmi2Terminate", "stepping")
+        if status != OK:
+            return status
         self.phase = "terminated"
         return OK
 
