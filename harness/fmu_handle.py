@@ -3,6 +3,8 @@ by name, one place that checks every call and turns a failure into an error that
 names the FMU, the call, the time and the FMU's own log text."""
 from __future__ import annotations
 
+import atexit
+import hashlib
 import shutil
 from ctypes import c_double, c_int, c_uint
 from pathlib import Path
@@ -15,6 +17,25 @@ from fmpy import calloc, free
 
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 C_TYPES = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
+_UNPACKED: dict = {}
+"""SHA-256 of an .fmu file -> (folder it is unpacked in, its model description), once per
+process: later instances of the same FMU skip unpacking, and the FMU's runtime, which
+names the loaded code after that folder, finds its code already loaded.  A rebuilt FMU
+has other bytes, hence its own folder and its own code."""
+
+
+def _unpacked(path: Path):
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    hit = _UNPACKED.get(digest)
+    if hit is None or not Path(hit[0]).is_dir():
+        hit = _UNPACKED[digest] = (extract(str(path)), read_model_description(str(path)))
+    return hit
+
+
+@atexit.register
+def _remove_unpacked() -> None:
+    for folder, _ in _UNPACKED.values():
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 class CoSimulationError(RuntimeError):
@@ -32,9 +53,8 @@ class FmuHandle:
     def __init__(self, name: str, path: Path | str):
         self.name = name
         self.path = Path(path)
-        self.md = read_model_description(str(self.path))
+        self._unzipdir, self.md = _unpacked(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self._unzipdir = extract(str(self.path))
         self.log: list = []
         self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
@@ -138,10 +158,7 @@ class FmuHandle:
             self.fmu.terminate()
         except Exception:
             pass  # terminating after an error is allowed to fail
-        try:
-            self.fmu.freeInstance()
-        finally:
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+        self.fmu.freeInstance()   # the unpacked folder stays for later instances (_UNPACKED)
 
 
 class Port:
