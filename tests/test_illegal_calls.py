@@ -4,6 +4,7 @@ FMI 2.0: after fmi2Error only fmi2GetXXX, fmi2SetFMUstate (to a state saved befo
 the error), fmi2Reset and fmi2FreeInstance are meaningful; the FMUs enforce that.
 """
 import ctypes
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -207,3 +208,45 @@ def test_a_serialized_state_restores_into_a_state_the_host_passes_for_reuse(fmus
         h.fmu.freeFMUstate(again)
     finally:
         h.close()
+
+
+STIFF = {"moving_mass": 1e-6, "max_internal_steps": 2000}
+"""A 1 mg piston: far too stiff for 1 ms steps of the explicit integrator within 2000 steps."""
+
+
+def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolled_back(fmus):
+    h = FmuHandle("plant", fmus["plant"])
+    try:
+        h.call("setup", h.fmu.setupExperiment, startTime=0.0)
+        h.call("enter", h.fmu.enterInitializationMode)
+        h.set({**STIFF, "moving_mass": 1e-9, "end_stop_stiffness": 1e10})
+        h.call("exit", h.fmu.exitInitializationMode)
+        h.set({"u_valve_a": 10.0, "u_valve_b": 0.0})
+        names = ["x", "v", "pa", "pb", "spool_a"]
+        t, before = 0.0, None
+        with pytest.raises(CoSimulationError, match="budget ran out.*too stiff") as e:
+            for k in range(10):
+                before = h.get(names)
+                h.call("fmi2DoStep", h.fmu.doStep, t, 1e-3)
+                t += 1e-3
+        assert e.value.status == "discard"
+        assert h.get(names) == before                    # rolled back to the start of the step
+        assert all(np.isfinite(h.get(names)))
+    finally:
+        h.close()
+
+
+def test_the_master_substeps_a_discarded_step_and_reports_it(fmus):
+    from harness.connections import wire
+    from harness.master import Setup, run
+    setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a", "u_valve_b"),
+                  sources={"cmd": lambda t: {"u_valve_a": 10.0, "u_valve_b": 0.0}},
+                  parameters={"plant": STIFF}, step=1e-3, stop_time=0.004, record={"plant": ["x", "pa"]},
+                  retry_discard=4)
+    res = run(setup)
+    assert res.error is None and res.retries                 # recovered, and said so
+    assert {fmu for _, fmu, _ in res.retries} == {"plant"}
+    assert max(n for _, _, n in res.retries) <= 16
+    assert np.all(np.isfinite(res["x"])) and 101325.0 * 0.999 <= res["pa"].min()
+    no_retry = run(replace(setup, retry_discard=0))
+    assert "status discard" in no_retry.error and "too stiff" in no_retry.error

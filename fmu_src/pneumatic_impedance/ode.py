@@ -29,6 +29,11 @@ class StepSizeUnderflow(FloatingPointError):
     """The error control asked for a step below the smallest allowed one."""
 
 
+class TooManySteps(FloatingPointError):
+    """The step budget ran out: the problem is too stiff for this explicit method (a
+    host must get an answer, a discarded step, rather than wait without end)."""
+
+
 def dopri_step(f: Rhs, y: List[float], k1: List[float], h: float):
     """One Dormand-Prince step of size ``h``; returns (y_new, k7 = f(y_new), error vector)."""
     n = range(len(y))
@@ -57,25 +62,35 @@ def error_norm(err: Sequence[float], y0: Sequence[float], y1: Sequence[float],
 
 def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol: float,
               atol: Sequence[float], h_max: float, events: Sequence[Event] = (),
-              event_tol: float = 1e-10, h_min: float = 1e-14
+              event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[List[int]] = None
               ) -> Tuple[float, List[float], float, Optional[int]]:
     """Integrate dy/dt = f(y) from ``t`` to ``t_end`` or to the first event.
 
     Returns ``(t, y, h_next, event_index)``; ``event_index`` is None when
-    ``t_end`` was reached.  Raises FloatingPointError for a non-finite state or
-    StepSizeUnderflow when the error control cannot make progress.
+    ``t_end`` was reached.  Raises FloatingPointError for a non-finite state,
+    StepSizeUnderflow when the error control cannot make progress, and TooManySteps
+    when ``budget`` (a one-element list: steps left, shared by the caller's calls)
+    runs out.
     """
     k1 = f(y)
     g_old = [g(y) for g in events]
     h = min(max(h, h_min), h_max)
     while t < t_end:
+        if budget is not None:
+            budget[0] -= 1
+            if budget[0] < 0:
+                raise TooManySteps(f"the internal step budget ran out at t = {t:.9g} s "
+                                   f"(step size {h:.3g} s): the plant is too stiff for these parameters")
         remaining = t_end - t
         last = h >= remaining * (1.0 - 1e-12)
         h_try = remaining if last else h
-        y_new, k7, err = dopri_step(f, y, k1, h_try)
-        en = error_norm(err, y, y_new, rtol, atol)
+        try:
+            y_new, k7, err = dopri_step(f, y, k1, h_try)
+            en = error_norm(err, y, y_new, rtol, atol)
+        except FloatingPointError:
+            en = math.inf  # a stage left the physical states (e.g. a negative volume)
         if not math.isfinite(en):
-            en = 1e10  # overflow in a too-large trial step: shrink and retry
+            en = 1e10  # overflow or an unphysical stage in a too-large trial step: shrink and retry
         if en > 1.0:
             h = h_try * max(0.2, 0.9 * en ** -0.2)
             if h < h_min:

@@ -38,6 +38,7 @@ class PlantSimulator:
         self.sensors = Sensors(p)
         self.rtol = p["rtol"]
         self.h_max = p["max_internal_step"]
+        self.max_steps = int(p["max_internal_steps"])
         self.atol = [self.rtol * n for n in STATE_NOMINALS]
         self.t = 0.0
         self.y = [p["x0"], p["v0"], p["pa0"], p["pb0"], 0.0, 0.0, 0.0, 0.0]
@@ -87,10 +88,11 @@ class PlantSimulator:
             # inputs jump at communication points: a piston at rest may break away now
             self.mode = self.model.mode_from_rest(self.model.applied_force(self.y, f_ext))
         t_end = self.t + h
+        budget = [self.max_steps]            # internal steps and events of this doStep together
         while True:
             t, y, self.h, event = integrate(
                 self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
-                h_max=self.h_max, events=self._events())
+                h_max=self.h_max, events=self._events(), budget=budget)
             self.t, self.y = t, y
             if event is None:
                 break
