@@ -250,3 +250,18 @@ def test_the_master_substeps_a_discarded_step_and_reports_it(fmus):
     assert np.all(np.isfinite(res["x"])) and 101325.0 * 0.999 <= res["pa"].min()
     no_retry = run(replace(setup, retry_discard=0))
     assert "status discard" in no_retry.error and "too stiff" in no_retry.error
+
+
+def test_without_a_c_compiler_the_build_falls_back_to_pythonfmus_binary_with_a_warning(tmp_path, monkeypatch):
+    import zipfile
+    import build_fmu
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    with pytest.warns(UserWarning, match="keep pythonfmu's binary"):
+        fmus = build_fmu.build(tmp_path / "fallback", runtime="auto")
+    reference = build_fmu.build(tmp_path / "pythonfmu", runtime="pythonfmu")
+    for role in ("plant", "controller"):
+        with zipfile.ZipFile(fmus[role]) as a, zipfile.ZipFile(reference[role]) as b:
+            so = [n for n in a.namelist() if n.startswith("binaries/linux64/")]
+            assert a.read(so[0]) == b.read(so[0])       # pythonfmu's library, unchanged
+    with pytest.raises(Exception, match="could not be run"):
+        build_fmu.build(tmp_path / "strict", runtime="native")

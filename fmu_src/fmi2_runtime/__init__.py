@@ -48,7 +48,10 @@ def compile_runtime(out: Path) -> Path:
     cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden",
            "-Wall", "-Wextra", "-Wno-unused-parameter", f"-I{include}", f"-I{headers}",
            str(SOURCE), "-o", str(out), "-pthread"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as e:
+        raise RuntimeBuildError(f"the C compiler {cc!r} could not be run: {e}") from None
     if done.returncode != 0 or done.stderr.strip():
         raise RuntimeBuildError(f"{' '.join(cmd)} failed:\n{done.stderr}")
     return out
