@@ -24,6 +24,7 @@ def write_json(result: Result, path: Path, extra: dict | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     doc = {"settings": result.settings, "error": result.error, "wall_time_s": result.wall_time,
+           "retries": [{"time": t, "fmu": fmu, "substeps": n} for t, fmu, n in result.retries],
            **(extra or {})}
     path.write_text(json.dumps(doc, indent=2, default=str) + "\n")
     return path

@@ -236,7 +236,7 @@ def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolle
         h.close()
 
 
-def test_the_master_substeps_a_discarded_step_and_reports_it(fmus):
+def test_the_master_substeps_a_discarded_step_and_reports_it(fmus, tmp_path):
     from harness.connections import wire
     from harness.master import Setup, run
     setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a", "u_valve_b"),
@@ -248,6 +248,10 @@ def test_the_master_substeps_a_discarded_step_and_reports_it(fmus):
     assert {fmu for _, fmu, _ in res.retries} == {"plant"}
     assert max(n for _, _, n in res.retries) <= 16
     assert np.all(np.isfinite(res["x"])) and 101325.0 * 0.999 <= res["pa"].min()
+    import json
+    from harness.results import write_json
+    doc = json.loads(write_json(res, tmp_path / "r.json").read_text())
+    assert [r["substeps"] for r in doc["retries"]] == [n for _, _, n in res.retries]
     no_retry = run(replace(setup, retry_discard=0))
     assert "status discard" in no_retry.error and "too stiff" in no_retry.error
 

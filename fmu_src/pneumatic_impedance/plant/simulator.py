@@ -111,6 +111,8 @@ class PlantSimulator:
     def feedthrough(self, inputs: dict) -> dict:
         """Outputs at the current instant for a new ``f_ext`` (only a and f_friction
         depend on it directly); the held valve commands act through the spools only."""
+        if inputs["f_ext"] == self.f_ext:
+            return self.outputs          # _measure computed them with this very force
         self.f_ext = inputs["f_ext"]
         y, m = self.y, self.model
         v = 0.0 if self.mode == STUCK else y[V]
