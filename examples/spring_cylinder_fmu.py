@@ -35,6 +35,14 @@ class SpringCylinder(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, description=name))
 
+    def to_xml(self, model_options=dict()):
+        """pythonfmu writes Outputs without ``dependencies``, which FMI 2.0 reads as "depends
+        on every input"; these outputs depend on the states only, so say so."""
+        root = super().to_xml(model_options)
+        for unknown in root.find("ModelStructure").find("Outputs"):
+            unknown.set("dependencies", "")
+        return root
+
     def _flow(self, z, p):
         k = self.area_valve * 0.04 / math.sqrt(293.15)     # a simple orifice law
         if z >= 0:

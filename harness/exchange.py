@@ -14,6 +14,10 @@ from __future__ import annotations
 from typing import Dict, List, Sequence
 
 from .connections import Connection
+from .fmu_handle import CoSimulationError
+
+CONVERT = {"Real": float, "Integer": int, "Boolean": lambda x: 1 if x else 0}
+"""FMI type of the destination -> how a value is written into its ctypes array."""
 
 
 def _unique(names):
@@ -29,6 +33,13 @@ class Exchange:
         self.current: Dict[str, dict] = {}        # source name -> its values at this point
         position = {name: k for k, name in enumerate(order)}
         links = [c for c in connections if c.dst in handles and (c.src in handles or c.src in sources)]
+        drivers: Dict[tuple, list] = {}
+        for c in links:
+            drivers.setdefault((c.dst, c.dst_var), []).append(f"{c.src}.{c.src_var}")
+        for (dst, var), srcs in drivers.items():
+            if len(srcs) > 1:
+                raise ValueError(f"input {dst}.{var} has more than one driver: {', '.join(srcs)}")
+        self._source_keys = {name: sorted({c.src_var for c in links if c.src == name}) for name in sources}
 
         def early(c: Connection) -> bool:
             if c.src in sources:
@@ -68,7 +79,7 @@ class Exchange:
                     else:
                         arr, i = exchanged[(c.src, c.src_var)]
                         fills.append((j, arr, i, None))
-                out.append((port, fills, port.kind != "Real"))
+                out.append((port, fills, CONVERT[port.kind]))
             return out
 
         self._steps = [(writes(n, [c for c in links if c.dst == n and early(c)]), reads[n]) for n in order]
@@ -82,17 +93,20 @@ class Exchange:
                 else:
                     self.columns.append((None, v, inst))
 
-    def _write(self, port, fills, as_int) -> None:
+    def _write(self, port, fills, convert) -> None:
         values, current = port.values, self.current
         for j, arr, key, src in fills:
-            x = arr[key] if src is None else current[src][key]
-            values[j] = int(x) if as_int else x
+            values[j] = convert(arr[key] if src is None else current[src][key])
         port.transfer()
 
     def exchange(self, t: float) -> None:
         """Sources, then each FMU's known inputs and its outputs, then the backward links."""
         for name, fn in self.sources.items():
-            self.current[name] = fn(t)
+            values = self.current[name] = fn(t)
+            missing = [k for k in self._source_keys[name] if k not in values]
+            if missing:
+                raise CoSimulationError(name, "source", t, "error",
+                                        [("error", "", f"source {name!r} gave no {', '.join(missing)}")])
         for writes, reads in self._steps:
             for w in writes:
                 self._write(*w)

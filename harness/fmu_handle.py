@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import atexit
 import hashlib
+import io
 import shutil
+import tempfile
+import zipfile
 from ctypes import c_double, c_int, c_uint
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
@@ -21,15 +24,35 @@ _UNPACKED: dict = {}
 """SHA-256 of an .fmu file -> (folder it is unpacked in, its model description), once per
 process: later instances of the same FMU skip unpacking, and the FMU's runtime, which
 names the loaded code after that folder, finds its code already loaded.  A rebuilt FMU
-has other bytes, hence its own folder and its own code."""
+has other bytes, hence its own folder and its own code.  An FMU that can be instantiated
+only once per process gets a folder (a library) of its own for every instance."""
 
 
-def _unpacked(path: Path):
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+def _unpack(data: bytes) -> tuple:
+    folder = tempfile.mkdtemp(prefix="fmu_")
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        z.extractall(folder)
+    return folder, read_model_description(folder)
+
+
+def _unpacked(path: Path) -> tuple:
+    """(folder, model description, shared): ``shared`` folders stay for later instances."""
+    data = path.read_bytes()                 # hashed and unpacked from the same bytes
+    digest = hashlib.sha256(data).hexdigest()
     hit = _UNPACKED.get(digest)
-    if hit is None or not Path(hit[0]).is_dir():
-        hit = _UNPACKED[digest] = (extract(str(path)), read_model_description(str(path)))
-    return hit
+    if hit is not None and _library(*hit).is_file():
+        return hit + (True,)
+    folder, md = _unpack(data)
+    if md.coSimulation is not None and md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
+        return folder, md, False
+    _UNPACKED[digest] = (folder, md)
+    return folder, md, True
+
+
+def _library(folder: str, md) -> Path:
+    binaries = Path(folder) / "binaries"
+    found = list(binaries.glob(f"*/{md.coSimulation.modelIdentifier}.*")) if md.coSimulation else []
+    return found[0] if found else binaries / "missing"
 
 
 @atexit.register
@@ -53,7 +76,7 @@ class FmuHandle:
     def __init__(self, name: str, path: Path | str):
         self.name = name
         self.path = Path(path)
-        self._unzipdir, self.md = _unpacked(self.path)
+        self._unzipdir, self.md, self._shared = _unpacked(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.log: list = []
         self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
@@ -147,10 +170,14 @@ class FmuHandle:
         return [v.name for v in self.md.modelVariables if v.causality == causality]
 
     def output_dependencies(self) -> dict:
-        """Output name -> set of input names it depends on directly (modelDescription)."""
+        """Output name -> set of input names it depends on directly (modelDescription); an
+        output without a ``dependencies`` attribute depends on every input (FMI 2.0)."""
+        inputs = set(self.names("input"))
         deps = {}
         for unknown in self.md.outputs:
-            deps[unknown.variable.name] = {d.name for d in (unknown.dependencies or [])}
+            listed = unknown.dependencies
+            deps[unknown.variable.name] = (inputs if listed is None
+                                           else {d.name for d in listed} & inputs)
         return deps
 
     def close(self) -> None:
@@ -158,7 +185,11 @@ class FmuHandle:
             self.fmu.terminate()
         except Exception:
             pass  # terminating after an error is allowed to fail
-        self.fmu.freeInstance()   # the unpacked folder stays for later instances (_UNPACKED)
+        try:
+            self.fmu.freeInstance()
+        finally:
+            if not self._shared:      # a shared folder stays for later instances (_UNPACKED)
+                shutil.rmtree(self._unzipdir, ignore_errors=True)
 
 
 class Port:

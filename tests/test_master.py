@@ -118,3 +118,20 @@ def test_a_feedthrough_output_is_recorded_after_the_exchange_that_changes_it(fmu
     assert gs.error is None and jac.error is None
     assert np.array_equal(gs["plant.u_valve_a"], gs["controller.u_valve_a"])
     assert not np.array_equal(jac["plant.u_valve_a"], jac["controller.u_valve_a"])
+
+
+def test_an_input_with_two_drivers_is_refused_before_the_run(fmus):
+    conns = wire("cmd", "plant", "u_valve_a") + wire("cmd2", "plant", "u_valve_a")
+    setup = Setup(fmus={"plant": fmus["plant"]}, connections=conns, step=1e-3, stop_time=0.01,
+                  sources={"cmd": lambda t: {"u_valve_a": 5.0}, "cmd2": lambda t: {"u_valve_a": 6.0}})
+    with pytest.raises(ValueError, match="plant.u_valve_a has more than one driver"):
+        run(setup)
+
+
+def test_a_source_that_omits_a_connected_signal_stops_the_run_and_keeps_the_data(fmus):
+    setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a"),
+                  sources={"cmd": lambda t: {"u_valve_a": 6.0} if t < 0.0055 else {}},
+                  step=1e-3, stop_time=0.01, record={"plant": ["x"]})
+    res = run(setup)
+    assert "source 'cmd' gave no u_valve_a" in res.error and "t = 0.006" in res.error
+    assert len(res.time) == 6                            # rows 0 .. 5 ms
