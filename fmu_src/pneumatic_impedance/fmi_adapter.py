@@ -28,14 +28,14 @@ import math
 import sys
 import uuid
 from pathlib import Path
-from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
 from . import __version__
-from .declarations import UNITS, Declarations, RangeError
+from .declarations import Declarations, RangeError
+from .model_description import extend_model_description
 
 OK, WARNING, DISCARD, ERROR = (int(Fmi2Status.ok), int(Fmi2Status.warning),
                                int(Fmi2Status.discard), int(Fmi2Status.error))
@@ -45,7 +45,6 @@ _GLOBALS_REFS = []
 module dict that it never took, once per fmi2Instantiate; after two or three
 instances in one process the dict is freed and the host crashes.  Each instance
 takes one reference here to balance it (see tests/test_fmus.py, many instances)."""
-_BASE_UNITS = ("kg", "m", "s", "A", "K")
 
 
 class FmiCallError(Exception):
@@ -416,45 +415,4 @@ class DeclaredSlave(Fmi2Slave):
 
     # --- modelDescription ------------------------------------------------------------
     def to_xml(self, model_options=dict()):
-        root = super().to_xml(model_options)
-        decls = list(self.declarations)
-        index = {v.name: i + 1 for i, v in enumerate(decls)}
-        # attributes pythonfmu does not write
-        for sv, var in zip(root.find("ModelVariables"), decls):
-            child = sv[0]
-            if var.type == "Real":
-                child.set("unit", var.unit)
-                for key in ("min", "max", "nominal"):
-                    value = getattr(var, key)
-                    if value is not None:
-                        child.set(key, f"{value:.16g}")
-            elif var.type == "Integer":
-                for key in ("min", "max"):
-                    value = getattr(var, key)
-                    if value is not None:
-                        child.set(key, str(int(value)))
-        # UnitDefinitions and TypeDefinitions right after <CoSimulation>
-        pos = list(root).index(root.find("CoSimulation")) + 1
-        units = Element("UnitDefinitions")
-        for name in sorted({v.unit for v in decls if v.type == "Real"}):
-            u = SubElement(units, "Unit", name=name)
-            SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-        root.insert(pos, units)
-        # ModelStructure with the real dependencies
-        structure = root.find("ModelStructure")
-        for child in list(structure):
-            structure.remove(child)
-        outputs = SubElement(structure, "Outputs")
-        initial = SubElement(structure, "InitialUnknowns")
-        params = [str(index[v.name]) for v in decls if v.causality == "parameter"]
-        for var in decls:
-            if var.causality == "output":
-                deps = " ".join(str(index[n]) for n in var.depends_on)
-                SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies=deps)
-        for var in decls:  # InitialUnknowns: outputs and calculated parameters, in index order
-            if var.causality == "output":
-                SubElement(initial, "Unknown", index=str(index[var.name]),
-                           dependencies=" ".join(params + [str(index[n]) for n in var.depends_on]))
-            elif var.causality == "calculatedParameter":
-                SubElement(initial, "Unknown", index=str(index[var.name]), dependencies=" ".join(params))
-        return root
+        return extend_model_description(super().to_xml(model_options), list(self.declarations))

@@ -1,0 +1,54 @@
+"""What pythonfmu does not write into the modelDescription, from the declarations.
+
+Units, ranges and nominals of the variables, ``<UnitDefinitions>``, and a
+``<ModelStructure>`` with the real output dependencies and the InitialUnknowns
+(pythonfmu writes outputs as depending on every input, and no InitialUnknowns).
+"""
+from __future__ import annotations
+
+from xml.etree.ElementTree import Element, SubElement
+
+from .declarations import UNITS
+
+
+def extend_model_description(root: Element, decls: list) -> Element:
+    """Complete pythonfmu's ``root`` for the variables ``decls`` (in registration order)."""
+    index = {v.name: i + 1 for i, v in enumerate(decls)}
+    for sv, var in zip(root.find("ModelVariables"), decls):
+        child = sv[0]
+        if var.type == "Real":
+            child.set("unit", var.unit)
+            for key in ("min", "max", "nominal"):
+                value = getattr(var, key)
+                if value is not None:
+                    child.set(key, f"{value:.16g}")
+        elif var.type == "Integer":
+            for key in ("min", "max"):
+                value = getattr(var, key)
+                if value is not None:
+                    child.set(key, str(int(value)))
+    # UnitDefinitions right after <CoSimulation> (schema order)
+    pos = list(root).index(root.find("CoSimulation")) + 1
+    units = Element("UnitDefinitions")
+    for name in sorted({v.unit for v in decls if v.type == "Real"}):
+        u = SubElement(units, "Unit", name=name)
+        SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    root.insert(pos, units)
+    # ModelStructure with the real dependencies
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    outputs = SubElement(structure, "Outputs")
+    initial = SubElement(structure, "InitialUnknowns")
+    params = [str(index[v.name]) for v in decls if v.causality == "parameter"]
+    for var in decls:
+        if var.causality == "output":
+            deps = " ".join(str(index[n]) for n in var.depends_on)
+            SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies=deps)
+    for var in decls:  # InitialUnknowns: outputs and calculated parameters, in index order
+        if var.causality == "output":
+            SubElement(initial, "Unknown", index=str(index[var.name]),
+                       dependencies=" ".join(params + [str(index[n]) for n in var.depends_on]))
+        elif var.causality == "calculatedParameter":
+            SubElement(initial, "Unknown", index=str(index[var.name]), dependencies=" ".join(params))
+    return root
