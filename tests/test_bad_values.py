@@ -13,7 +13,7 @@ from fmu_src.pneumatic_impedance.declarations import RangeError
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 from harness.fmu_handle import CoSimulationError, FmuHandle
 
-pytestmark = pytest.mark.fmu
+pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 VALUES = (math.nan, math.inf, -math.inf, 1e300, 0.0, -1.0)
 
 

@@ -202,3 +202,11 @@ def test_the_monitor_trips_when_a_chamber_pressure_stays_far_from_its_demand():
     ctrl2 = ImpedanceController({"mode": MODES.index("pressure") + 1})
     u_ok = dict(u, pa_meas=360e3)                       # 40 kPa off: within the threshold
     assert all(ctrl2.sample(u_ok)["fault"] == 0 for _ in range(500))
+    # 60 kPa off for 90 samples, back for one, off again for 90: the count starts again
+    u_b = dict(u, pa_meas=400e3, pb_meas=140e3)         # chamber b this time
+    ctrl3 = ImpedanceController({"mode": MODES.index("pressure") + 1})
+    faults = [ctrl3.sample(u_b)["fault"] for _ in range(90)] + [ctrl3.sample(dict(u_b, pb_meas=2e5))["fault"]]
+    faults += [ctrl3.sample(u_b)["fault"] for _ in range(90)]
+    assert max(faults) == 0
+    assert [ctrl3.sample(u_b)["fault"] for _ in range(20)][-1] == 4      # 110 samples in a row
+    assert "pb_meas" in ctrl3.messages[0]

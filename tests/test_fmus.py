@@ -64,6 +64,7 @@ def _initialised(fmus, role, params=None):
     return h
 
 
+@pytest.mark.native_runtime
 @pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf"), 1e300, -1.0])
 def test_a_bad_input_is_refused_with_its_name_and_range_and_nothing_crashes(fmus, value):
     h = _initialised(fmus, "plant")

@@ -11,7 +11,7 @@ import pytest
 
 from harness.fmu_handle import CoSimulationError, FmuHandle
 
-pytestmark = pytest.mark.fmu
+pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 
 
 def _handle(fmus, role, phase="stepping"):
@@ -182,10 +182,58 @@ def test_with_pythonfmus_binary_a_refusal_still_stops_the_next_step(tmp_path):
 def test_a_tunable_parameter_can_be_changed_while_stepping(fmus):
     h = _handle(fmus, "controller")
     try:
+        h.set({"x_meas": 0.05, "xd": 0.05, "pa_meas": 2e5, "pb_meas": 2e5})
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        assert sum(h.get(["pad", "pbd"])) == pytest.approx(4e5)      # (22) with the default Psum
         h.set({"psum": 3e5})
-        assert h.get(["psum"]) == [3e5]
         h.call("fmi2DoStep", h.fmu.doStep, 1e-3, 1e-3)
+        assert h.get(["psum"]) == [3e5]
+        assert sum(h.get(["pad", "pbd"])) == pytest.approx(3e5)      # the law uses the new value
+    finally:
+        h.close()
+
+
+def test_a_step_that_does_not_start_where_the_last_one_ended_is_an_error(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        _refused(h, h.fmu.doStep, 2e-3, 1e-3, match="but the FMU is at t = 0.001 s")
+        import ctypes as c
+        t = c.c_double()
+        assert h.fmu._functions["fmi2GetRealStatus"](h.fmu.component, 2, c.byref(t)) == 0
+        assert t.value == pytest.approx(1e-3)            # fmi2LastSuccessfulTime
+    finally:
+        h.close()
+
+
+def test_a_bad_value_reference_in_a_getter_enters_the_error_state(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        n = len(h.md.modelVariables)
+        _refused(h, h.fmu.getReal, [n + 1], match=f"no variable has value reference {n + 1}")
+        _refused(h, h.fmu.doStep, 0.0, 1e-3, match="error state since: fmi2GetReal")
+    finally:
+        h.close()
+
+
+def test_after_a_refused_value_nothing_later_in_the_same_call_is_taken(fmus):
+    h = _handle(fmus, "plant")
+    try:
+        _refused(h, h.fmu.setReal, [h.vr("u_valve_a"), h.vr("u_valve_b")], [11.0, 7.0], match="u_valve_a = 11")
+        assert h.get(["u_valve_b"]) == [5.0]
+    finally:
+        h.close()
+
+
+def test_a_state_saved_in_initialization_keeps_the_parameters_set_before_it(fmus):
+    h = _handle(fmus, "plant", phase="initialization")
+    try:
+        assert h.get(["x"]) == [pytest.approx(0.075)]    # builds the model with the default x0
+        h.set({"x0": 0.01})
+        state = h.fmu.getFMUstate()
+        h.fmu.setFMUstate(state)
+        h.call("exit", h.fmu.exitInitializationMode)
+        assert h.get(["x"]) == [pytest.approx(0.01)]
     finally:
         h.close()
 
@@ -226,11 +274,12 @@ def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolle
         t, before = 0.0, None
         with pytest.raises(CoSimulationError, match="budget ran out.*too stiff") as e:
             for k in range(10):
-                before = h.get(names)
+                before = h.fmu.serializeFMUstate(h.fmu.getFMUstate())   # all of the state
                 h.call("fmi2DoStep", h.fmu.doStep, t, 1e-3)
                 t += 1e-3
         assert e.value.status == "discard"
-        assert h.get(names) == before                    # rolled back to the start of the step
+        after = h.fmu.serializeFMUstate(h.fmu.getFMUstate())
+        assert after == before                           # rolled back: time, states, mode, step size
         assert all(np.isfinite(h.get(names)))
     finally:
         h.close()
@@ -246,7 +295,7 @@ def test_the_master_substeps_a_discarded_step_and_reports_it(fmus, tmp_path):
     res = run(setup)
     assert res.error is None and res.retries                 # recovered, and said so
     assert {fmu for _, fmu, _ in res.retries} == {"plant"}
-    assert max(n for _, _, n in res.retries) <= 16
+    assert [n for _, _, n in res.retries[:3]] == [2, 4, 8]   # 1 ms fails, 0.5 and 0.25 ms too
     assert np.all(np.isfinite(res["x"])) and 101325.0 * 0.999 <= res["pa"].min()
     import json
     from harness.results import write_json
@@ -269,3 +318,7 @@ def test_without_a_c_compiler_the_build_falls_back_to_pythonfmus_binary_with_a_w
             assert a.read(so[0]) == b.read(so[0])       # pythonfmu's library, unchanged
     with pytest.raises(Exception, match="could not be run"):
         build_fmu.build(tmp_path / "strict", runtime="native")
+    monkeypatch.delenv("CC")
+    monkeypatch.setenv("PATH", str(tmp_path))            # no cc, no gcc
+    with pytest.raises(Exception, match="no C compiler"):
+        build_fmu.build(tmp_path / "no-path", runtime="native")

@@ -18,6 +18,7 @@ def test_time_is_counted_in_integer_ticks(fmus):
     assert np.array_equal(res.time, np.arange(1001) * 1e-4)
 
 
+@pytest.mark.native_runtime
 def test_an_fmu_failure_stops_the_run_names_fmu_call_time_and_log_and_keeps_the_data(fmus, tmp_path):
     setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a"),
                   sources={"cmd": lambda t: {"u_valve_a": 5.0 if t < 0.0105 else 12.0}},

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -36,7 +37,7 @@ def compile_runtime(out: Path) -> Path:
     import fmpy
 
     platform_folder()
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    cc = shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
     if not cc:
         raise RuntimeBuildError("no C compiler (cc or gcc) on PATH")
     include = Path(sysconfig.get_paths()["include"])
@@ -45,14 +46,14 @@ def compile_runtime(out: Path) -> Path:
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden",
+    cmd = [*cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden",
            "-Wall", "-Wextra", "-Wno-unused-parameter", f"-I{include}", f"-I{headers}",
            str(SOURCE), "-o", str(out), "-pthread"]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as e:
         raise RuntimeBuildError(f"the C compiler {cc!r} could not be run: {e}") from None
-    if done.returncode != 0 or done.stderr.strip():
+    if done.returncode != 0:
         raise RuntimeBuildError(f"{' '.join(cmd)} failed:\n{done.stderr}")
     return out
 
@@ -72,3 +73,10 @@ def install(fmu: Path, library: Path) -> None:
             else:
                 dst.writestr(info, src.read(info.filename))
     tmp.replace(fmu)
+
+
+def has_native_runtime(fmu: Path) -> bool:
+    """True if the FMU's linux64 binary is this runtime (it calls the slave's fmi2_* methods)."""
+    with zipfile.ZipFile(fmu) as z:
+        return any(n.startswith("binaries/linux64/") and b"fmi2_do_step" in z.read(n)
+                   for n in z.namelist())

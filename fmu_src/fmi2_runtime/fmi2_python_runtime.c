@@ -49,7 +49,6 @@ typedef struct {
     VrCache cache[N_CACHE];
     int next_cache;
     PyObject *strings;           /* keeps the last fmi2GetString results alive */
-    double last_time;            /* end of the last successful step */
 } Instance;
 
 struct State {
@@ -95,13 +94,13 @@ static pthread_mutex_t init_lock = PTHREAD_MUTEX_INITIALIZER;
 /* The slave's methods, interned once: the hot calls then cost no string building. */
 enum { M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
        M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_SETUP, M_ENTER, M_EXIT, M_TERMINATE, M_RESET,
-       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, N_NAMES };
+       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, M_TIME, N_NAMES };
 static const char *NAMES[N_NAMES] = {
     "fmi2_get_real", "fmi2_get_integer", "fmi2_get_boolean", "fmi2_get_string", "fmi2_set_real",
     "fmi2_set_integer", "fmi2_set_boolean", "fmi2_set_string", "fmi2_do_step",
     "fmi2_setup_experiment", "fmi2_enter_initialization_mode", "fmi2_exit_initialization_mode",
     "fmi2_terminate", "fmi2_reset", "fmi2_get_state", "fmi2_set_state", "fmi2_serialize",
-    "fmi2_deserialize", "log_queue"};
+    "fmi2_deserialize", "log_queue", "fmi2_time"};
 static PyObject *names[N_NAMES];
 
 /* slave.<method>(a, b): a and b may be NULL (fewer arguments); returns a new reference. */
@@ -264,6 +263,14 @@ static int ensure_python(void)
     return ok;
 }
 
+/* The running interpreter is the major.minor version the runtime was compiled for. */
+static int same_python(void)
+{
+    char want[16];
+    snprintf(want, sizeof want, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    return strncmp(Py_GetVersion(), want, strlen(want)) == 0;
+}
+
 /* The value references as a tuple of ints, reused while the host repeats the same array. */
 static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)
 {
@@ -340,6 +347,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     if (!fmuResourceLocation || !ensure_python()) {
         emit(in, ERROR, "logStatusError", "fmi2Instantiate: no resource location, or Python could not start");
+        free(in->name);
+        free(in);
+        return NULL;
+    }
+    if (!same_python()) {                /* compiled against one Python's headers: only that one */
+        char msg[200];
+        snprintf(msg, sizeof msg, "fmi2Instantiate: this FMU's binary was built for Python %d.%d, "
+                 "the host runs Python %.20s; rebuild the FMU with the host's Python",
+                 PY_MAJOR_VERSION, PY_MINOR_VERSION, Py_GetVersion());
+        emit(in, ERROR, "logStatusError", msg);
         free(in->name);
         free(in);
         return NULL;
@@ -450,7 +467,6 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     PyObject *start = PyFloat_FromDouble(startTime);
     st_ = status_of(in, (tol && stop && start) ? PyObject_CallMethodObjArgs(in->slave, names[M_SETUP], start, stop, tol, NULL)
                                                : NULL, call_);
-    if (st_ <= fmi2Warning) in->last_time = startTime;
     Py_XDECREF(tol);
     Py_XDECREF(stop);
     Py_XDECREF(start);
@@ -469,12 +485,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 
 fmi2Status fmi2Terminate(fmi2Component c) { return call0(c, "fmi2Terminate", M_TERMINATE); }
 
-fmi2Status fmi2Reset(fmi2Component c)
-{
-    fmi2Status st = call0(c, "fmi2Reset", M_RESET);
-    if (c && st <= fmi2Warning) ((Instance *)c)->last_time = 0.0;
-    return st;
-}
+fmi2Status fmi2Reset(fmi2Component c) { return call0(c, "fmi2Reset", M_RESET); }
 
 /* ---- getting and setting values ----------------------------------------------------- */
 
@@ -724,7 +735,6 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
     PyObject *h = PyFloat_FromDouble(communicationStepSize);
     st_ = status_of(in, (t && h) ? call(in, M_DO_STEP, t, h) : NULL, call_);
-    if (st_ <= fmi2Warning) in->last_time = currentCommunicationPoint + communicationStepSize;
     Py_XDECREF(t);
     Py_XDECREF(h);
     LEAVE()
@@ -751,10 +761,13 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    Instance *in = (Instance *)c;
-    if (!in || s != fmi2LastSuccessfulTime) return fmi2Discard;
-    *value = in->last_time;
-    return OK;
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    ENTER("fmi2GetRealStatus")
+    PyObject *t = PyObject_GetAttr(in->slave, names[M_TIME]);   /* the slave's own clock */
+    *value = t ? PyFloat_AsDouble(t) : 0.0;
+    Py_XDECREF(t);
+    st_ = PyErr_Occurred() ? fail(in, call_) : OK;
+    LEAVE()
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)

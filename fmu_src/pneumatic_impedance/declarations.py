@@ -101,6 +101,15 @@ class Var:
         right = ")" if (self.strict_max or self.max is None) else "]"
         return f"{left}{lo}, {hi}{right}"
 
+    def closed_range(self) -> Tuple[float, float]:
+        """(lo, hi) such that a finite float x is allowed exactly when lo <= x <= hi (strict
+        bounds moved to the next float inside): the adapter's fast path for Real inputs."""
+        lo = -math.inf if self.min is None else (math.nextafter(self.min, math.inf)
+                                                 if self.strict_min else float(self.min))
+        hi = math.inf if self.max is None else (math.nextafter(self.max, -math.inf)
+                                                if self.strict_max else float(self.max))
+        return lo, hi
+
     def check(self, value: Number) -> Number:
         """Return ``value`` converted to the variable's type, or raise RangeError."""
         if self.type == "Boolean":

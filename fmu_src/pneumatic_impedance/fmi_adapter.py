@@ -105,6 +105,7 @@ class DeclaredSlave(Fmi2Slave):
         self.phase = "instantiated"  # -> initialization -> stepping -> terminated
         self._error = None           # why the FMU is in its error state, if it is
         self._last_outputs = {}
+        self.fmi2_time = 0.0         # the FMU's time: start time, then end of the last step
 
     # --- refusals and the error state ------------------------------------------------
     def _refuse(self, msg: str) -> int:
@@ -225,7 +226,11 @@ class DeclaredSlave(Fmi2Slave):
         return var
 
     def _get(self, vrs, fmi_type):
-        outputs, model, items = self._read_plan(vrs, fmi_type)
+        try:
+            outputs, model, items = self._read_plan(vrs, fmi_type)
+        except FmiCallError as e:
+            self._refuse(f"fmi2Get{fmi_type}: {e}")
+            raise FmiCallError(str(e), logged=True) from None
         if model:
             try:
                 if outputs:
@@ -249,7 +254,8 @@ class DeclaredSlave(Fmi2Slave):
         return [bool(v) for v in self._get(vrs, "Boolean")]
 
     def fmi2_get_string(self, vrs):
-        raise FmiCallError("this FMU has no String variables")
+        self._refuse("fmi2GetString: this FMU has no String variables")
+        raise FmiCallError("no String variables", logged=True)
 
     def _write_plan(self, vrs, fmi_type):
         """Per value reference: (declaration, lo, hi), lo..hi the range of a Real input that
@@ -265,11 +271,7 @@ class DeclaredSlave(Fmi2Slave):
                     plan.append((None, e, None))
                     continue
                 if var.causality == "input" and var.type == "Real":
-                    lo = -math.inf if var.min is None else (math.nextafter(var.min, math.inf)
-                                                            if var.strict_min else var.min)
-                    hi = math.inf if var.max is None else (math.nextafter(var.max, -math.inf)
-                                                           if var.strict_max else var.max)
-                    plan.append((var, lo, hi))
+                    plan.append((var, *var.closed_range()))
                 else:
                     plan.append((var, None, None))
             self._write_plans[(vrs, fmi_type)] = plan
@@ -284,12 +286,14 @@ class DeclaredSlave(Fmi2Slave):
         stored = self.values
         for (var, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
             if var is None:                     # a bad value reference; lo holds the error
-                status = self._refuse(f"{call}: {lo}")
-            elif lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
+                return self._refuse(f"{call}: {lo}")
+            if lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
                 stored[var.name] = value
                 self._inputs_fresh = True
-            else:
-                status = max(status, self._set(var, value))
+                continue
+            status = max(status, self._set(var, value))
+            if status >= ERROR:                 # nothing after a refused value is taken
+                return status
         return status
 
     def fmi2_set_real(self, vrs, values) -> int:
@@ -309,6 +313,8 @@ class DeclaredSlave(Fmi2Slave):
         status = self._expect_phase("fmi2SetupExperiment", "instantiated")
         if status == OK and not math.isfinite(start_time):
             return self._refuse(f"fmi2SetupExperiment: start time {start_time!r} is not finite")
+        if status == OK:
+            self.fmi2_time = start_time
         return status
 
     def fmi2_enter_initialization_mode(self) -> int:
@@ -337,6 +343,10 @@ class DeclaredSlave(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size > 0 and math.isfinite(current_time)):
             return self._refuse(f"fmi2DoStep at t = {current_time!r} s: the communication step "
                                 f"{step_size!r} s must be positive and finite")
+        if abs(current_time - self.fmi2_time) > 1e-9 * max(abs(current_time), step_size):
+            return self._refuse(f"fmi2DoStep at t = {current_time:.12g} s, but the FMU is at t = "
+                                f"{self.fmi2_time:.12g} s: a step must start where the last one ended "
+                                f"(or at a state restored with fmi2SetFMUstate)")
         try:
             if getattr(self.model, "uses_host_time", False):  # a source: time from the master, no drift
                 self.model.advance(step_size, self._inputs(), t_end=current_time + step_size)
@@ -349,6 +359,7 @@ class DeclaredSlave(Fmi2Slave):
         except Exception as e:  # noqa: BLE001
             return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
+        self.fmi2_time = current_time + step_size
         self._drain_messages()
         return OK
 
@@ -371,19 +382,23 @@ class DeclaredSlave(Fmi2Slave):
 
     # --- FMU state: all of it, not only the registered variables ---------------------
     def _get_fmu_state(self):
+        current = self.model is not None and not self._model_stale
         return {"values": dict(self.values), "phase": self.phase, "error": self._error,
-                "model": self.model.get_state() if self.model is not None else None,
-                "inputs_fresh": self._inputs_fresh}
+                "model": self.model.get_state() if current else None,
+                "inputs_fresh": self._inputs_fresh, "time": self.fmi2_time}
 
     def _set_fmu_state(self, state) -> int:
         try:
             self.values = dict(state["values"])
             self.phase, self._error = state["phase"], state["error"]
-            self.model = type(self).model_factory(self._params())
-            self._model_stale = False
-            if state["model"] is not None:
+            self.fmi2_time = state["time"]
+            if state["model"] is None:   # saved before the model was built (or while stale)
+                self.model, self._model_stale = None, True
+            else:
+                self.model = type(self).model_factory(self._params())
+                self._model_stale = False
                 self.model.set_state(state["model"])
-            self._inputs_fresh = state["inputs_fresh"]
+                self._inputs_fresh = state["inputs_fresh"]
         except Exception as e:  # noqa: BLE001
             return self._refuse(f"FMU state could not be restored: {e}")
         return OK
@@ -401,7 +416,8 @@ class DeclaredSlave(Fmi2Slave):
         try:
             return self._fmu_state_from_bytes(data)
         except ValueError as e:
-            raise FmiCallError(f"not a serialized state of this FMU: {e}") from None
+            self._refuse(f"fmi2DeSerializeFMUstate: not a serialized state of this FMU: {e}")
+            raise FmiCallError("not a serialized state", logged=True) from None
 
     # --- pythonfmu's runtime (win64, or no C compiler at build time) -----------------
     def enter_initialization_mode(self):

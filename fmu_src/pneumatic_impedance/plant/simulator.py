@@ -112,7 +112,9 @@ class PlantSimulator:
         """Outputs at the current instant for a new ``f_ext`` (only a and f_friction
         depend on it directly); the held valve commands act through the spools only."""
         if inputs["f_ext"] == self.f_ext:
-            return self.outputs          # _measure computed them with this very force
+            # every path that changes the state (__init__, step via _measure, set_state, and
+            # this method) leaves ``outputs`` computed for the current f_ext: nothing to redo
+            return self.outputs
         self.f_ext = inputs["f_ext"]
         y, m = self.y, self.model
         v = 0.0 if self.mode == STUCK else y[V]
