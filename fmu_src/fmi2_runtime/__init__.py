@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import shlex
 import shutil
 import subprocess
@@ -70,6 +71,12 @@ def install(fmu: Path, library: Path) -> None:
         for info in src.infolist():
             if info.filename == targets[0]:
                 dst.write(library, targets[0])
+            elif info.filename == "modelDescription.xml":   # say which runtime the binary is
+                text = src.read(info.filename).decode("utf-8")
+                text = re.sub(r'generationTool="([^"]*)"',
+                              r'generationTool="\1 with the pneumatic-impedance FMI runtime (linux64)"',
+                              text, count=1)
+                dst.writestr(info, text.encode("utf-8"))
             else:
                 dst.writestr(info, src.read(info.filename))
     tmp.replace(fmu)
