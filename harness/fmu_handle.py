@@ -9,7 +9,7 @@ import io
 import shutil
 import tempfile
 import zipfile
-from ctypes import c_double, c_int, c_uint
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -204,10 +204,14 @@ class Port:
         self.vr = (c_uint * self.n)(*[handle.vr(n) for n in names])
         self.values = (C_TYPES[kind] * self.n)()
         self.call_name = f"fmi2{'Set' if write else 'Get'}{kind}"
-        self._fn = handle.fmu._functions[self.call_name]
+        fn = handle.fmu._functions[self.call_name]
+        # the arguments converted once: ctypes then only passes them on
+        args = (c_void_p(handle.fmu.component), cast(self.vr, POINTER(c_uint)), c_size_t(self.n),
+                cast(self.values, POINTER(C_TYPES[kind])))
+        self._call = lambda: fn(*args)
 
     def transfer(self) -> None:
         """Read the FMU's values into ``values``, or write ``values`` to it."""
-        status = self._fn(self.handle.fmu.component, self.vr, self.n, self.values)
+        status = self._call()
         if status > 1:
             self.handle.failed(self.call_name, status)

@@ -122,7 +122,7 @@ def run(setup: Setup) -> Result:
             **{n: hd.names("output") for n, hd in handles.items()},
             **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
         columns = _column_names(record)
-        data = np.full((n_steps + 1, len(columns)), np.nan)
+        data = []                       # one list per complete row; an array at the end
         order = data_flow_order(handles, setup.connections)
         plan = Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
         exchange = plan.exchange
@@ -149,12 +149,12 @@ def run(setup: Setup) -> Result:
                 c0 = clock()
                 exchange(t)
                 c1 = clock()
-                data[i] = plan.row()
+                data.append(plan.row())
                 spent["exchange"] += c1 - c0
                 spent["record"] += clock() - c1
             else:
                 exchange(t)
-                data[i] = plan.row()
+                data.append(plan.row())
             times[i] = t            # the row is complete
             if i == n_steps:
                 break
@@ -179,7 +179,8 @@ def run(setup: Setup) -> Result:
         for hd in handles.values():
             hd.close()
     rows = ~np.isnan(times)
-    cols = {} if data is None else {name: data[rows, j] for j, name in enumerate(columns.values())}
+    table = np.array(data, dtype=float).reshape(len(data), len(columns)) if data is not None else None
+    cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(columns.values())}
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": h,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,

@@ -90,8 +90,9 @@ class DeclaredSlave(Fmi2Slave):
         self._input_names = self.declarations.names("input")
         self._parameter_names = self.declarations.names("parameter")
         self._by_vr = list(self.declarations)   # value reference = registration order
-        self._read_plans = {}                   # value-reference tuple -> how to read it
-        self._write_plans = {}                  # value-reference tuple -> how to write it
+        types = ("Real", "Integer", "Boolean", "String")
+        self._read_plans = {t: {} for t in types}    # FMI type -> value-reference tuple -> how to read
+        self._write_plans = {t: {} for t in types}   # ... how to write
         self._reset()
         for var in self.declarations:
             self.register_variable(self._fmi_variable(var))
@@ -205,7 +206,7 @@ class DeclaredSlave(Fmi2Slave):
     # --- FMI calls: getting and setting values (the project's runtime) ---------------
     def _read_plan(self, vrs, fmi_type):
         """(needs outputs, needs the model, [(source, name)]) for a value-reference tuple."""
-        plan = self._read_plans.get((vrs, fmi_type))
+        plan = self._read_plans[fmi_type].get(vrs)
         if plan is None:
             items = []
             for vr in vrs:
@@ -213,7 +214,7 @@ class DeclaredSlave(Fmi2Slave):
                 items.append(({"output": "out", "calculatedParameter": "calc"}.get(var.causality, "value"),
                               var.name))
             plan = (any(s == "out" for s, _ in items), any(s != "value" for s, _ in items), items)
-            self._read_plans[(vrs, fmi_type)] = plan
+            self._read_plans[fmi_type][vrs] = plan
         return plan
 
     def _variable(self, vr, fmi_type):
@@ -261,7 +262,7 @@ class DeclaredSlave(Fmi2Slave):
         """Per value reference: (declaration, lo, hi), lo..hi the range of a Real input that
         may take a value at once (the hot path), None for everything that needs the full
         checks of ``_set``; or the FmiCallError of a bad value reference."""
-        plan = self._write_plans.get((vrs, fmi_type))
+        plan = self._write_plans[fmi_type].get(vrs)
         if plan is None:
             plan = []
             for vr in vrs:
@@ -274,7 +275,7 @@ class DeclaredSlave(Fmi2Slave):
                     plan.append((var, *var.closed_range()))
                 else:
                     plan.append((var, None, None))
-            self._write_plans[(vrs, fmi_type)] = plan
+            self._write_plans[fmi_type][vrs] = plan
         return plan
 
     def _set_many(self, call, vrs, values, fmi_type) -> int:
