@@ -122,7 +122,7 @@ def run(setup: Setup) -> Result:
             **{n: hd.names("output") for n, hd in handles.items()},
             **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
         columns = _column_names(record)
-        data = []                       # one list per complete row; an array at the end
+        data = _Rows(n_steps + 1, len(columns))
         order = data_flow_order(handles, setup.connections)
         plan = Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
         exchange = plan.exchange
@@ -179,7 +179,7 @@ def run(setup: Setup) -> Result:
         for hd in handles.values():
             hd.close()
     rows = ~np.isnan(times)
-    table = np.array(data, dtype=float).reshape(len(data), len(columns)) if data is not None else None
+    table = data.table() if data is not None else None
     cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(columns.values())}
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": h,
@@ -187,6 +187,33 @@ def run(setup: Setup) -> Result:
                 "steps_done": int(rows.sum()) - 1}
     return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
                   spent if setup.timing else None, retries)
+
+
+class _Rows:
+    """The recorded table: complete rows appended as lists and copied into the array in
+    blocks (one numpy assignment per block instead of one per row; memory stays the array's)."""
+
+    BLOCK = 1024
+
+    def __init__(self, n_rows: int, n_cols: int):
+        self.array = np.full((n_rows, n_cols), np.nan)
+        self.pending: list = []
+        self.filled = 0
+
+    def append(self, row: list) -> None:
+        self.pending.append(row)
+        if len(self.pending) == self.BLOCK:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self.pending:
+            self.array[self.filled:self.filled + len(self.pending)] = self.pending
+            self.filled += len(self.pending)
+            self.pending = []
+
+    def table(self) -> np.ndarray:
+        self._flush()
+        return self.array
 
 
 def _step_with_retry(handles, t: float, h: float, levels: int, retries: list) -> None:
