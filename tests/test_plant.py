@@ -136,3 +136,14 @@ def test_state_round_trip_is_exact():
     sim.set_state(saved)
     b = run(sim, 0.05, ua=7.0, ub=3.0)
     assert a == b
+
+
+def test_the_acceleration_output_is_the_right_hand_side_at_the_end_of_each_step():
+    """The output ``a`` reuses the integrator's last stage; it must equal a fresh evaluation,
+    through contacts and stick phases."""
+    import math
+    sim = PlantSimulator(dict(wall_on=True, x0=0.05))
+    for i in range(400):
+        sim.step(1e-3, 5 + 3 * math.sin(i * 0.02), 5 - 3 * math.sin(i * 0.02))
+        assert sim.outputs["a"] == sim._rhs(sim.y)[1], i
+    assert sim.n_events > 0                        # events happened on the way

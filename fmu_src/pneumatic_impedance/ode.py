@@ -63,11 +63,12 @@ def error_norm(err: Sequence[float], y0: Sequence[float], y1: Sequence[float],
 def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol: float,
               atol: Sequence[float], h_max: float, events: Sequence[Event] = (),
               event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[List[int]] = None
-              ) -> Tuple[float, List[float], float, Optional[int]]:
+              ) -> Tuple[float, List[float], float, Optional[int], Optional[List[float]]]:
     """Integrate dy/dt = f(y) from ``t`` to ``t_end`` or to the first event.
 
-    Returns ``(t, y, h_next, event_index)``; ``event_index`` is None when
-    ``t_end`` was reached.  Raises FloatingPointError for a non-finite state,
+    Returns ``(t, y, h_next, event_index, dydt)``; ``event_index`` is None when
+    ``t_end`` was reached, and then ``dydt`` is f(y) at the end (Dormand-Prince's last
+    stage, free), else None.  Raises FloatingPointError for a non-finite state,
     StepSizeUnderflow when the error control cannot make progress, and TooManySteps
     when ``budget`` (a one-element list: steps left, shared by the caller's calls)
     runs out.
@@ -100,7 +101,7 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
             g_new = g(y_new)
             if g_old[i] != 0.0 and (g_new == 0.0 or (g_new > 0.0) != (g_old[i] > 0.0)):
                 tau, y_ev = _locate(f, y, k1, h_try, g, g_old[i], g_new, y_new, event_tol)
-                return t + tau, y_ev, max(h_try, h_min), i
+                return t + tau, y_ev, max(h_try, h_min), i, None
         factor = 5.0 if en == 0.0 else min(5.0, max(0.2, 0.9 * en ** -0.2))
         t = t_end if last else t + h_try
         y, k1 = y_new, k7
@@ -108,7 +109,7 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
             raise FloatingPointError(f"non-finite state at t = {t:.9g} s")
         g_old = [g(y) for g in events]
         h = min(h_try * factor, h_max)
-    return t, y, h, None
+    return t, y, h, None, k1
 
 
 def _locate(f, y0, k1, h, g, g0, g1, y1, tol):

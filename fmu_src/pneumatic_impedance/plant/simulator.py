@@ -52,6 +52,7 @@ class PlantSimulator:
         self.f_ext = 0.0
         self._x_frozen = None
         self._h_last = 0.0
+        self._dydt = None                # f(y) at the end of the last step, if the integrator has it
         self.calculated = self.model.calculated_parameters()
         self._measure()
 
@@ -90,7 +91,7 @@ class PlantSimulator:
         t_end = self.t + h
         budget = [self.max_steps]            # internal steps and events of this doStep together
         while True:
-            t, y, self.h, event = integrate(
+            t, y, self.h, event, self._dydt = integrate(
                 self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
                 h_max=self.h_max, events=self._events(), budget=budget)
             self.t, self.y = t, y
@@ -158,7 +159,10 @@ class PlantSimulator:
         _, mdot_b = m.chamber_rate(y[ZB], y[PB], vb, -m.ab * v)
         f_app = m.applied_force(y, self.f_ext)
         f_contact = contact_force_magnitude(m.wall_force(y[X], v))
-        acc = self._rhs(y)[1]
+        # the integrator's last stage is f(y) at the end of the step, for this mode and these
+        # inputs: the acceleration needs no extra evaluation (after an event it does)
+        acc = (self._dydt or self._rhs(y))[1]
+        self._dydt = None
         x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(y[X], y[PA], y[PB], f_contact)
         p = self.params
         if self.t >= p["fault_x_freeze_time"]:            # fault: position reading frozen
