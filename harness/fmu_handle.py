@@ -9,7 +9,7 @@ import io
 import shutil
 import tempfile
 import zipfile
-from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p, cast
+from ctypes import POINTER, byref, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -89,6 +89,7 @@ class FmuHandle:
         self.call("instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
         self.fmu.setDebugLogging(True, [])
         self._do_step = self.fmu._functions["fmi2DoStep"]   # raw ctypes function, for step()
+        self._slot = None                                   # the state kept by save_state()
 
     def _logger(self, env, instance, status, category, message):
         # an FMI log message is a printf format: the FMU writes a literal '%' as '%%'
@@ -117,6 +118,20 @@ class FmuHandle:
         status = self._do_step(self.fmu.component, t, h, 1)
         if status > 1:
             self.failed("fmi2DoStep", status)
+
+    def save_state(self) -> None:
+        """fmi2GetFMUstate into one state kept by this handle (reused: no allocation per call)."""
+        if self._slot is None:
+            self._slot = c_void_p()
+        status = self.fmu._functions["fmi2GetFMUstate"](self.fmu.component, byref(self._slot))
+        if status > 1:
+            self.failed("fmi2GetFMUstate", status)
+
+    def restore_state(self) -> None:
+        """fmi2SetFMUstate to the state of the last save_state()."""
+        status = self.fmu._functions["fmi2SetFMUstate"](self.fmu.component, self._slot)
+        if status > 1:
+            self.failed("fmi2SetFMUstate", status)
 
     def ports(self, names, write: bool) -> list:
         """``names`` as one Port per FMI type (Real, Integer, Boolean), in order of first use."""
@@ -186,6 +201,8 @@ class FmuHandle:
         except Exception:
             pass  # terminating after an error is allowed to fail
         try:
+            if self._slot is not None and self._slot.value:
+                self.fmu._functions["fmi2FreeFMUstate"](self.fmu.component, byref(self._slot))
             self.fmu.freeInstance()
         finally:
             if not self._shared:      # a shared folder stays for later instances (_UNPACKED)

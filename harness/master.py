@@ -218,23 +218,20 @@ class _Rows:
 
 def _step_with_retry(handles, t: float, h: float, levels: int, retries: list) -> None:
     """One macro step; on fmi2Discard restore all FMUs and sub-step the one that discarded."""
-    saved = {name: hd.call("fmi2GetFMUstate", hd.fmu.getFMUstate) for name, hd in handles.items()}
-    try:
-        substeps = {name: 1 for name in handles}
-        for level in range(levels + 1):
-            try:
-                for name, hd in handles.items():
-                    n = substeps[name]
-                    for k in range(n):
-                        hd.call("fmi2DoStep", hd.fmu.doStep, t + k * h / n, h / n)
-                return
-            except CoSimulationError as e:
-                if e.status != "discard" or level == levels:
-                    raise
-                for name, hd in handles.items():
-                    hd.call("fmi2SetFMUstate", hd.fmu.setFMUstate, saved[name])
-                substeps[e.fmu] *= 2
-                retries.append((t, e.fmu, substeps[e.fmu]))
-    finally:
-        for name, hd in handles.items():
-            hd.fmu.freeFMUstate(saved[name])
+    for hd in handles.values():
+        hd.save_state()
+    substeps = {name: 1 for name in handles}
+    for level in range(levels + 1):
+        try:
+            for name, hd in handles.items():
+                n = substeps[name]
+                for k in range(n):
+                    hd.step(t + k * h / n, h / n)
+            return
+        except CoSimulationError as e:
+            if e.status != "discard" or level == levels:
+                raise
+            for hd in handles.values():
+                hd.restore_state()
+            substeps[e.fmu] *= 2
+            retries.append((t, e.fmu, substeps[e.fmu]))

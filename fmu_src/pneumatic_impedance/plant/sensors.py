@@ -34,8 +34,10 @@ class Sensors:
         return out
 
     def get_state(self):
+        # the generator's state tuple is immutable: kept as it is, not copied (saved every step
+        # by a master that can retry); JSON writes it as a list, set_state takes either
         version, internal, gauss_next = self.rng.getstate()
-        return [version, list(internal), gauss_next]
+        return [version, internal, gauss_next]
 
     def set_state(self, state):
         version, internal, gauss_next = state
