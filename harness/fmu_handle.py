@@ -120,9 +120,12 @@ class FmuHandle:
             self.failed("fmi2DoStep", status)
 
     def save_state(self) -> None:
-        """fmi2GetFMUstate into one state kept by this handle (reused: no allocation per call)."""
+        """fmi2GetFMUstate into the one state this handle keeps (the previous one is freed
+        first: some FMUs, pythonfmu's among them, overwrite a state passed for reuse and leak it)."""
         if self._slot is None:
             self._slot = c_void_p()
+        elif self._slot.value:
+            self.fmu._functions["fmi2FreeFMUstate"](self.fmu.component, byref(self._slot))
         status = self.fmu._functions["fmi2GetFMUstate"](self.fmu.component, byref(self._slot))
         if status > 1:
             self.failed("fmi2GetFMUstate", status)
