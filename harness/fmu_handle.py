@@ -198,6 +198,12 @@ class FmuHandle:
                                            else {d.name for d in listed} & inputs)
         return deps
 
+    def __enter__(self) -> "FmuHandle":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     def close(self) -> None:
         try:
             self.fmu.terminate()

@@ -34,50 +34,37 @@ def _refused(h, fn, *args, match):
 
 @pytest.mark.parametrize("role", ["plant", "controller"])
 def test_do_step_before_initialization_is_an_error(fmus, role):
-    h = _handle(fmus, role, phase="instantiated")
-    try:
+    with _handle(fmus, role, phase="instantiated") as h:
         _refused(h, h.fmu.doStep, 0.0, 1e-3, match="fmi2DoStep called when the FMU is instantiated")
         h.call("fmi2Reset", h.fmu.reset)                 # fmi2Reset leaves the error state
         h.call("setup", h.fmu.setupExperiment, startTime=0.0)
         h.call("enter", h.fmu.enterInitializationMode)
         h.call("exit", h.fmu.exitInitializationMode)
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
-    finally:
-        h.close()
 
 
 @pytest.mark.parametrize("step", [0.0, -1e-3, float("nan"), float("inf")])
 def test_a_communication_step_that_is_not_positive_and_finite_is_an_error(fmus, step):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         _refused(h, h.fmu.doStep, 0.0, step, match="must be positive and finite")
         assert all(np.isfinite(h.get(["x", "pa", "pb"])))
-    finally:
-        h.close()
 
 
 def test_a_step_that_is_not_a_multiple_of_the_sample_period_is_an_error(fmus):
-    h = _handle(fmus, "controller")
-    try:
+    with _handle(fmus, "controller") as h:
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 2e-3)
         _refused(h, h.fmu.doStep, 2e-3, 1.5e-3, match="not a whole multiple of sample_period")
-    finally:
-        h.close()
 
 
 @pytest.mark.parametrize("role, name", [("plant", "bore"), ("controller", "mass_est")])
 def test_setting_a_fixed_parameter_after_initialization_is_an_error(fmus, role, name):
-    h = _handle(fmus, role)
-    try:
+    with _handle(fmus, role) as h:
         _refused(h, h.fmu.setReal, [h.vr(name)], [0.02 if name == "bore" else 0.7],
                  match=f"{name} is a fixed parameter")
-    finally:
-        h.close()
 
 
 def test_stepping_again_after_an_error_is_an_error_until_a_saved_state_is_restored(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
         saved = h.fmu.getFMUstate()
         x_saved = h.get(["x"])
@@ -90,13 +77,10 @@ def test_stepping_again_after_an_error_is_an_error_until_a_saved_state_is_restor
         h.set({"u_valve_a": 6.0})
         h.call("fmi2DoStep", h.fmu.doStep, 1e-3, 1e-3)
         h.fmu.freeFMUstate(saved)
-    finally:
-        h.close()
 
 
 def test_wrong_value_references_types_and_causalities_are_errors(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         n = len(h.md.modelVariables)
         _refused(h, h.fmu.getReal, [n + 5], match=f"no variable has value reference {n + 5}")
         _refused(h, h.fmu.getInteger, [h.vr("x")], match="x .* is a Real, not a Integer")
@@ -106,13 +90,10 @@ def test_wrong_value_references_types_and_causalities_are_errors(fmus):
         h.call("fmi2Reset", h.fmu.reset)
         h.call("setup", h.fmu.setupExperiment, startTime=0.0)
         _refused(h, h.fmu.setReal, [h.vr("x")], [0.01], match="x is a output: it cannot be set")
-    finally:
-        h.close()
 
 
 def test_the_call_sequence_is_checked(fmus):
-    h = _handle(fmus, "controller", phase="initialization")
-    try:
+    with _handle(fmus, "controller", phase="initialization") as h:
         _refused(h, h.fmu.enterInitializationMode, match="fmi2EnterInitializationMode is not allowed now")
         h.call("fmi2Reset", h.fmu.reset)
         _refused(h, h.fmu.exitInitializationMode, match="fmi2ExitInitializationMode is not allowed now")
@@ -123,16 +104,11 @@ def test_the_call_sequence_is_checked(fmus):
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
         h.call("fmi2Terminate", h.fmu.terminate)
         _refused(h, h.fmu.doStep, 1e-3, 1e-3, match="FMU is terminated")
-    finally:
-        h.close()
 
 
 def test_a_state_that_is_not_the_fmus_is_refused_at_deserialization(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         _refused(h, h.fmu.deSerializeFMUstate, b"\x00garbage", match="not a serialized state")
-    finally:
-        h.close()
 
 
 def test_a_modeldescription_of_other_code_is_refused_at_instantiation(fmus):
@@ -167,21 +143,17 @@ def test_with_pythonfmus_binary_a_refusal_still_stops_the_next_step(tmp_path):
     fmi2SetReal, so the refusal is logged and the next fmi2DoStep is refused (fmi2Discard)."""
     import build_fmu
     fmus = build_fmu.build(tmp_path, runtime="pythonfmu")
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         h.set({"u_valve_a": 12.0})                      # accepted by pythonfmu's binary ...
         assert h.log[-1][0] == "error" and "u_valve_a = 12 V" in h.log[-1][2]
         with pytest.raises(CoSimulationError, match="u_valve_a = 12 V") as e:
             h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
         assert e.value.status == "discard"              # ... and the step refused
         assert all(np.isfinite(h.get(["x", "pa", "pb"])))
-    finally:
-        h.close()
 
 
 def test_a_tunable_parameter_can_be_changed_while_stepping(fmus):
-    h = _handle(fmus, "controller")
-    try:
+    with _handle(fmus, "controller") as h:
         h.set({"x_meas": 0.05, "xd": 0.05, "pa_meas": 2e5, "pb_meas": 2e5})
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
         assert sum(h.get(["pad", "pbd"])) == pytest.approx(4e5)      # (22) with the default Psum
@@ -189,58 +161,43 @@ def test_a_tunable_parameter_can_be_changed_while_stepping(fmus):
         h.call("fmi2DoStep", h.fmu.doStep, 1e-3, 1e-3)
         assert h.get(["psum"]) == [3e5]
         assert sum(h.get(["pad", "pbd"])) == pytest.approx(3e5)      # the law uses the new value
-    finally:
-        h.close()
 
 
 def test_a_step_that_does_not_start_where_the_last_one_ended_is_an_error(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
         _refused(h, h.fmu.doStep, 2e-3, 1e-3, match="but the FMU is at t = 0.001 s")
         import ctypes as c
         t = c.c_double()
         assert h.fmu._functions["fmi2GetRealStatus"](h.fmu.component, 2, c.byref(t)) == 0
         assert t.value == pytest.approx(1e-3)            # fmi2LastSuccessfulTime
-    finally:
-        h.close()
 
 
 def test_a_bad_value_reference_in_a_getter_enters_the_error_state(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         n = len(h.md.modelVariables)
         _refused(h, h.fmu.getReal, [n + 1], match=f"no variable has value reference {n + 1}")
         _refused(h, h.fmu.doStep, 0.0, 1e-3, match="error state since: fmi2GetReal")
-    finally:
-        h.close()
 
 
 def test_after_a_refused_value_nothing_later_in_the_same_call_is_taken(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         _refused(h, h.fmu.setReal, [h.vr("u_valve_a"), h.vr("u_valve_b")], [11.0, 7.0], match="u_valve_a = 11")
         assert h.get(["u_valve_b"]) == [5.0]
-    finally:
-        h.close()
 
 
 def test_a_state_saved_in_initialization_keeps_the_parameters_set_before_it(fmus):
-    h = _handle(fmus, "plant", phase="initialization")
-    try:
+    with _handle(fmus, "plant", phase="initialization") as h:
         assert h.get(["x"]) == [pytest.approx(0.075)]    # builds the model with the default x0
         h.set({"x0": 0.01})
         state = h.fmu.getFMUstate()
         h.fmu.setFMUstate(state)
         h.call("exit", h.fmu.exitInitializationMode)
         assert h.get(["x"]) == [pytest.approx(0.01)]
-    finally:
-        h.close()
 
 
 def test_a_serialized_state_restores_into_a_state_the_host_passes_for_reuse(fmus):
-    h = _handle(fmus, "plant")
-    try:
+    with _handle(fmus, "plant") as h:
         h.set({"u_valve_a": 7.0})
         for k in range(50):
             h.call("fmi2DoStep", h.fmu.doStep, k * 1e-3, 1e-3)
@@ -254,8 +211,6 @@ def test_a_serialized_state_restores_into_a_state_the_host_passes_for_reuse(fmus
         h.fmu.setFMUstate(again)
         assert h.get(["x", "pa"]) == x_then
         h.fmu.freeFMUstate(again)
-    finally:
-        h.close()
 
 
 STIFF = {"moving_mass": 1e-6, "max_internal_steps": 2000}
@@ -263,8 +218,7 @@ STIFF = {"moving_mass": 1e-6, "max_internal_steps": 2000}
 
 
 def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolled_back(fmus):
-    h = FmuHandle("plant", fmus["plant"])
-    try:
+    with FmuHandle("plant", fmus["plant"]) as h:
         h.call("setup", h.fmu.setupExperiment, startTime=0.0)
         h.call("enter", h.fmu.enterInitializationMode)
         h.set({**STIFF, "moving_mass": 1e-9, "end_stop_stiffness": 1e10})
@@ -281,8 +235,6 @@ def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolle
         after = h.fmu.serializeFMUstate(h.fmu.getFMUstate())
         assert after == before                           # rolled back: time, states, mode, step size
         assert all(np.isfinite(h.get(names)))
-    finally:
-        h.close()
 
 
 def test_the_master_substeps_a_discarded_step_and_reports_it(fmus, tmp_path):
