@@ -103,15 +103,17 @@ class FmuHandle:
         try:
             return fn(*args, **kwargs)
         except FMICallException as e:
-            raise CoSimulationError(self.name, e.function, self.time, STATUS[e.status]
-                                    if 0 <= e.status < len(STATUS) else str(e.status), self.log) from e
+            raise self._failure(e.function, e.status) from e
         except OSError as e:  # a crash inside the FMU's library
             raise CoSimulationError(self.name, what, self.time, "crash", self.log + [("", "", str(e))]) from e
 
+    def _failure(self, call: str, status: int) -> CoSimulationError:
+        return CoSimulationError(self.name, call, self.time,
+                                 STATUS[status] if 0 <= status < len(STATUS) else str(status), self.log)
+
     def failed(self, call: str, status: int):
         """Raise the CoSimulationError of a raw call that returned ``status``."""
-        raise CoSimulationError(self.name, call, self.time,
-                                STATUS[status] if 0 <= status < len(STATUS) else str(status), self.log)
+        raise self._failure(call, status)
 
     def step(self, t: float, h: float) -> None:
         """fmi2DoStep without fmpy's per-call wrapper (the master's hot path)."""
