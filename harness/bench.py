@@ -18,8 +18,11 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from .experiment import setup_for
 from .master import run
+from .rig_budget import budget, controller_samples
 from .scenarios import CONTACT
 
 
@@ -113,7 +116,6 @@ def peak_memory(fmu_dir: Path, duration: float) -> float:
 
 def plant_accuracy() -> dict:
     """Plant error against the scipy DOP853 reference of tests/test_step_size.py, at 1 ms."""
-    import numpy as np
     root = Path(__file__).resolve().parents[1] / "tests"
     if not (root / "reference_solver.py").exists():   # an installed copy without the tests
         return {"max_dx_m": float("nan"), "max_dpa_Pa": float("nan")}
@@ -190,6 +192,7 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
             wall_list.append(r.wall_time)
             loop_list.append(r.timing["loop"])
             if setup is base:
+                recorded = r
                 t = r.timing
                 other = t["loop"] - t["plant"] - t["controller"] - t["exchange"] - t["record"]
                 for key, value in (("plant doStep", t["plant"]), ("controller doStep", t["controller"]),
@@ -202,6 +205,8 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
     mono_split = {k: v / n * 1e6 for k, v in split.items()}
     fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(loops, mono)]
     lean_fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(lean_loops, mono)]
+    rig = budget(np.concatenate([controller_samples(fmus["controller"], recorded, base.parameters["controller"], h)[0]
+                                 for _ in range(max(1, reps // 2))]), h)
     ssp = ssp_for_masters(fmus)
     ecos = [e for e in (ecos_run(ssp, duration) for _ in range(max(1, reps // 2))) if e is not None]
     fmpy_ssp = [fmpy_ssp_run(ssp, duration) for _ in range(max(1, reps // 2))] if ecos else []
@@ -229,7 +234,7 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
         "ecos_s": _stats(ecos) if ecos else None,
         "fmpy_ssp_s": _stats(fmpy_ssp) if fmpy_ssp else None,
         "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
-        "wall_vs_duration_s": scaling, "wall_vs_step_s": steps, "peak_memory_MB": mem,
+        "controller_alone_per_sample": rig, "wall_vs_duration_s": scaling, "wall_vs_step_s": steps, "peak_memory_MB": mem,
         "plant_accuracy": acc}
     print(f"contact experiment, {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions "
           "(median, min..max)")
@@ -246,6 +251,10 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
           f"recording 32 signals, {_fmt(lean_fmi_cost, 'us', 1, 1)} recording 2")
     print(f"  monolithic (fmu_src, no FMI) {_fmt(mono, 's')}   co-simulation / monolithic "
           f"{figures['cosim_over_monolithic']:.2f} (whole run), {figures['cosim_loop_over_monolithic']:.2f} (stepping loop)")
+    print(f"  controller FMU alone, as a real-time rig calls it (set inputs, get commands, doStep), per "
+          f"{h * 1e3:g} ms sample: median {rig['median_us']:.1f} us, 99 % {rig['p99_us']:.1f} us, "
+          f"99.9 % {rig['p999_us']:.1f} us, max {rig['max_us']:.0f} us; margin {rig['margin_p99']:.0f}x at 99 %, "
+          f"{rig['margin_p999']:.1f}x at 99.9 %")
     if ecos:
         print(f"  same .ssp (computational_delay on): Ecos {_fmt(ecos, 's')}, fmpy master {_fmt(fmpy_ssp, 's')}, "
               f"fmpy master / Ecos {figures['fmpy_over_ecos']:.2f}")

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import operator
 import sys
 import uuid
 from pathlib import Path
@@ -205,7 +206,8 @@ class DeclaredSlave(Fmi2Slave):
 
     # --- FMI calls: getting and setting values (the project's runtime) ---------------
     def _read_plan(self, vrs, fmi_type):
-        """(needs outputs, needs the model, [(source, name)]) for a value-reference tuple."""
+        """(needs outputs, needs the model, [(source, name)], pick) for a value-reference
+        tuple; ``pick`` reads a list of outputs only in one C call (the master's hot path)."""
         plan = self._read_plans[fmi_type].get(vrs)
         if plan is None:
             items = []
@@ -213,7 +215,11 @@ class DeclaredSlave(Fmi2Slave):
                 var = self._variable(vr, fmi_type)
                 items.append(({"output": "out", "calculatedParameter": "calc"}.get(var.causality, "value"),
                               var.name))
-            plan = (any(s == "out" for s, _ in items), any(s != "value" for s, _ in items), items)
+            pick = None
+            if items and all(s == "out" for s, _ in items):
+                names = [n for _, n in items]
+                pick = operator.itemgetter(*names) if len(names) > 1 else (lambda d, n=names[0]: (d[n],))
+            plan = (any(s == "out" for s, _ in items), any(s != "value" for s, _ in items), items, pick)
             self._read_plans[fmi_type][vrs] = plan
         return plan
 
@@ -228,7 +234,7 @@ class DeclaredSlave(Fmi2Slave):
 
     def _get(self, vrs, fmi_type):
         try:
-            outputs, model, items = self._read_plan(vrs, fmi_type)
+            outputs, model, items, pick = self._read_plan(vrs, fmi_type)
         except FmiCallError as e:
             self._refuse(f"fmi2Get{fmi_type}: {e}")
             raise FmiCallError(str(e), logged=True) from None
@@ -242,6 +248,8 @@ class DeclaredSlave(Fmi2Slave):
                 self._refuse(f"the outputs could not be computed: {e}")
                 raise FmiCallError(str(e), logged=True) from None
         values, out = self.values, self._last_outputs
+        if pick is not None:
+            return pick(out)
         calc = self.model.calculated if model else None
         return [out[n] if s == "out" else values[n] if s == "value" else calc[n] for s, n in items]
 

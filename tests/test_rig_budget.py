@@ -1,0 +1,31 @@
+"""The real-time budget replay (``harness.rig_budget``) times the controller FMU as a rig
+calls it; it is only a fair measure if it computes what the closed loop computed."""
+import numpy as np
+import pytest
+
+from harness.experiment import setup_for
+from harness.master import run
+from harness.rig_budget import budget, controller_samples
+from harness.scenarios import CONTACT
+
+
+@pytest.mark.fmu
+def test_the_controller_alone_fed_the_recorded_inputs_gives_the_recorded_valve_commands(fmus):
+    setup = setup_for(CONTACT, fmus, duration=0.5)
+    result = run(setup)
+    assert result.error is None
+    seconds, outputs = controller_samples(fmus["controller"], result, setup.parameters["controller"], setup.step)
+    assert len(seconds) == len(result.time) and np.all(seconds > 0.0)
+    for name in ("u_valve_a", "u_valve_b", "fd"):
+        assert np.array_equal(outputs[name], result[name]), name   # deterministic: bit for bit
+    assert np.ptp(result["u_valve_a"]) > 0.2                         # the commands really moved
+
+
+def test_budget_percentiles_and_margins_of_a_known_sample_set():
+    samples = np.full(1000, 20e-6)
+    samples[-1] = 500e-6                       # one late sample: the maximum only
+    b = budget(samples, 1e-3)
+    assert b["median_us"] == pytest.approx(20.0) and b["p99_us"] == pytest.approx(20.0)
+    assert b["max_us"] == pytest.approx(500.0)
+    assert b["margin_p99"] == pytest.approx(50.0)
+    assert 20.0 < b["p999_us"] < 500.0         # numpy's linear interpolation between the two
