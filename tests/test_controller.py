@@ -46,6 +46,17 @@ def test_inversion_saturates_at_the_valve_limit():
     assert saturated and area == -6.3e-6
 
 
+@pytest.mark.parametrize("u, p", [(1e-3, PS), (1e-3, PS + 5e4), (-1e-3, PATM), (-1e-3, 0.9 * PATM)])
+def test_a_flow_that_cannot_be_had_closes_the_valve_rather_than_reverse_it(u, p):
+    """Inflow into a chamber at or above supply, outflow from one at or below atmosphere:
+    any opening would pass flow the other way, against the demand."""
+    flow = OrificeFlow()
+    area, saturated = invert_flow(u, p, flow, PS, PATM, area_max=6.3e-6)
+    assert area == 0.0 and saturated
+    for opening in (6.3e-6, -6.3e-6):     # what either opening would do: never the asked sign
+        assert flow.valve_mass_flow(opening, p, PS, PATM) * u <= 0.0
+
+
 def test_friction_compensation_acts_in_the_direction_of_desired_motion():
     assert friction_compensation(0.03, 3.0, 8.0) == 3.0
     assert friction_compensation(-0.03, 3.0, 8.0) == -8.0

@@ -83,6 +83,25 @@ def test_with_leakage_a_closed_valve_settles_between_atmosphere_and_supply():
     assert out[-1]["pa"] == pytest.approx(out[-1]["pb"], rel=0.01)  # same leak paths, same pressure
 
 
+def test_the_whole_valves_leakage_with_its_ports_blocked_is_the_catalogue_figure():
+    """Each 3-way half leaks supply -> blocked chamber -> exhaust through two orifices in
+    series; at the rating supply the two halves together draw ``valve_leakage`` (ANR) from
+    the supply once the chamber has settled."""
+    from fmu_src.pneumatic_impedance.plant.dynamics import RATING_SUPPLY
+    from fmu_src.pneumatic_impedance.plant.variables import ANR_DENSITY
+    p = dict(p_supply=RATING_SUPPLY, valve_hysteresis=0.0, pa0=3e5, pb0=3e5, x0=0.075,
+             coulomb_friction_pos=1e4, coulomb_friction_neg=1e4)
+    sim = PlantSimulator(p)
+    out = run(sim, 4.0)
+    assert out[-1]["stuck"] == 1 and abs(out[-1]["pa"] - out[-2]["pa"]) < 1e-3   # settled, blocked
+    m = sim.model
+    for key in ("pa", "pb"):
+        through = m.leak_area * m.flow.psi(RATING_SUPPLY, out[-1][key])           # supply -> chamber
+        out_flow = m.leak_area * m.flow.psi(out[-1][key], m.patm)                  # chamber -> exhaust
+        assert m.r_fill * through == pytest.approx(m.r_exhaust * out_flow, rel=1e-6)   # (6), P' = 0
+        assert 2 * through / ANR_DENSITY == pytest.approx(DEFAULTS["valve_leakage"], rel=1e-6)
+
+
 def test_contact_force_is_zero_before_the_wall_and_only_pushes():
     sim = PlantSimulator(dict(NO_LEAK, wall_on=True, wall_position=0.06, x0=0.05, pa0=2e5, pb0=2e5))
     out = run(sim, 1.0, f_ext=lambda t: 80.0 if t < 0.5 else -80.0)
@@ -145,5 +164,5 @@ def test_the_acceleration_output_is_the_right_hand_side_at_the_end_of_each_step(
     sim = PlantSimulator(dict(wall_on=True, x0=0.05))
     for i in range(400):
         sim.step(1e-3, 5 + 3 * math.sin(i * 0.02), 5 - 3 * math.sin(i * 0.02))
-        assert sim.outputs["a"] == sim._rhs(sim.y)[1], i
+        assert sim.outputs["a"] == sim.rates_now()[1], i
     assert sim.n_events > 0                        # events happened on the way

@@ -3,7 +3,8 @@ each agrees with an independent scipy DOP853 solution at rtol 1e-11.
 
 Stated tolerance: |x - x_ref| <= 2 um, |v - v_ref| <= 2 mm/s, |p - p_ref| <= 20 Pa over a
 0.6 s run with wall contacts, stick phases and flow reversals, at the plant's default
-rtol = 1e-6.  (Measured: 0.43 um, 0.34 mm/s, 2.4 Pa; the error shrinks with rtol.)
+rtol = 1e-6.  (Measured: 0.34 um, 0.10 mm/s, 2.0 Pa.)  The reference integrates the spools
+as ODEs; the plant evaluates their closed-form response: this also checks that.
 """
 import math
 

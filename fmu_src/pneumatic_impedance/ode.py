@@ -13,6 +13,7 @@ import math
 from typing import Callable, List, Optional, Sequence, Tuple
 
 # Dormand-Prince coefficients (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2)
+C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 A21 = 1 / 5
 A31, A32 = 3 / 40, 9 / 40
 A41, A42, A43 = 44 / 45, -56 / 15, 32 / 9
@@ -21,7 +22,7 @@ A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 
 B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
-Rhs = Callable[[List[float]], List[float]]
+Rhs = Callable[[float, List[float]], List[float]]
 Event = Callable[[List[float]], float]
 
 
@@ -34,17 +35,20 @@ class TooManySteps(FloatingPointError):
     host must get an answer, a discarded step, rather than wait without end)."""
 
 
-def dopri_step(f: Rhs, y: List[float], k1: List[float], h: float):
-    """One Dormand-Prince step of size ``h``; returns (y_new, k7 = f(y_new), error vector)."""
+def dopri_step(f: Rhs, t: float, y: List[float], k1: List[float], h: float,
+               t_new: Optional[float] = None):
+    """One Dormand-Prince step of size ``h`` from ``t``; returns (y_new, k7 = f(t_new, y_new),
+    error vector).  ``t_new`` (default t + h) lets the caller land exactly on a step end."""
     n = range(len(y))
-    k2 = f([y[i] + h * A21 * k1[i] for i in n])
-    k3 = f([y[i] + h * (A31 * k1[i] + A32 * k2[i]) for i in n])
-    k4 = f([y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]) for i in n])
-    k5 = f([y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]) for i in n])
-    k6 = f([y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
-            for i in n])
+    k2 = f(t + C2 * h, [y[i] + h * A21 * k1[i] for i in n])
+    k3 = f(t + C3 * h, [y[i] + h * (A31 * k1[i] + A32 * k2[i]) for i in n])
+    k4 = f(t + C4 * h, [y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]) for i in n])
+    k5 = f(t + C5 * h, [y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]) for i in n])
+    t_end = t + h if t_new is None else t_new
+    k6 = f(t_end, [y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
+                   for i in n])
     y_new = [y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]) for i in n]
-    k7 = f(y_new)
+    k7 = f(t_end, y_new)
     err = [h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
            for i in n]
     return y_new, k7, err
@@ -64,16 +68,16 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
               atol: Sequence[float], h_max: float, events: Sequence[Event] = (),
               event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[List[int]] = None
               ) -> Tuple[float, List[float], float, Optional[int], Optional[List[float]]]:
-    """Integrate dy/dt = f(y) from ``t`` to ``t_end`` or to the first event.
+    """Integrate dy/dt = f(t, y) from ``t`` to ``t_end`` or to the first event.
 
     Returns ``(t, y, h_next, event_index, dydt)``; ``event_index`` is None when
-    ``t_end`` was reached, and then ``dydt`` is f(y) at the end (Dormand-Prince's last
+    ``t_end`` was reached, and then ``dydt`` is f(t_end, y) at the end (Dormand-Prince's last
     stage, free), else None.  Raises FloatingPointError for a non-finite state,
     StepSizeUnderflow when the error control cannot make progress, and TooManySteps
     when ``budget`` (a one-element list: steps left, shared by the caller's calls)
     runs out.
     """
-    k1 = f(y)
+    k1 = f(t, y)
     g_old = [g(y) for g in events]
     h = min(max(h, h_min), h_max)
     while t < t_end:
@@ -85,8 +89,9 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
         remaining = t_end - t
         last = h >= remaining * (1.0 - 1e-12)
         h_try = remaining if last else h
+        t_new = t_end if last else t + h_try
         try:
-            y_new, k7, err = dopri_step(f, y, k1, h_try)
+            y_new, k7, err = dopri_step(f, t, y, k1, h_try, t_new)
             en = error_norm(err, y, y_new, rtol, atol)
         except FloatingPointError:
             en = math.inf  # a stage left the physical states (e.g. a negative volume)
@@ -100,10 +105,10 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
         for i, g in enumerate(events):
             g_new = g(y_new)
             if g_old[i] != 0.0 and (g_new == 0.0 or (g_new > 0.0) != (g_old[i] > 0.0)):
-                tau, y_ev = _locate(f, y, k1, h_try, g, g_old[i], g_new, y_new, event_tol)
+                tau, y_ev = _locate(f, t, y, k1, h_try, g, g_old[i], g_new, y_new, event_tol)
                 return t + tau, y_ev, max(h_try, h_min), i, None
         factor = 5.0 if en == 0.0 else min(5.0, max(0.2, 0.9 * en ** -0.2))
-        t = t_end if last else t + h_try
+        t = t_new
         y, k1 = y_new, k7
         if not all(map(math.isfinite, y)):
             raise FloatingPointError(f"non-finite state at t = {t:.9g} s")
@@ -112,7 +117,7 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
     return t, y, h, None, k1
 
 
-def _locate(f, y0, k1, h, g, g0, g1, y1, tol):
+def _locate(f, t0, y0, k1, h, g, g0, g1, y1, tol):
     """Illinois regula falsi on the step length; returns (tau, y(tau)) with tau just past the root."""
     lo, hi, g_lo, g_hi, y_hi = 0.0, h, g0, g1, y1
     side = 0
@@ -122,7 +127,7 @@ def _locate(f, y0, k1, h, g, g0, g1, y1, tol):
         tau = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
         if not (lo < tau < hi):
             tau = 0.5 * (lo + hi)
-        y_tau, _, _ = dopri_step(f, y0, k1, tau)
+        y_tau, _, _ = dopri_step(f, t0, y0, k1, tau)
         g_tau = g(y_tau)
         if g_tau != 0.0 and (g_tau > 0.0) == (g0 > 0.0):
             lo, g_lo = tau, g_tau

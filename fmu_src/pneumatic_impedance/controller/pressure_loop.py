@@ -12,14 +12,16 @@ def invert_flow(u: float, p: float, flow: OrificeFlow, p_supply: float, p_atm: f
     eq. (17), saturated at +-``area_max``.  Returns ``(area, saturated)``.
 
     Where the flow cannot be had at all (u > 0 with p >= p_supply, or u < 0 with
-    p <= p_atm) the valve is driven fully open in the asked direction.
+    p <= p_atm) the valve is closed, saturated: opening it would make the flow run the
+    other way, against the demand.
     """
     if u >= 0.0:
         psi = flow.psi(p_supply, p)          # (17), A >= 0: supply -> chamber
-        area = u / psi if psi > 0.0 else (area_max if u > 0.0 else 0.0)
     else:
         psi = flow.psi(p, p_atm)             # (17), A < 0: chamber -> exhaust
-        area = u / psi if psi > 0.0 else -area_max
+    if psi <= 0.0:
+        return 0.0, u != 0.0
+    area = u / psi
     if area > area_max:
         return area_max, True
     if area < -area_max:
@@ -61,9 +63,10 @@ class SlidingModePressureLoop:
         b = self.r * self.rt / volume                      # (7) b = r R T / V
         u = (pd_dot - f - 2.0 * lam * e - lam * lam * i1) / b - self.k_switch * self.sat(self.s)  # (12)
         area, saturated = invert_flow(u, p, self.flow, self.ps, self.patm, self.area_max)  # (17)
-        # anti-windup: freeze the integrals while the valve is saturated and the error
-        # would drive it further into saturation (e < 0 wants inflow, e > 0 outflow)
-        if not (saturated and ((area > 0.0 and e < 0.0) or (area < 0.0 and e > 0.0))):
+        # anti-windup: freeze the integrals while the valve is saturated (or closed because
+        # the flow asked for cannot be had) and the error would drive it further that way
+        # (e < 0 wants inflow, e > 0 outflow)
+        if not (saturated and ((u > 0.0 and e < 0.0) or (u < 0.0 and e > 0.0))):
             self.i1, self.i2 = i1, i2
         return area
 

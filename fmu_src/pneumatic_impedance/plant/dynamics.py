@@ -1,7 +1,10 @@
 """Right-hand side of the plant ODE: chambers (6), valves (13)-(14), piston (18).
 
-State vector ``y`` (plain list of floats, index constants below):
-position, velocity, both chamber pressures, both spools (opening and rate).
+State vector ``y`` (plain list of floats, index constants below): position,
+velocity, both chamber pressures; the full state adds both spools (opening and
+rate).  The integrator carries the first four only: the spools have a closed-form
+response (``spool``) that it evaluates at each stage (``piston_chamber_rates``);
+``derivatives`` is the whole ODE, for the independent reference solver.
 The friction *mode* is a discrete state beside it: +1 / -1 while sliding in
 +x / -x (Coulomb friction of that direction), 0 while stuck (Karnopp model:
 the piston is held as long as the applied force stays inside the breakaway
@@ -14,15 +17,35 @@ import math
 
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
+from .spool import Spool
 from .variables import ANR_DENSITY
 
 X, V, PA, PB, ZA, ZDA, ZB, ZDB = range(8)
-STATE_NOMINALS = (0.15, 1.0, 1e5, 1e5, 1.0, 600.0, 1.0, 600.0)
-"""Typical magnitudes, for the integrator's absolute error scale."""
+STATE_NOMINALS = (0.15, 1.0, 1e5, 1e5)
+"""Typical magnitudes of the integrated states (x, v, pa, pb), for the absolute error scale."""
+SPOOL_NOMINALS = (1.0, 600.0)
+"""... and of a spool's opening and rate, for solvers of the whole ODE."""
 
 SLIDE_POS, STUCK, SLIDE_NEG = 1, 0, -1
 RATING_SUPPLY = 701325.0
 """Pa: the valve's rating point for leakage (6 bar gauge)."""
+
+
+def blocked_chamber_pressure(flow: OrificeFlow, p_supply: float, p_atm: float,
+                             r_fill: float, r_exhaust: float) -> float:
+    """Steady pressure of a blocked chamber fed and bled by two equal orifices: (6) with
+    V' = 0 is zero where r_fill psi(Ps, P) = r_exhaust psi(P, Patm) (bisection: the left
+    side falls and the right side rises with P)."""
+    lo, hi = p_atm, p_supply
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if r_fill * flow.psi(p_supply, mid) > r_exhaust * flow.psi(mid, p_atm):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 class PlantModel:
@@ -42,10 +65,8 @@ class PlantModel:
         if self.ps <= self.patm:
             raise ValueError(f"p_supply = {self.ps:g} Pa must exceed p_atm = {self.patm:g} Pa")
         self.area_max = p["valve_area_max"]
-        self.leak_area = self.leak_area_for(p["valve_leakage"], self.flow)
-        self.wn = 2.0 * math.pi * p["valve_frequency"]
-        self.zeta = p["valve_damping"]
-        self.wn2, self.two_zeta_wn = self.wn * self.wn, 2.0 * self.zeta * self.wn   # spool: 2nd order
+        self.leak_area = self.leak_area_for(p, self.flow)
+        self.spool = Spool(p["valve_frequency"], p["valve_damping"])
         self.mass = p["moving_mass"]
         self.b_visc = p["viscous_friction"]
         self.fc_pos, self.fc_neg = p["coulomb_friction_pos"], p["coulomb_friction_neg"]
@@ -58,11 +79,16 @@ class PlantModel:
         self.r_fill, self.r_exhaust, self.r_volume = p["r_fill"], p["r_exhaust"], p["r_volume"]
 
     @staticmethod
-    def leak_area_for(leakage_anr: float, flow: OrificeFlow) -> float:
-        """Effective leak area of each of the four orifices of a valve (two per 3-way half):
-        half the whole valve's ANR leakage passes one half, choked, at the rating supply."""
-        mass_flow_half = 0.5 * leakage_anr * ANR_DENSITY
-        return mass_flow_half / flow.psi(RATING_SUPPLY, 0.0)
+    def leak_area_for(p: dict, flow: OrificeFlow) -> float:
+        """Effective area of each of the four leak orifices of a valve (two per 3-way half).
+
+        The catalogue leakage is the whole valve's supply consumption with its ports blocked:
+        in each half, air leaks from supply into the blocked chamber and on to exhaust,
+        through two equal orifices in series.  Half the whole valve's ANR leakage enters
+        each half at the chamber's steady pressure, at the rating supply."""
+        p_blocked = blocked_chamber_pressure(flow, RATING_SUPPLY, p["p_atm"], p["r_fill"], p["r_exhaust"])
+        mass_flow_half = 0.5 * p["valve_leakage"] * ANR_DENSITY
+        return mass_flow_half / flow.psi(RATING_SUPPLY, p_blocked)
 
     def calculated_parameters(self) -> dict:
         """Quantities derived from the parameters, exposed as calculated parameters."""
@@ -136,25 +162,28 @@ class PlantModel:
         return STUCK
 
     # --- the right-hand side ----------------------------------------------------------
-    def derivatives(self, y, mode: int, z_cmd_a: float, z_cmd_b: float, f_ext: float):
-        """dy/dt for state ``y`` in friction ``mode`` with held spool commands and force.
+    def piston_chamber_rates(self, y, mode: int, z_a: float, z_b: float, f_ext: float):
+        """(x', v', pa', pb') for state ``y`` in friction ``mode`` with spool openings
+        ``z_a``, ``z_b`` and external force ``f_ext``.
 
-        The integrator's innermost call (about 12 per millisecond): the volumes and the
-        spool constants are written out here rather than called."""
+        The integrator's innermost call (about 7 per millisecond): the volumes are
+        written out here rather than called."""
         x = y[X]
         v = 0.0 if mode == STUCK else y[V]
         cyl = self.cyl
         va = cyl.dead_volume_a + self.aa * x
         vb = cyl.dead_volume_b + self.ab * (self.stroke - x)
-        dpa = self.chamber_rate(y[ZA], y[PA], va, self.aa * v)[0]
-        dpb = self.chamber_rate(y[ZB], y[PB], vb, -self.ab * v)[0]
+        dpa = self.chamber_rate(z_a, y[PA], va, self.aa * v)[0]
+        dpb = self.chamber_rate(z_b, y[PB], vb, -self.ab * v)[0]
         if mode == STUCK:
             acc = 0.0
         else:
             f_app = self.applied_force(y, f_ext)
             acc = (f_app + self.friction(mode, v, f_app)) / self.mass     # (18)
-        wn2, two_zw = self.wn2, self.two_zeta_wn
-        zda, zdb = y[ZDA], y[ZDB]
-        return [v, acc, dpa, dpb,
-                zda, wn2 * (z_cmd_a - y[ZA]) - two_zw * zda,
-                zdb, wn2 * (z_cmd_b - y[ZB]) - two_zw * zdb]
+        return [v, acc, dpa, dpb]
+
+    def derivatives(self, y, mode: int, z_cmd_a: float, z_cmd_b: float, f_ext: float):
+        """dy/dt of the whole state (piston, chambers and both spools, ``ZA``.. ``ZDB``)
+        with held spool commands and force: the ODE an independent solver integrates."""
+        rates = self.piston_chamber_rates(y, mode, y[ZA], y[ZB], f_ext)
+        return rates + [*self.spool.rates(y[ZA], y[ZDA], z_cmd_a), *self.spool.rates(y[ZB], y[ZDB], z_cmd_b)]

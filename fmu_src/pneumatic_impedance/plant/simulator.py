@@ -1,15 +1,16 @@
 """The plant advanced over one communication step with its inputs held.
 
-Holds all of the plant's state in one place (continuous state, friction mode,
+Holds all of the plant's state in one place (continuous state, spools, friction mode,
 spool hysteresis, last step size, sensor noise generator), so that saving and
-restoring it is one copy (``get_state``/``set_state``).
+restoring it is one copy (``get_state``/``set_state``).  The integrator carries the
+piston and the chambers; the spools, whose commands are held over a step, follow
+their closed-form response (``spool``), evaluated at every stage.
 """
 from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
 from ..ode import integrate
-from .dynamics import (PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X,
-                       ZA, ZB, PlantModel)
+from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
 from .variables import PLANT_VARIABLES
 
@@ -41,8 +42,10 @@ class PlantSimulator:
         self.max_steps = int(p["max_internal_steps"])
         self.atol = [self.rtol * n for n in STATE_NOMINALS]
         self.t = 0.0
-        self.y = [p["x0"], p["v0"], p["pa0"], p["pb0"], 0.0, 0.0, 0.0, 0.0]
+        self.y = [p["x0"], p["v0"], p["pa0"], p["pb0"]]
+        self.spools = [0.0, 0.0, 0.0, 0.0]   # openings and rates at t: za, za', zb, zb'
         self.z_cmd = [0.0, 0.0]          # spool commands after the hysteresis
+        self._held = None                # the spools' response over the current step (t0, a, b)
         self.h = 1e-5                    # internal step carried from step to step
         self.n_events = 0
         self.mode = (SLIDE_POS if p["v0"] > 0 else SLIDE_NEG if p["v0"] < 0
@@ -64,12 +67,12 @@ class PlantSimulator:
         left as it was before the call, so a host can retry with smaller steps."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
-        saved = (self.t, list(self.y), self.mode, list(self.z_cmd), self.h, self.f_ext, self.n_events,
-                 self.model.ps)
+        saved = (self.t, list(self.y), list(self.spools), self.mode, list(self.z_cmd), self.h, self.f_ext,
+                 self.n_events, self.model.ps)
         try:
             self._integrate(h, u_valve_a, u_valve_b, f_ext)
         except FloatingPointError:
-            (self.t, self.y, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events,
+            (self.t, self.y, self.spools, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events,
              self.model.ps) = saved
             raise
         self._h_last = h
@@ -89,6 +92,8 @@ class PlantSimulator:
             # inputs jump at communication points: a piston at rest may break away now
             self.mode = self.model.mode_from_rest(self.model.applied_force(self.y, f_ext))
         t_end = self.t + h
+        spool, (za, zda, zb, zdb) = self.model.spool, self.spools
+        self._held = (self.t, spool.held(za, zda, self.z_cmd[0]), spool.held(zb, zdb, self.z_cmd[1]))
         budget = [self.max_steps]            # internal steps and events of this doStep together
         while True:
             t, y, self.h, event, self._dydt = integrate(
@@ -100,6 +105,8 @@ class PlantSimulator:
             self.n_events += 1
             self._after_event(event)
         self.t = t_end
+        tau = t_end - self._held[0]
+        self.spools = [*spool.response(za, zda, self.z_cmd[0], tau), *spool.response(zb, zdb, self.z_cmd[1], tau)]
         model = self.model
         if not (model.patm * 1e-3 < self.y[PA] < 10 * model.ps and model.patm * 1e-3 < self.y[PB] < 10 * model.ps):
             raise FloatingPointError(f"chamber pressures pa = {self.y[PA]:.6g} Pa, pb = {self.y[PB]:.6g} Pa "
@@ -119,15 +126,23 @@ class PlantSimulator:
         self.f_ext = inputs["f_ext"]
         y, m = self.y, self.model
         v = 0.0 if self.mode == STUCK else y[V]
-        self.outputs["a"] = self._rhs(y)[1]
+        self.outputs["a"] = self.rates_now()[1]
         self.outputs["f_friction"] = m.friction(self.mode, v, m.applied_force(y, self.f_ext))
         return self.outputs
 
     def retune(self, name: str, value) -> None:
         raise KeyError(f"{name}: the plant has no tunable parameters")
 
-    def _rhs(self, y):
-        return self.model.derivatives(y, self.mode, self.z_cmd[0], self.z_cmd[1], self.f_ext)
+    def _rhs(self, t, y):
+        """(x', v', pa', pb') at ``t`` inside the step, the spools from their held response."""
+        t0, (za_cmd, ea, ga), (zb_cmd, eb, gb) = self._held
+        c, s = self.model.spool.basis(t - t0)
+        return self.model.piston_chamber_rates(y, self.mode, za_cmd + c * ea + s * ga,
+                                               zb_cmd + c * eb + s * gb, self.f_ext)
+
+    def rates_now(self):
+        """(x', v', pa', pb') at the current instant, from the stored spool openings."""
+        return self.model.piston_chamber_rates(self.y, self.mode, self.spools[0], self.spools[2], self.f_ext)
 
     def _events(self):
         """Event functions of the current mode; index 0 always changes the friction mode."""
@@ -155,13 +170,14 @@ class PlantSimulator:
         m, y = self.model, self.y
         va, vb = m.cyl.volumes(y[X])
         v = 0.0 if self.mode == STUCK else y[V]
-        _, mdot_a = m.chamber_rate(y[ZA], y[PA], va, m.aa * v)
-        _, mdot_b = m.chamber_rate(y[ZB], y[PB], vb, -m.ab * v)
+        z_a, z_b = self.spools[0], self.spools[2]
+        _, mdot_a = m.chamber_rate(z_a, y[PA], va, m.aa * v)
+        _, mdot_b = m.chamber_rate(z_b, y[PB], vb, -m.ab * v)
         f_app = m.applied_force(y, self.f_ext)
         f_contact = contact_force_magnitude(m.wall_force(y[X], v))
         # the integrator's last stage is f(y) at the end of the step, for this mode and these
         # inputs: the acceleration needs no extra evaluation (after an event it does)
-        acc = (self._dydt or self._rhs(y))[1]
+        acc = (self._dydt or self.rates_now())[1]
         self._dydt = None
         x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(y[X], y[PA], y[PB], f_contact)
         p = self.params
@@ -175,19 +191,20 @@ class PlantSimulator:
             "x": y[X], "v": v, "a": acc, "pa": y[PA], "pb": y[PB],
             "mdot_a": mdot_a, "mdot_b": mdot_b, "f_act": m.cyl.force(y[PA], y[PB], m.patm),
             "f_contact": f_contact, "f_friction": m.friction(self.mode, v, f_app),
-            "spool_a": y[ZA], "spool_b": y[ZB], "stuck": int(self.mode == STUCK),
+            "spool_a": z_a, "spool_b": z_b, "stuck": int(self.mode == STUCK),
         }
 
     # --- state -------------------------------------------------------------------------
     def get_state(self) -> dict:
         """All internal state as plain JSON-able values."""
-        return {"t": self.t, "y": list(self.y), "mode": self.mode, "z_cmd": list(self.z_cmd),
+        return {"t": self.t, "y": list(self.y), "spools": list(self.spools), "mode": self.mode,
+                "z_cmd": list(self.z_cmd),
                 "h": self.h, "f_ext": self.f_ext, "n_events": self.n_events, "ps": self.model.ps,
                 "x_frozen": self._x_frozen, "h_last": self._h_last,
                 "rng": self.sensors.get_state(), "outputs": dict(self.outputs)}
 
     def set_state(self, s: dict) -> None:
-        self.t, self.y, self.mode = s["t"], list(s["y"]), s["mode"]
+        self.t, self.y, self.spools, self.mode = s["t"], list(s["y"]), list(s["spools"]), s["mode"]
         self.z_cmd, self.h, self.f_ext = list(s["z_cmd"]), s["h"], s["f_ext"]
         self.n_events = s["n_events"]
         self.model.ps, self._x_frozen, self._h_last = s["ps"], s["x_frozen"], s["h_last"]
