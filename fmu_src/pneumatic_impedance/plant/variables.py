@@ -30,7 +30,7 @@ PLANT_VARIABLES = Declarations((
     Var("valve_area_max", P, "m2", "Maximum effective orifice area Cf*A of each valve (fit to 350 l/min ANR nominal flow; 7.9e-6 if fit to choked flow)", 6.3e-6, 0.0, 1e-3, strict_min=True, nominal=1e-6, group="valve"),
     Var("valve_frequency", P, "Hz", "Spool dynamics: undamped natural frequency of the 2nd-order model (catalogue -3 dB 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve"),
     Var("valve_damping", P, "1", "Spool dynamics: damping ratio", 0.7, 0.0, 10.0, strict_min=True, group="valve"),
-    Var("valve_leakage", P, "m3/s", "Null leakage of a whole valve at 6 bar, ANR volume flow (manual: at most 20 l/min); split between the two orifices of each 3-way half", 20 * L_PER_MIN, 0.0, 1e-2, nominal=1e-4, group="valve"),
+    Var("valve_leakage", P, "m3/s", "Null leakage of a whole valve at 6 bar, ANR volume flow drawn from the supply with the ports blocked (manual: at most 20 l/min); each 3-way half leaks supply -> chamber -> exhaust through two equal orifices", 20 * L_PER_MIN, 0.0, 1e-2, nominal=1e-4, group="valve"),
     Var("valve_hysteresis", P, "1", "Spool hysteresis, fraction of the spool stroke (catalogue 0.4 %)", 0.004, 0.0, 0.5, group="valve"),
     # --- piston and friction (18) ---
     Var("moving_mass", P, "kg", "Moving mass M: piston, slide, fixture, load cell (est., 0.4..1.0)", 0.6, 0.0, 1e3, strict_min=True, group="piston"),
