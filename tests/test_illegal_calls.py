@@ -111,6 +111,36 @@ def test_a_state_that_is_not_the_fmus_is_refused_at_deserialization(fmus):
         _refused(h, h.fmu.deSerializeFMUstate, b"\x00garbage", match="not a serialized state")
 
 
+def test_another_fmus_serialized_state_is_refused_and_leaves_this_one_as_it_was(fmus):
+    """The plant's state bytes fed to the controller: refused by the GUID they carry, at
+    deserialization; nothing of them reaches the controller, whose own saved state still
+    brings it back exactly."""
+    with _handle(fmus, "plant") as plant, _handle(fmus, "controller") as ctrl:
+        plant.call("fmi2DoStep", plant.fmu.doStep, 0.0, 1e-3)
+        foreign = plant.fmu.serializeFMUstate(plant.fmu.getFMUstate())
+        ctrl.call("fmi2DoStep", ctrl.fmu.doStep, 0.0, 1e-3)
+        own = ctrl.fmu.getFMUstate()
+        before = ctrl.get(["u_valve_a", "u_valve_b", "fd"])
+        _refused(ctrl, ctrl.fmu.deSerializeFMUstate, foreign, match="another FMU's GUID")
+        ctrl.fmu.setFMUstate(own)                         # leaves the error state
+        assert ctrl.get(["u_valve_a", "u_valve_b", "fd"]) == before
+        ctrl.call("fmi2DoStep", ctrl.fmu.doStep, 1e-3, 1e-3)
+
+
+def test_the_step_that_trips_the_monitor_returns_fmi2warning_with_the_reason_in_the_log(fmus):
+    """Standalone with default inputs the chambers cannot follow the demands: the monitor
+    trips (pressure tracking lost); that doStep says so with fmi2Warning, the others fmi2OK."""
+    with _handle(fmus, "controller") as h:
+        do_step = h.fmu._functions["fmi2DoStep"]
+        statuses = [do_step(h.fmu.component, i * 1e-3, 1e-3, 1) for i in range(200)]
+        assert statuses.count(1) == 1 and set(statuses) == {0, 1}
+        tripped = statuses.index(1)
+        assert h.get(["fault"]) == [4]
+        warnings = [m for s, _, m in h.log if s == "warning"]
+        assert len(warnings) == 1 and "pa_meas" in warnings[0] and "safe state" in warnings[0]
+        assert 0.09 < tripped * 1e-3 < 0.12            # tracking_fault_timeout 0.1 s
+
+
 def test_a_modeldescription_of_other_code_is_refused_at_instantiation(fmus):
     """A GUID that does not match the bundled code: fmi2Instantiate returns NULL with a message."""
     from fmpy import extract, read_model_description

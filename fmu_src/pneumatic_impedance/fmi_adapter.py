@@ -184,9 +184,8 @@ class DeclaredSlave(Fmi2Slave):
         """Outputs for the current inputs (the feedthrough runs once per change of inputs)."""
         self._ensure_model()
         if self._inputs_fresh:
-            self.model.feedthrough(self._inputs())
+            self.model.feedthrough(self._inputs())   # its warnings go out with the next doStep
             self._inputs_fresh = False
-            self._drain_messages()
         self._last_outputs = self.model.outputs
 
     def _output(self, name):
@@ -369,8 +368,7 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
         self.fmi2_time = current_time + step_size
-        self._drain_messages()
-        return OK
+        return WARNING if self._drain_messages() else OK
 
     def fmi2_terminate(self) -> int:
         status = self._expect_phase("fmi2Terminate", "stepping")
@@ -383,33 +381,42 @@ class DeclaredSlave(Fmi2Slave):
         self._reset()
         return OK
 
-    def _drain_messages(self):
-        """Warnings the model raised (e.g. the controller's safe state) go to the host's log."""
+    def _drain_messages(self) -> int:
+        """Warnings the model raised (e.g. the controller's safe state) go to the host's log,
+        and the doStep that logs them returns fmi2Warning; returns how many there were."""
         messages = getattr(self.model, "messages", None)
+        n = 0
         while messages:
             self.log(messages.pop(0), Fmi2Status.warning)
+            n += 1
+        return n
 
     # --- FMU state: all of it, not only the registered variables ---------------------
     def _get_fmu_state(self):
         current = self.model is not None and not self._model_stale
-        return {"values": dict(self.values), "phase": self.phase, "error": self._error,
-                "model": self.model.get_state() if current else None,
+        return {"guid": str(self.guid), "values": dict(self.values), "phase": self.phase,
+                "error": self._error, "model": self.model.get_state() if current else None,
                 "inputs_fresh": self._inputs_fresh, "time": self.fmi2_time}
 
     def _set_fmu_state(self, state) -> int:
+        """All or nothing: the restored model is built aside and only then takes over."""
+        if not isinstance(state, dict) or state.get("guid") != str(self.guid):
+            return self._refuse("FMU state refused: it was not saved by this FMU (GUID "
+                                f"{state.get('guid') if isinstance(state, dict) else None!r}, "
+                                f"this FMU {str(self.guid)!r})")
         try:
-            self.values = dict(state["values"])
-            self.phase, self._error = state["phase"], state["error"]
-            self.fmi2_time = state["time"]
+            values = dict(state["values"])
             if state["model"] is None:   # saved before the model was built (or while stale)
-                self.model, self._model_stale = None, True
+                model, stale, fresh = None, True, self._inputs_fresh
             else:
-                self.model = type(self).model_factory(self._params())
-                self._model_stale = False
-                self.model.set_state(state["model"])
-                self._inputs_fresh = state["inputs_fresh"]
+                params = {n: values[n] for n in self._parameter_names}
+                model, stale, fresh = type(self).model_factory(params), False, state["inputs_fresh"]
+                model.set_state(state["model"])
+            phase, error, time = state["phase"], state["error"], state["time"]
         except Exception as e:  # noqa: BLE001
-            return self._refuse(f"FMU state could not be restored: {e}")
+            return self._refuse(f"FMU state could not be restored: {e!r}")
+        self.values, self.model, self._model_stale, self._inputs_fresh = values, model, stale, fresh
+        self.phase, self._error, self.fmi2_time = phase, error, time
         return OK
 
     def fmi2_get_state(self):
@@ -423,7 +430,10 @@ class DeclaredSlave(Fmi2Slave):
 
     def fmi2_deserialize(self, data: bytes):
         try:
-            return self._fmu_state_from_bytes(data)
+            state = self._fmu_state_from_bytes(data)
+            if not isinstance(state, dict) or state.get("guid") != str(self.guid):
+                raise ValueError("it carries another FMU's GUID, or none")
+            return state
         except ValueError as e:
             self._refuse(f"fmi2DeSerializeFMUstate: not a serialized state of this FMU: {e}")
             raise FmiCallError("not a serialized state", logged=True) from None
