@@ -213,9 +213,8 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
     scaling = {d: _stats([run(setup_for(CONTACT, fmus, duration=d)).wall_time for _ in range(2)])[0]
                for d in (1.0, 4.0, 16.0)}
     steps = {}
-    for s in (1e-4, 1e-3, 5e-3):   # below 1 ms the controller samples at the step itself
-        ctrl = {"sample_period": s} if s < 1e-3 else {}
-        res = [run(setup_for(CONTACT, fmus, step=s, duration=duration, controller=ctrl)) for _ in range(2)]
+    for s in (1e-4, 1e-3, 5e-3):   # the controller samples at 1 ms throughout
+        res = [run(setup_for(CONTACT, fmus, step=s, duration=duration)) for _ in range(2)]
         if any(r.error for r in res):
             raise RuntimeError(res[0].error)
         steps[s] = _stats([r.wall_time for r in res])[0]
@@ -261,7 +260,7 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
     else:
         print("  Ecos: ecospy not usable here (needs libtbb12)")
     print("  wall time vs duration: " + ", ".join(f"{d:g} s -> {w:.2f} s ({w / d:.3f} s per s)" for d, w in scaling.items()))
-    print("  wall time vs step (4 s; at 0.1 ms the controller samples at 0.1 ms): "
+    print("  wall time vs communication step (4 s; the controller samples at 1 ms throughout): "
           + ", ".join(f"{s * 1e3:g} ms -> {w:.2f} s" for s, w in steps.items()))
     print("  peak memory of a fresh process: " + ", ".join(f"{d:g} s run -> {m:.0f} MB" for d, m in mem.items()))
     print(f"  plant accuracy at 1 ms vs DOP853 rtol 1e-11: max |dx| {acc['max_dx_m'] * 1e6:.2f} um, "

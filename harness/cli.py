@@ -88,7 +88,7 @@ def main(argv=None) -> int:
     parser.add_argument("--wall-position", type=float, help="true wall position (m), default 0.0556")
     parser.add_argument("--wall-stiffness", type=float, help="wall stiffness (N/m), default 3e5")
     parser.add_argument("--step", type=float, default=1e-3,
-                        help="communication step (s), a whole multiple of the 1 ms controller period")
+                        help="communication step (s); the controller samples on its own 1 ms grid")
     parser.add_argument("--duration", type=float, help="simulated time (s), default per scenario")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     parser.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",

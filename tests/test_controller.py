@@ -114,12 +114,37 @@ def test_spool_compensation_times_the_spool_gives_the_faster_valve():
     assert c.frequency_response(0.0, ts) == pytest.approx(1.0)
 
 
-def test_sample_count_of_a_communication_step():
-    c = ImpedanceController({"sample_period": 1e-3})
-    assert c.samples_in(1e-3) == 1 and c.samples_in(5e-3) == 5
-    for bad in (5.5e-4, 1.5e-3, 0.0, -1e-3):
-        with pytest.raises(ValueError, match="whole multiple of sample_period"):
-            c.samples_in(bad)
+def _held_inputs(k):
+    """Inputs that change at every 1.5 ms communication point k (a moving measurement)."""
+    return dict(x_meas=0.05 + 1e-4 * k, pa_meas=2e5 + 500.0 * k, pb_meas=2.1e5, xd=0.06, xd_dot=0.0,
+                xd_ddot=0.0, f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5)
+
+
+def test_samples_fall_on_the_sample_grid_however_the_master_cuts_time():
+    """A 1.5 ms master and a 0.5 ms master that hold the same inputs over each 1.5 ms see
+    the same samples (at 0, 1, 2, ... ms): equal outputs and state at the common points."""
+    coarse, fine = ImpedanceController(), ImpedanceController()
+    for k in range(40):                               # 60 ms
+        u = _held_inputs(k)
+        out_coarse = dict(coarse.output_at(u))
+        out_fine = dict(fine.output_at(u))
+        assert out_coarse == out_fine, k
+        coarse.advance(1.5e-3, u)
+        for _ in range(3):
+            fine.output_at(u)
+            fine.advance(0.5e-3, u)
+        assert coarse.get_state() == fine.get_state(), k
+    assert coarse.n_samples == 60                     # 0 .. 59 ms: one sample per period
+
+
+def test_between_sample_instants_the_outputs_hold_the_last_sample():
+    c = ImpedanceController()
+    u = _held_inputs(0)
+    first = dict(c.output_at(u))
+    c.advance(0.4e-3, u)                              # t = 0.4 ms: no sample instant
+    assert c.output_at(_held_inputs(7)) == first and c.n_samples == 1
+    c.advance(0.6e-3, u)                              # t = 1 ms: an instant again
+    assert c.output_at(_held_inputs(7)) != first and c.n_samples == 2
 
 
 def test_outputs_at_an_instant_are_recomputed_when_the_inputs_change():

@@ -50,10 +50,19 @@ def test_a_communication_step_that_is_not_positive_and_finite_is_an_error(fmus, 
         assert all(np.isfinite(h.get(["x", "pa", "pb"])))
 
 
-def test_a_step_that_is_not_a_multiple_of_the_sample_period_is_an_error(fmus):
-    with _handle(fmus, "controller") as h:
-        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 2e-3)
-        _refused(h, h.fmu.doStep, 2e-3, 1.5e-3, match="not a whole multiple of sample_period")
+def test_a_step_that_is_not_a_multiple_of_the_sample_period_is_taken_on_the_sample_grid(fmus):
+    """A host at 2.5 ms drives the 1 ms controller: the samples inside each step run with
+    the held inputs, and the same happens whether the host steps 2.5 ms or 0.5 ms."""
+    inputs = dict(x_meas=0.05, pa_meas=2.5e5, pb_meas=2.2e5, xd=0.06, pa_demand=2e5, pb_demand=2e5)
+    with _handle(fmus, "controller") as coarse, _handle(fmus, "controller") as fine:
+        for k in range(20):
+            u = dict(inputs, x_meas=0.05 + 1e-4 * k)
+            coarse.set(u)
+            fine.set(u)
+            assert coarse.get(["u_valve_a", "u_valve_b"]) == fine.get(["u_valve_a", "u_valve_b"])
+            coarse.call("fmi2DoStep", coarse.fmu.doStep, k * 2.5e-3, 2.5e-3)
+            for j in range(5):
+                fine.call("fmi2DoStep", fine.fmu.doStep, k * 2.5e-3 + j * 0.5e-3, 0.5e-3)
 
 
 @pytest.mark.parametrize("role, name", [("plant", "bore"), ("controller", "mass_est")])

@@ -1,19 +1,27 @@
 """The discrete-time controller: filters, outer loop, two inner loops, one sample at a time.
 
-Timing: at each sample instant t_k the controller reads its inputs, computes
-and writes its outputs at once (the computation time of a PC is negligible
-against the 1 ms period), and holds them until t_k+1.  So its outputs depend
-directly on its inputs (direct feedthrough), while the plant's sensor outputs
-depend on its states only: no algebraic loop.  ``output_at`` computes the
-sample of the current instant on demand (and recomputes it if the inputs of
-that instant change); ``advance`` runs the samples of a communication step, first
-redoing the current instant's sample if its inputs changed after the outputs were
-read.  So each measurement enters the controller's state exactly once, whatever the
-master's order: with a Jacobi master (every output read before any input is set,
-e.g. Ecos), the plant gets the valve commands of the previous instant's measurements,
-a clean one-sample delay.
+Timing: at each sample instant t_k = k Ts (counted from the start) the controller
+reads its inputs, computes and writes its outputs at once (the computation time of a
+PC is negligible against the 1 ms period), and holds them until t_k+1.  So its
+outputs depend directly on its inputs (direct feedthrough), while the plant's sensor
+outputs depend on its states only: no algebraic loop.  ``output_at`` computes the
+sample of the current instant on demand (and recomputes it if the inputs of that
+instant change); ``advance`` runs the samples of a communication step, first redoing
+the current instant's sample if its inputs changed after the outputs were read.  So
+each measurement enters the controller's state exactly once, whatever the master's
+order: with a Jacobi master (every output read before any input is set, e.g. Ecos),
+the plant gets the valve commands of the previous instant's measurements, a clean
+one-sample delay.
+
+The communication step need not be a multiple of the sample period: sample instants
+inside a step use the inputs the master set at its start (held, as FMI co-simulation
+holds inputs), and at a communication point between sample instants the outputs are
+those of the last sample.  A communication point within ``GRID_TOL`` sample periods of
+a sample instant counts as that instant.
 """
 from __future__ import annotations
+
+import math
 
 from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS
 from ..cylinder import Cylinder
@@ -27,6 +35,8 @@ from .spool_compensation import SpoolCompensator
 from .variables import CONTROLLER_VARIABLES, MODES
 
 IMPEDANCE, PRESSURE, IMPEDANCE_LOADCELL = (MODES.index(m) + 1 for m in MODES)
+GRID_TOL = 1e-6
+"""Fraction of a sample period within which a communication point is a sample instant."""
 TUNABLE = tuple(v.name for v in CONTROLLER_VARIABLES
                 if v.causality == "parameter" and v.fmi_variability == "tunable")
 
@@ -60,6 +70,7 @@ class ImpedanceController:
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
         self.calculated = {}
         self.n_samples = 0
+        self._phase = 0.0           # time since the last sample instant, 0 on an instant
         self._sampled_now = False   # the sample of the current instant is done
         self._before_sample = None  # state before it, to redo it if the inputs change
         self._sample_inputs = None  # the inputs it was computed from
@@ -114,19 +125,11 @@ class ImpedanceController:
                             fault=self.monitor.fault)
         return self.outputs
 
-    def samples_in(self, h: float) -> int:
-        """Number of samples in a communication step; refuses steps that are not a
-        whole multiple of the sample period."""
-        n = round(h / self.ts)
-        if n < 1 or abs(n * self.ts - h) > 1e-9 * max(h, self.ts):
-            raise ValueError(f"communication step {h:.9g} s is not a whole multiple of "
-                             f"sample_period = {self.ts:.9g} s")
-        return n
-
     def output_at(self, u: dict) -> dict:
-        """Outputs of the sample at the current instant, computed from inputs ``u``
-        (with ``computational_delay``: the previous sample's outputs, whatever ``u``)."""
-        if self.delayed:
+        """Outputs at the current instant: on a sample instant, those of its sample computed
+        from inputs ``u`` (with ``computational_delay``: the previous sample's, whatever
+        ``u``); between instants, the last sample's."""
+        if self.delayed or self._phase != 0.0:
             return self.outputs
         if self._sampled_now:
             if u == self._sample_inputs:
@@ -139,13 +142,20 @@ class ImpedanceController:
 
     def advance(self, h: float, u: dict) -> None:
         """Run the samples of the communication step [t, t+h) with held inputs ``u``."""
-        n = self.samples_in(h)
-        if self._sampled_now and u != self._sample_inputs:
-            self.output_at(u)        # the instant's inputs changed after its outputs were read
-        if not self._sampled_now:
+        if not h > 0.0:
+            raise ValueError(f"communication step {h!r} s must be positive")
+        if self._phase == 0.0:                    # t is a sample instant
+            if self._sampled_now and u != self._sample_inputs:
+                self.output_at(u)                 # its inputs changed after its outputs were read
+            if not self._sampled_now:
+                self.sample(u)
+        end = (self._phase + h) / self.ts         # the step's end, in periods after the last instant
+        whole = round(end)
+        on_instant = whole >= 1 and abs(end - whole) <= GRID_TOL
+        last = whole if on_instant else math.floor(end)
+        for _ in range(last - 1 if on_instant else last):   # the instants strictly inside the step
             self.sample(u)
-        for _ in range(n - 1):
-            self.sample(u)
+        self._phase = 0.0 if on_instant else (end - last) * self.ts
         self._sampled_now, self._before_sample, self._sample_inputs = False, None, None
 
     feedthrough = output_at
@@ -160,7 +170,7 @@ class ImpedanceController:
         return {"loops": [lp.get_state() for lp in self.loops], "monitor": self.monitor.get_state(),
                 "compensators": [c.get_state() for c in self.compensators],
                 "velocity": self.velocity.get_state(), "acceleration": self.acceleration.get_state(),
-                "n_samples": self.n_samples, "outputs": dict(self.outputs),
+                "n_samples": self.n_samples, "phase": self._phase, "outputs": dict(self.outputs),
                 "tunable": {n: self.params[n] for n in TUNABLE},
                 "sampled_now": self._sampled_now, "before_sample": self._before_sample,
                 "sample_inputs": self._sample_inputs}
@@ -173,7 +183,7 @@ class ImpedanceController:
             c.set_state(st)
         self.velocity.set_state(s["velocity"])
         self.acceleration.set_state(s["acceleration"])
-        self.n_samples = s["n_samples"]
+        self.n_samples, self._phase = s["n_samples"], s["phase"]
         self.outputs = dict(s["outputs"])
         self.params.update(s["tunable"])
         self._sampled_now, self._before_sample = s.get("sampled_now", False), s.get("before_sample")

@@ -53,7 +53,7 @@ CONTROLLER_VARIABLES = Declarations((
     Var("velocity_cutoff", P, "Hz", "Roll-off of the differentiating filter position -> velocity (paper: 100 Hz)", 100.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("computational_delay", P, "1", "false: each sample's valve commands are written at its own instant (direct feedthrough; needs a master that honours the declared dependencies, e.g. Gauss-Seidel); true: one sample of computational delay, outputs independent of the instant's inputs (for Jacobi masters such as Ecos; costs phase: the paper's m = 2 set then oscillates)", False, type="Boolean", group="timing"),
-    Var("sample_period", P, "s", "Controller sample period; a communication step must be a whole multiple of it", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
+    Var("sample_period", P, "s", "Controller sample period; samples fall on this grid from the start time, whatever the communication step (inputs held between communication points)", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
     # --- plausibility monitor and safe state (monitor.py) ---
     Var("monitor_on", P, "1", "Watch the measurements; on an implausible one close both valves (5 V), latched", True, type="Boolean", group="monitor"),
     Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
