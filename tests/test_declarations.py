@@ -28,3 +28,29 @@ def test_closed_range_agrees_with_check(lo, hi, strict_min, strict_max):
             allowed = False
         fast = a <= x <= b and x - x == 0.0
         assert fast == allowed, (x, a, b)
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("role", ["plant", "controller"])
+def test_the_declared_min_and_max_are_inclusive_as_fmi_reads_them(fmus, role):
+    """FMI 2.0 min/max include the bound: every Real's declared min and max reads back
+    exactly and is accepted, and the float just outside is refused (strict bounds included)."""
+    from fmpy import read_model_description
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+    decls = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES}[role]
+    md = read_model_description(str(fmus[role]))
+    checked = 0
+    for sv in md.modelVariables:
+        var = decls[sv.name]
+        if sv.type != "Real" or var.causality not in ("parameter", "input"):
+            continue
+        for text, outward in ((sv.min, -math.inf), (sv.max, math.inf)):
+            if text is None:
+                continue
+            bound = float(text)
+            assert var.check(bound) == bound, (sv.name, text)
+            with pytest.raises(RangeError):
+                var.check(math.nextafter(bound, outward))
+            checked += 1
+    assert checked > 20

@@ -38,7 +38,10 @@ def test_model_description_has_units_descriptions_and_real_dependencies(fmus, ro
         assert sv.get("description"), sv.get("name")
         real = sv.find("Real")
         if real is not None:
-            assert real.get("unit") in units, sv.get("name")
+            declared = DECLS[role][sv.get("name")].unit
+            # a unit FMI cannot express (non-integer exponents) is left out, not faked
+            assert real.get("unit") == (declared or None), sv.get("name")
+            assert not declared or declared in units, sv.get("name")
     index = {i + 1: sv.get("name") for i, sv in enumerate(svs)}
     deps = {index[int(u.get("index"))]: {index[int(d)] for d in u.get("dependencies").split()}
             for u in root.find("ModelStructure/Outputs")}

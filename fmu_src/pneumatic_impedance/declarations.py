@@ -10,13 +10,22 @@ the CSV column.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from typing import Iterable, Optional, Sequence, Tuple, Union
 
 Number = Union[float, int, bool]
 
+
+def _inside(bound: float, toward: float) -> float:
+    """The float next to an excluded ``bound`` on the side of ``toward``."""
+    if bound == 0.0:
+        return math.copysign(sys.float_info.min, toward)
+    return math.nextafter(float(bound), toward)
+
 # SI base-unit exponents (kg, m, s, A, K, rad) of every unit used; feeds <UnitDefinitions>.
 UNITS = {
+    "": None,        # a unit FMI cannot express (non-integer exponents): no unit attribute
     "1": {},
     "m": {"m": 1},
     "m/s": {"m": 1, "s": -1},
@@ -102,11 +111,13 @@ class Var:
         return f"{left}{lo}, {hi}{right}"
 
     def closed_range(self) -> Tuple[float, float]:
-        """(lo, hi) such that a finite float x is allowed exactly when lo <= x <= hi (strict
-        bounds moved to the next float inside): the adapter's fast path for Real inputs."""
-        lo = -math.inf if self.min is None else (math.nextafter(self.min, math.inf)
+        """(lo, hi) such that a finite x is allowed exactly when lo <= x <= hi: a strict bound
+        moves to the next float inside (from 0: the smallest normal float, which every XML
+        reader parses).  FMI 2.0 min and max are inclusive: the modelDescription declares
+        these, so the range a host reads is the range the FMU checks."""
+        lo = -math.inf if self.min is None else (_inside(self.min, math.inf)
                                                  if self.strict_min else float(self.min))
-        hi = math.inf if self.max is None else (math.nextafter(self.max, -math.inf)
+        hi = math.inf if self.max is None else (_inside(self.max, -math.inf)
                                                 if self.strict_max else float(self.max))
         return lo, hi
 
@@ -123,9 +134,8 @@ class Var:
         if not math.isfinite(x):
             raise RangeError(f"{self.name} = {x!r} is not finite; allowed range "
                              f"{self.range_text()} {self.unit}")
-        bad = ((self.min is not None and (x < self.min or (self.strict_min and x == self.min)))
-               or (self.max is not None and (x > self.max or (self.strict_max and x == self.max))))
-        if bad:
+        lo, hi = self.closed_range()
+        if not lo <= x <= hi:
             raise RangeError(f"{self.name} = {x:g} {self.unit} is outside the allowed range "
                              f"{self.range_text()} {self.unit}")
         if self.type == "Integer":

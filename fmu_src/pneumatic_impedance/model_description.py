@@ -6,6 +6,7 @@ Units, ranges and nominals of the variables, ``<UnitDefinitions>``, and a
 """
 from __future__ import annotations
 
+import math
 from xml.etree.ElementTree import Element, SubElement
 
 from .declarations import UNITS
@@ -17,11 +18,12 @@ def extend_model_description(root: Element, decls: list) -> Element:
     for sv, var in zip(root.find("ModelVariables"), decls):
         child = sv[0]
         if var.type == "Real":
-            child.set("unit", var.unit)
-            for key in ("min", "max", "nominal"):
-                value = getattr(var, key)
-                if value is not None:
-                    child.set(key, f"{value:.16g}")
+            if var.unit:
+                child.set("unit", var.unit)
+            lo, hi = var.closed_range()          # inclusive, as FMI 2.0 reads min and max
+            for key, value in (("min", lo), ("max", hi), ("nominal", var.nominal)):
+                if value is not None and math.isfinite(value):
+                    child.set(key, repr(float(value)))   # shortest text that reads back exactly
         elif var.type == "Integer":
             for key in ("min", "max"):
                 value = getattr(var, key)
@@ -30,7 +32,7 @@ def extend_model_description(root: Element, decls: list) -> Element:
     # UnitDefinitions right after <CoSimulation> (schema order)
     pos = list(root).index(root.find("CoSimulation")) + 1
     units = Element("UnitDefinitions")
-    for name in sorted({v.unit for v in decls if v.type == "Real"}):
+    for name in sorted({v.unit for v in decls if v.type == "Real" and v.unit}):
         u = SubElement(units, "Unit", name=name)
         SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
     root.insert(pos, units)
