@@ -67,7 +67,7 @@ def _native_runtime(tmp: Path, runtime: str) -> Path | None:
         return None
     from fmu_src.fmi2_runtime import RuntimeBuildError, compile_runtime
     try:
-        return compile_runtime(tmp / "fmi2_python_runtime.so")
+        return compile_runtime(tmp / "runtime")
     except RuntimeBuildError as e:
         if runtime == "native":
             raise

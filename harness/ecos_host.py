@@ -1,8 +1,10 @@
 """Running the SSP under Ecos's command-line simulator: a host process that is not
 Python, as Simulink, Dymola or OpenModelica are.
 
-pythonfmu's FMU library does not link libpython: it expects a process in which Python
-is already loaded.  A non-Python host therefore needs
+The FMUs' own linux64 library (``fmu_src/fmi2_runtime``) finds or loads Python by
+itself: such a host needs nothing.  pythonfmu's library (the fallback where the runtime
+could not be compiled) does not: it expects a process in which Python is loaded, so
+for FMUs that carry it the host needs
   * ``LD_PRELOAD`` = the path of libpython3.x.so (Linux),
   * ``PYTHONHOME`` = that Python's prefix, and
   * ``PYTHONPATH`` = a site-packages that has the FMUs' imports (here: the standard
@@ -37,6 +39,16 @@ def host_environment() -> dict:
     return env
 
 
+def _carries_pythonfmus_binary(ssp: Path) -> bool:
+    """True if an FMU in the SSP has pythonfmu's linux64 library instead of the project's."""
+    import io
+    import zipfile
+    from fmu_src.fmi2_runtime import has_native_runtime
+    with zipfile.ZipFile(ssp) as outer:
+        return any(not has_native_runtime(io.BytesIO(outer.read(name)))
+                   for name in outer.namelist() if name.endswith(".fmu"))
+
+
 def ecos_executable() -> Path:
     import ecospy
     exe = Path(ecospy.__file__).resolve().parent / "binaries" / "ecos"
@@ -51,7 +63,8 @@ def run_ecos_cli(ssp: Path, parameter_set: str, step: float, stop_time: float, w
     workdir.mkdir(parents=True, exist_ok=True)
     cmd = [str(ecos_executable()), "simulate", "--path", str(Path(ssp).resolve()), "--stepSize", repr(step),
            "--stopTime", repr(stop_time), "--parameterSet", parameter_set, "--noParallel"]
-    proc = subprocess.run(cmd, cwd=workdir, env=host_environment(), capture_output=True, text=True, timeout=600)
+    env = host_environment() if _carries_pythonfmus_binary(ssp) else None
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         raise RuntimeError(f"ecos failed ({proc.returncode}): {proc.stderr[-2000:]}")
     csvs = sorted(workdir.glob("*.csv"))

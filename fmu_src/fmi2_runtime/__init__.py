@@ -1,10 +1,16 @@
-"""The project's FMI 2.0 runtime: compile ``fmi2_python_runtime.c`` and put it into an FMU.
+"""The project's FMI 2.0 runtime: compile it and put it into an FMU.
 
 pythonfmu packages the FMU (modelDescription, resources, its own binaries); this
-module then replaces the linux64 binary by ours, which answers refused values and
-illegal calls with fmi2Error instead of pythonfmu's fmi2Fatal (see the C file).  It
-needs a C compiler and the Python headers at build time, nothing at run time.  The
-FMI headers are the ones fmpy ships (``fmpy/c-code``).
+module then replaces the linux64 binary by ours, two libraries side by side:
+
+- ``<modelIdentifier>.so``, the loader (``fmi2_python_loader.c``): references no Python
+  symbol, so any host loads it; it finds Python in the process or loads the libpython
+  the FMU was built with, then forwards every FMI call to
+- ``fmi2_python_runtime.so`` (``fmi2_python_runtime.c``), which runs the Python slave and
+  answers refused values and illegal calls with fmi2Error instead of pythonfmu's fmi2Fatal.
+
+It needs a C compiler and the Python headers at build time, nothing at run time but
+that Python.  The FMI headers are the ones fmpy ships (``fmpy/c-code``).
 """
 from __future__ import annotations
 
@@ -19,7 +25,11 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
-SOURCE = Path(__file__).resolve().with_name("fmi2_python_runtime.c")
+HERE = Path(__file__).resolve().parent
+SOURCE = HERE / "fmi2_python_runtime.c"
+LOADER = HERE / "fmi2_python_loader.c"
+RUNTIME_FILE = "fmi2_python_runtime.so"
+"""File name of the runtime beside the loader in binaries/linux64."""
 
 
 class RuntimeBuildError(RuntimeError):
@@ -33,10 +43,27 @@ def platform_folder() -> str:
     raise RuntimeBuildError(f"the runtime is built for linux64 only, not {sys.platform}/{platform.machine()}")
 
 
-def compile_runtime(out: Path) -> Path:
-    """Compile the runtime into the shared library ``out``; RuntimeBuildError if it cannot."""
+def _compile(cc: list, source: Path, out: Path, extra: list, libs: tuple = ()) -> None:
     import fmpy
+    headers = Path(fmpy.__file__).resolve().parent / "c-code"
+    cmd = [*cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden",
+           "-Wall", "-Wextra", "-Wno-unused-parameter", f"-I{headers}", *extra,
+           str(source), "-o", str(out), "-pthread", *libs]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as e:
+        raise RuntimeBuildError(f"the C compiler {cc!r} could not be run: {e}") from None
+    if done.returncode != 0:
+        raise RuntimeBuildError(f"{' '.join(cmd)} failed:\n{done.stderr}")
 
+
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def compile_runtime(folder: Path) -> Path:
+    """Compile the loader and the runtime into ``folder`` (``loader.so`` and
+    ``RUNTIME_FILE``); returns ``folder``.  RuntimeBuildError if they cannot be built."""
     platform_folder()
     cc = shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
     if not cc:
@@ -44,24 +71,22 @@ def compile_runtime(out: Path) -> Path:
     include = Path(sysconfig.get_paths()["include"])
     if not (include / "Python.h").is_file():
         raise RuntimeBuildError(f"no Python headers in {include}")
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [*cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden",
-           "-Wall", "-Wextra", "-Wno-unused-parameter", f"-I{include}", f"-I{headers}",
-           str(SOURCE), "-o", str(out), "-pthread"]
-    try:
-        done = subprocess.run(cmd, capture_output=True, text=True)
-    except OSError as e:
-        raise RuntimeBuildError(f"the C compiler {cc!r} could not be run: {e}") from None
-    if done.returncode != 0:
-        raise RuntimeBuildError(f"{' '.join(cmd)} failed:\n{done.stderr}")
-    return out
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    _compile(cc, SOURCE, folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic"])
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    _compile(cc, LOADER, folder / "loader.so", [
+        "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={_c_string(str(Path(libdir) / soname))}",
+        f"-DPYTHON_SONAME={_c_string(soname)}", f"-DPYTHON_HOME={_c_string(sys.base_prefix)}",
+        f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-ldl",))
+    return folder
 
 
-def install(fmu: Path, library: Path) -> None:
-    """Replace the FMU's linux64 binary (pythonfmu's) by ``library``, in place."""
-    fmu = Path(fmu)
+def install(fmu: Path, built: Path) -> None:
+    """Replace the FMU's linux64 binary (pythonfmu's) by the loader and the runtime that
+    ``compile_runtime`` built into the folder ``built``, in place."""
+    fmu, built = Path(fmu), Path(built)
     tmp = fmu.with_suffix(".tmp")
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
         targets = [i.filename for i in src.infolist() if i.filename.startswith("binaries/linux64/")
@@ -70,7 +95,8 @@ def install(fmu: Path, library: Path) -> None:
             raise RuntimeBuildError(f"{fmu} has {len(targets)} linux64 binaries, expected 1")
         for info in src.infolist():
             if info.filename == targets[0]:
-                dst.write(library, targets[0])
+                dst.write(built / "loader.so", targets[0])
+                dst.write(built / RUNTIME_FILE, "binaries/linux64/" + RUNTIME_FILE)
             elif info.filename == "modelDescription.xml":   # say which runtime the binary is
                 text = src.read(info.filename).decode("utf-8")
                 text = re.sub(r'generationTool="([^"]*)"',
@@ -82,8 +108,9 @@ def install(fmu: Path, library: Path) -> None:
     tmp.replace(fmu)
 
 
-def has_native_runtime(fmu: Path) -> bool:
-    """True if the FMU's linux64 binary is this runtime (it calls the slave's fmi2_* methods)."""
+def has_native_runtime(fmu) -> bool:
+    """True if the FMU (a path or a binary file object) carries this runtime in linux64
+    (it calls the slave's fmi2_* methods)."""
     with zipfile.ZipFile(fmu) as z:
         return any(n.startswith("binaries/linux64/") and b"fmi2_do_step" in z.read(n)
                    for n in z.namelist())

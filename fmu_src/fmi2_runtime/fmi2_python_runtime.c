@@ -11,11 +11,13 @@
  *     the instance stays alive for fmi2GetXXX, fmi2SetFMUstate, fmi2Reset, fmi2FreeInstance;
  *   - messages the slave queued (``log_queue``) go to the host's logger after each
  *     call; warnings and errors always, ok-status messages only with debug logging on.
- * Like pythonfmu's binary it does not link libpython: it runs in a process that
- * already has Python loaded (any Python host), or in a C/C++ host that preloads
- * libpython (LD_PRELOAD), in which case it initialises the interpreter itself.
- * The Python slave is found through resources/slavemodule.txt (written by pythonfmu's
- * packager) and imported under a name private to the folder the FMU was unpacked to.
+ * Like pythonfmu's binary it does not link libpython: the loader beside it
+ * (fmi2_python_loader.c, the FMU's <modelIdentifier>.so) finds Python in the process or
+ * loads the build's libpython first; where no interpreter runs yet, this runtime starts
+ * it.  The Python slave is found through resources/slavemodule.txt (written by
+ * pythonfmu's packager) and imported under a name private to the folder the FMU was
+ * unpacked to; pythonfmu itself comes from the host's Python, or else from the copy
+ * pythonfmu bundles in resources/.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -64,6 +66,16 @@ static const char *HELPERS =
     "def load(uri):\n"
     "    res = Path(unquote(urlparse(uri).path) if uri.startswith('file:') else uri).resolve()\n"
     "    stem = (res / 'slavemodule.txt').read_text().strip()\n"
+    "    if 'pythonfmu' not in sys.modules and importlib.util.find_spec('pythonfmu') is None:\n"
+    "        init = res / 'pythonfmu' / '__init__.py'\n"   /* the copy pythonfmu bundles */
+    "        spec = importlib.util.spec_from_file_location('pythonfmu', init,\n"
+    "                                                      submodule_search_locations=[str(init.parent)])\n"
+    "        sys.modules['pythonfmu'] = importlib.util.module_from_spec(spec)\n"
+    "        try:\n"
+    "            spec.loader.exec_module(sys.modules['pythonfmu'])\n"
+    "        except BaseException:\n"
+    "            del sys.modules['pythonfmu']\n"
+    "            raise\n"
     "    name = f'_fmi2rt_{stem}_{hashlib.sha1(str(res).encode()).hexdigest()[:10]}'\n"
     "    module = sys.modules.get(name)\n"
     "    if module is None:\n"

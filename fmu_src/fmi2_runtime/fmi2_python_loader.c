@@ -1,0 +1,150 @@
+/* The FMU's linux64 library: finds or starts Python, then hands every FMI call to the runtime.
+ *
+ * The runtime (fmi2_python_runtime.c) calls the Python C API, so it can only be loaded
+ * into a process that has Python in it.  A Python host (fmpy, a Python master) has;
+ * a C or C++ host (Simulink, a Modelica tool, OMSimulator, a plain C master) has not.
+ * This library references no Python symbol, so any host can load it.  At the first
+ * fmi2Instantiate it looks for Python in the process; if there is none it loads the
+ * libpython the FMU was built with (RTLD_GLOBAL) and sets that Python's home, so the
+ * runtime's own start of the interpreter finds its standard library.  Then it loads the
+ * runtime, which sits beside it (PYTHON_RUNTIME_FILE, exporting the same FMI functions,
+ * bound to its own definitions with -Bsymbolic), and forwards each call to it.
+ *
+ * Build-time string constants (-D): PYTHON_LIBRARY (path of libpython), PYTHON_SONAME,
+ * PYTHON_HOME (sys.base_prefix), PYTHON_RUNTIME_FILE (file name of the runtime).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <wchar.h>
+
+#include "fmi2Functions.h"
+
+
+static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
+static int loaded;                      /* 1: runtime loaded, -1: failed (why: load_error) */
+static char load_error[1024];
+
+/* The runtime's functions, one pointer per FMI function. */
+#define FMI_FUNCTIONS(X)                                                                      \
+    X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment)                      \
+    X(EnterInitializationMode) X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal)     \
+    X(GetInteger) X(GetBoolean) X(GetString) X(SetReal) X(SetInteger) X(SetBoolean)           \
+    X(SetString) X(GetFMUstate) X(SetFMUstate) X(FreeFMUstate) X(SerializedFMUstateSize)      \
+    X(SerializeFMUstate) X(DeSerializeFMUstate) X(GetDirectionalDerivative)                   \
+    X(SetRealInputDerivatives) X(GetRealOutputDerivatives) X(DoStep) X(CancelStep)            \
+    X(GetStatus) X(GetRealStatus) X(GetIntegerStatus) X(GetBooleanStatus) X(GetStringStatus)
+#define POINTER(name) static fmi2##name##TYPE *p_##name;
+FMI_FUNCTIONS(POINTER)
+
+/* Python in this process, or the build's libpython loaded and its home set. */
+static int ensure_libpython(void)
+{
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) return 1;      /* a Python host, or preloaded */
+    void *py = dlopen(PYTHON_LIBRARY, RTLD_NOW | RTLD_GLOBAL);
+    if (!py) py = dlopen(PYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL);
+    if (!py) {
+        snprintf(load_error, sizeof load_error,
+                 "this FMU runs its model in Python: the host has no Python loaded and neither "
+                 "%s nor %s could be loaded (%s); install that Python, or preload its libpython",
+                 PYTHON_LIBRARY, PYTHON_SONAME, dlerror());
+        return 0;
+    }
+    int (*is_initialized)(void) = (int (*)(void))dlsym(py, "Py_IsInitialized");
+    void (*set_home)(const wchar_t *) = (void (*)(const wchar_t *))dlsym(py, "Py_SetPythonHome");
+    if (is_initialized && !is_initialized() && set_home && !getenv("PYTHONHOME")) {
+        static wchar_t home[1024];      /* Python keeps the pointer */
+        if (mbstowcs(home, PYTHON_HOME, 1023) != (size_t)-1) set_home(home);
+    }
+    return 1;
+}
+
+static int load_runtime(void)
+{
+    pthread_mutex_lock(&load_lock);
+    if (loaded == 0) {
+        Dl_info self;
+        char path[4096];
+        void *rt = NULL;
+        if (!dladdr((void *)&load_runtime, &self) || !self.dli_fname) {
+            snprintf(load_error, sizeof load_error, "the FMU's library cannot find its own folder");
+        } else if (ensure_libpython()) {
+            const char *slash = strrchr(self.dli_fname, '/');
+            int dir = slash ? (int)(slash - self.dli_fname) : 1;
+            snprintf(path, sizeof path, "%.*s/%s", dir, slash ? self.dli_fname : ".", PYTHON_RUNTIME_FILE);
+            rt = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+            if (!rt) snprintf(load_error, sizeof load_error, "the FMU's Python runtime %s could not be "
+                              "loaded: %s", path, dlerror());
+        }
+        int ok = rt != NULL;
+#define RESOLVE(name)                                                                          \
+        if (ok && !(p_##name = (fmi2##name##TYPE *)dlsym(rt, "fmi2" #name))) {   \
+            snprintf(load_error, sizeof load_error, "the FMU's Python runtime lacks fmi2" #name); \
+            ok = 0;                                                                              \
+        }
+        FMI_FUNCTIONS(RESOLVE)
+        loaded = ok ? 1 : -1;
+    }
+    pthread_mutex_unlock(&load_lock);
+    return loaded == 1;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    if (!load_runtime()) {
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
+                              fmi2Error, "logStatusError", "fmi2Instantiate: %s", load_error);
+        return NULL;
+    }
+    return p_Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
+}
+
+/* Every other call needs an instance, hence a loaded runtime. */
+void fmi2FreeInstance(fmi2Component c) { if (loaded == 1) p_FreeInstance(c); }
+
+#define FORWARD(name, params, args)                                                            \
+    fmi2Status fmi2##name params { return loaded == 1 ? p_##name args : fmi2Error; }
+
+FORWARD(SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat))
+FORWARD(SetupExperiment, (fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1),
+        (c, td, tol, t0, sd, t1))
+FORWARD(EnterInitializationMode, (fmi2Component c), (c))
+FORWARD(ExitInitializationMode, (fmi2Component c), (c))
+FORWARD(Terminate, (fmi2Component c), (c))
+FORWARD(Reset, (fmi2Component c), (c))
+FORWARD(GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v))
+FORWARD(GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v))
+FORWARD(GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v))
+FORWARD(GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v))
+FORWARD(SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v))
+FORWARD(SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v))
+FORWARD(SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v))
+FORWARD(SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v))
+FORWARD(GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
+FORWARD(SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s))
+FORWARD(FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
+FORWARD(SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *size), (c, s, size))
+FORWARD(SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size), (c, s, b, size))
+FORWARD(DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s), (c, b, size, s))
+FORWARD(GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu,
+        const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), (c, u, nu, k, nk, dk, du))
+FORWARD(SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+        const fmi2Integer order[], const fmi2Real v[]), (c, vr, n, order, v))
+FORWARD(GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+        const fmi2Integer order[], fmi2Real v[]), (c, vr, n, order, v))
+FORWARD(DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior))
+FORWARD(CancelStep, (fmi2Component c), (c))
+FORWARD(GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (c, s, v))
+FORWARD(GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (c, s, v))
+FORWARD(GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *v), (c, s, v))
+FORWARD(GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v), (c, s, v))
+FORWARD(GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *v), (c, s, v))
