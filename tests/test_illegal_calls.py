@@ -313,3 +313,34 @@ def test_without_a_c_compiler_the_build_falls_back_to_pythonfmus_binary_with_a_w
     monkeypatch.setenv("PATH", str(tmp_path))            # no cc, no gcc
     with pytest.raises(Exception, match="no C compiler"):
         build_fmu.build(tmp_path / "no-path", runtime="native")
+
+
+@pytest.mark.parametrize("name, value, code", [("x_meas", float("nan"), 1), ("pa_meas", float("inf"), 1),
+                                               ("pb_meas", -float("inf"), 1), ("x_meas", 20.0, 2)])
+def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_error(fmus, name, value, code):
+    """Measurements the monitor watches are taken whatever their value, with fmi2Warning and
+    the variable in the log; the next sample closes both valves and reports the fault: a rig
+    keeps a controller that commands the closed centre instead of one that stopped."""
+    inputs = dict(x_meas=0.05, pa_meas=2.5e5, pb_meas=2.2e5, xd=0.05, pa_demand=2.5e5, pb_demand=2.2e5)
+    with _handle(fmus, "controller") as h:
+        set_real = h.fmu._functions["fmi2SetReal"]
+        for k in range(5):
+            h.set(inputs)
+            h.call("fmi2DoStep", h.fmu.doStep, k * 1e-3, 1e-3)
+        vr = (ctypes.c_uint * 1)(h.vr(name))
+        assert set_real(h.fmu.component, vr, 1, (ctypes.c_double * 1)(value)) == 1   # fmi2Warning
+        assert name in h.log[-1][2] and h.log[-1][0] == "warning"
+        assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [5.0, 5.0, code]
+        assert h.fmu._functions["fmi2DoStep"](h.fmu.component, 5e-3, 1e-3, 1) == 1   # the trip's warning
+        outputs = [v.name for v in h.md.modelVariables if v.causality == "output" and v.type == "Real"]
+        assert all(np.isfinite(h.get(outputs)))
+        h.set(inputs)                                     # latched: good values do not undo it
+        h.call("fmi2DoStep", h.fmu.doStep, 6e-3, 1e-3)
+        assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [5.0, 5.0, code]
+
+
+def test_with_the_monitor_off_a_non_finite_measurement_is_refused(fmus):
+    with _handle(fmus, "controller", phase="initialization") as h:
+        h.set({"monitor_on": False})
+        h.call("exit", h.fmu.exitInitializationMode)
+        _refused(h, h.fmu.setReal, [h.vr("x_meas")], [float("nan")], match="x_meas = nan is not finite")

@@ -151,6 +151,13 @@ class DeclaredSlave(Fmi2Slave):
         try:
             value = var.check(value)
         except RangeError as e:
+            if (var.causality == "input" and self.phase == "stepping" and isinstance(value, float)
+                    and var.name in getattr(self.model, "watched_inputs", ())):
+                # a measurement the model watches: a failed sensor sends it to its safe state
+                self.log(f"{e}; taken: the model's monitor judges it (safe state)", Fmi2Status.warning)
+                self.values[var.name] = value
+                self._inputs_fresh = True
+                return WARNING
             return self._refuse(f"{e}; value refused")
         if var.causality == "parameter":
             if self.phase in ("stepping", "terminated"):

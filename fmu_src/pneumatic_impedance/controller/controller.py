@@ -65,6 +65,9 @@ class ImpedanceController:
                                                p["valve_compensation_frequency"], self.ts)
                               for _ in range(2)] if p["valve_compensation"] else [])
         self.monitor = MeasurementMonitor(p)
+        # inputs the monitor judges: the FMU takes any value of them (a failed sensor), with
+        # a warning, instead of refusing it, so that the controller reaches its safe state
+        self.watched_inputs = ("x_meas", "pa_meas", "pb_meas") if self.monitor.on else ()
         self.messages = []          # warnings for the host's log, drained by the FMU adapter
         self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
