@@ -183,3 +183,15 @@ def test_the_controller_fmu_logs_a_warning_when_it_goes_to_its_safe_state(fmus):
         assert any(status == "warning" and "x_meas = 0.5" in msg for status, _, msg in h.log)
     finally:
         h.close()
+
+
+def test_display_units_convert_as_their_names_say(fmus):
+    """Hosts may show bar, mm, l/min, degC: 1 bar = 1e5 Pa, 1 mm = 1e-3 m,
+    1 l/min = 1e-3/60 m3/s, 0 degC = 273.15 K."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmus["plant"]))
+    shown = {(u.name, d.name): (d.factor, d.offset) for u in md.unitDefinitions for d in u.displayUnits}
+    for unit, name, si, displayed in (("Pa", "bar", 1e5, 1.0), ("m", "mm", 1e-3, 1.0),
+                                      ("m3/s", "l/min", 1e-3 / 60, 1.0), ("K", "degC", 273.15, 0.0)):
+        factor, offset = shown[(unit, name)]
+        assert factor * si + offset == pytest.approx(displayed, abs=1e-12), (unit, name)

@@ -50,6 +50,17 @@ UNITS = {
     "J/(kg.K)": {"m": 2, "s": -2, "K": -1},
 }
 
+DISPLAY_UNITS = {
+    "Pa": {"kPa": (1e-3, 0.0), "bar": (1e-5, 0.0)},
+    "m": {"mm": (1e3, 0.0)},
+    "m/s": {"mm/s": (1e3, 0.0)},
+    "m3": {"cm3": (1e6, 0.0)},
+    "m3/s": {"l/min": (6e4, 0.0)},
+    "K": {"degC": (1.0, -273.15)},
+    "rad/s": {"rpm": (30.0 / math.pi, 0.0)},
+}
+"""Display units a host may offer: unit -> name -> (factor, offset), display = factor * value + offset."""
+
 
 class RangeError(ValueError):
     """A value outside a variable's declared range, or not finite."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from xml.etree.ElementTree import Element, SubElement
 
-from .declarations import UNITS
+from .declarations import DISPLAY_UNITS, UNITS
 
 
 def extend_model_description(root: Element, decls: list) -> Element:
@@ -35,6 +35,11 @@ def extend_model_description(root: Element, decls: list) -> Element:
     for name in sorted({v.unit for v in decls if v.type == "Real" and v.unit}):
         u = SubElement(units, "Unit", name=name)
         SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+        for shown, (factor, offset) in DISPLAY_UNITS.get(name, {}).items():
+            attrs = {"name": shown, "factor": repr(factor)}
+            if offset:
+                attrs["offset"] = repr(offset)
+            SubElement(u, "DisplayUnit", attrs)
     root.insert(pos, units)
     # ModelStructure with the real dependencies
     structure = root.find("ModelStructure")
