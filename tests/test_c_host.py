@@ -4,7 +4,6 @@ controller FMU and reads the same valve commands as the fmpy master does."""
 import os
 import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -18,16 +17,30 @@ INPUTS = dict(x_meas=0.05, pa_meas=2.5e5, pb_meas=2.2e5, xd=0.06, pa_demand=2e5,
 STEPS = 60
 
 
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
+def _compile(source: Path, folder: Path) -> Path:
     cc = shutil.which("cc") or shutil.which("gcc")
     if not cc:
         pytest.skip("no C compiler")
     import fmpy
-    out = tmp_path_factory.mktemp("c_host") / "fmi2_c_host"
-    subprocess.run([cc, "-O1", "-std=c99", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(HOST),
-                    "-o", str(out), "-ldl"], check=True)
+    out = folder / source.stem
+    subprocess.run([cc, "-O1", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(source), "-o", str(out), "-ldl", "-pthread"], check=True)
     return out
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    return _compile(HOST, tmp_path_factory.mktemp("c_host"))
+
+
+def unpacked(fmu, folder):
+    """(library, GUID, resource URI) of the FMU unpacked into ``folder``."""
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+        md = z.read("modelDescription.xml").decode()
+    guid = md.split('guid="', 1)[1].split('"', 1)[0]
+    identifier = md.split('modelIdentifier="', 1)[1].split('"', 1)[0]
+    return folder / "binaries" / "linux64" / f"{identifier}.so", guid, (folder / "resources").as_uri()
 
 
 def fmpy_run(fmu):
@@ -45,13 +58,8 @@ def fmpy_run(fmu):
 
 def test_a_c_host_without_python_runs_the_controller_fmu_as_the_fmpy_master_does(fmus, host, tmp_path):
     expected, vrs = fmpy_run(fmus["controller"])
-    folder = tmp_path / "unpacked"
-    with zipfile.ZipFile(fmus["controller"]) as z:
-        z.extractall(folder)
-        md = z.read("modelDescription.xml").decode()
-    guid = md.split('guid="', 1)[1].split('"', 1)[0]
-    args = [str(host), str(folder / "binaries" / "linux64" / "ImpedanceController.so"), guid,
-            (folder / "resources").as_uri(), str(STEPS), "0.001", str(vrs["u_valve_a"]),
+    library, guid, resources = unpacked(fmus["controller"], tmp_path / "unpacked")
+    args = [str(host), str(library), guid, resources, str(STEPS), "0.001", str(vrs["u_valve_a"]),
             *[f"{vrs[n]}={v!r}" for n, v in INPUTS.items()]]
     done = subprocess.run(args, capture_output=True, text=True, env={"PATH": os.environ.get("PATH", "")},
                           timeout=120)
@@ -60,3 +68,28 @@ def test_a_c_host_without_python_runs_the_controller_fmu_as_the_fmpy_master_does
     values = [float(line) for line in lines if not line.startswith(("log", "done"))]
     assert values == expected                       # bit for bit
     assert len(set(values)) > 5                     # the commands really move
+
+
+def test_two_fmus_instantiated_at_once_from_threads_of_a_c_host(fmus, tmp_path):
+    """Plant and controller started by two threads at the same time: one of them starts
+    Python, the other waits for it (two copies of the runtime, one interpreter)."""
+    program = _compile(HOST.with_name("fmi2_c_parallel.c"), tmp_path)
+    args = [str(program)]
+    for role in ("controller", "plant"):
+        args += [str(a) for a in unpacked(fmus[role], tmp_path / role)]
+    for _ in range(5):                         # the race it guards against needs repeats
+        done = subprocess.run(args, capture_output=True, text=True, env={"PATH": os.environ.get("PATH", "")},
+                              timeout=120)
+        assert done.returncode == 0 and done.stdout.splitlines()[-3:] == ["0 ok", "1 ok", "done"], \
+            (done.returncode, done.stdout[-2000:], done.stderr[-2000:])
+
+
+def test_a_python_that_cannot_start_gives_null_and_the_reason_not_an_exit(fmus, host, tmp_path):
+    """A PYTHONHOME without a standard library: fmi2Instantiate returns NULL and logs why;
+    the host process goes on (it used to be ended by Python's fatal error)."""
+    library, guid, resources = unpacked(fmus["controller"], tmp_path / "unpacked")
+    done = subprocess.run([str(host), str(library), guid, resources, "1", "0.001", "0"], capture_output=True,
+                          text=True, env={"PATH": os.environ.get("PATH", ""), "PYTHONHOME": str(tmp_path)},
+                          timeout=120)
+    assert done.returncode == 4, (done.returncode, done.stdout, done.stderr)   # NULL from fmi2Instantiate
+    assert "Python could not start" in done.stdout and "fmi2Instantiate returned NULL" in done.stdout

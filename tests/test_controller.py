@@ -246,3 +246,34 @@ def test_the_monitor_trips_when_a_chamber_pressure_stays_far_from_its_demand():
     assert max(faults) == 0
     assert [ctrl3.sample(u_b)["fault"] for _ in range(20)][-1] == 4      # 110 samples in a row
     assert "pb_meas" in ctrl3.messages[0]
+
+
+def test_a_redone_sample_reports_only_its_own_trip():
+    """Inputs of one instant corrected after a read: a trip of the first reading is undone
+    with its warning; a failed sensor read again (NaN) is no new reading."""
+    c = ImpedanceController()
+    good = _held_inputs(0)
+    assert c.output_at(dict(good, x_meas=0.3))["fault"] == 2 and len(c.messages) == 1
+    assert c.output_at(good)["fault"] == 0 and c.messages == []
+    c.advance(1e-3, good)
+    nan = dict(good, x_meas=float("nan"))
+    for _ in range(3):
+        assert c.output_at(nan)["fault"] == 1
+    assert len(c.messages) == 1
+
+
+def test_computational_delay_is_one_sample_whatever_the_communication_step():
+    """Delayed outputs appear at the next sample instant: a 0.25 ms master sees at every
+    point the outputs a 1 ms master sees at the instant before it."""
+    p = {"computational_delay": True}
+    fine, coarse = ImpedanceController(p), ImpedanceController(p)
+    seen = []
+    for k in range(30):                           # inputs change every 1 ms
+        u = _held_inputs(k)
+        for j in range(4):
+            seen.append((k, j, dict(fine.output_at(u))))
+            fine.advance(0.25e-3, u)
+        ref = dict(coarse.output_at(u))
+        coarse.advance(1e-3, u)
+        assert all(out == ref for kk, _, out in seen if kk == k), k
+    assert seen[0][2] != seen[-1][2]              # the outputs did move

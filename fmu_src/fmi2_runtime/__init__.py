@@ -73,12 +73,12 @@ def compile_runtime(folder: Path) -> Path:
         raise RuntimeBuildError(f"no Python headers in {include}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    _compile(cc, SOURCE, folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic"])
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    library = _c_string(str(Path(sysconfig.get_config_var("LIBDIR") or "") / soname))
+    _compile(cc, SOURCE, folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
+                                                 f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-ldl",))
     _compile(cc, LOADER, folder / "loader.so", [
-        "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={_c_string(str(Path(libdir) / soname))}",
-        f"-DPYTHON_SONAME={_c_string(soname)}", f"-DPYTHON_HOME={_c_string(sys.base_prefix)}",
+        "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={library}", f"-DPYTHON_SONAME={_c_string(soname)}",
         f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-ldl",))
     return folder
 

@@ -5,27 +5,25 @@
  * a C or C++ host (Simulink, a Modelica tool, OMSimulator, a plain C master) has not.
  * This library references no Python symbol, so any host can load it.  At the first
  * fmi2Instantiate it looks for Python in the process; if there is none it loads the
- * libpython the FMU was built with (RTLD_GLOBAL) and sets that Python's home, so the
- * runtime's own start of the interpreter finds its standard library.  Then it loads the
+ * libpython the FMU was built with (RTLD_GLOBAL), which the runtime then starts with that
+ * Python's home.  Then it loads the
  * runtime, which sits beside it (PYTHON_RUNTIME_FILE, exporting the same FMI functions,
  * bound to its own definitions with -Bsymbolic), and forwards each call to it.
  *
  * Build-time string constants (-D): PYTHON_LIBRARY (path of libpython), PYTHON_SONAME,
- * PYTHON_HOME (sys.base_prefix), PYTHON_RUNTIME_FILE (file name of the runtime).
+ * PYTHON_RUNTIME_FILE (file name of the runtime).
  */
-#define _GNU_SOURCE
 #include <dlfcn.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <wchar.h>
 
 #include "fmi2Functions.h"
 
 
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
-static int loaded;                      /* 1: runtime loaded, -1: failed (why: load_error) */
+static int loaded;                      /* 1: runtime loaded; else load_error says why not */
 static char load_error[1024];
 
 /* The runtime's functions, one pointer per FMI function. */
@@ -40,26 +38,18 @@ static char load_error[1024];
 #define POINTER(name) static fmi2##name##TYPE *p_##name;
 FMI_FUNCTIONS(POINTER)
 
-/* Python in this process, or the build's libpython loaded and its home set. */
+/* Python in this process, or else the build's libpython (by path, then by name) loaded
+ * with its symbols global, for the runtime; the runtime starts it (fmi2_python_runtime.c). */
 static int ensure_libpython(void)
 {
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) return 1;      /* a Python host, or preloaded */
-    void *py = dlopen(PYTHON_LIBRARY, RTLD_NOW | RTLD_GLOBAL);
-    if (!py) py = dlopen(PYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL);
-    if (!py) {
-        snprintf(load_error, sizeof load_error,
-                 "this FMU runs its model in Python: the host has no Python loaded and neither "
-                 "%s nor %s could be loaded (%s); install that Python, or preload its libpython",
-                 PYTHON_LIBRARY, PYTHON_SONAME, dlerror());
-        return 0;
-    }
-    int (*is_initialized)(void) = (int (*)(void))dlsym(py, "Py_IsInitialized");
-    void (*set_home)(const wchar_t *) = (void (*)(const wchar_t *))dlsym(py, "Py_SetPythonHome");
-    if (is_initialized && !is_initialized() && set_home && !getenv("PYTHONHOME")) {
-        static wchar_t home[1024];      /* Python keeps the pointer */
-        if (mbstowcs(home, PYTHON_HOME, 1023) != (size_t)-1) set_home(home);
-    }
-    return 1;
+    if (dlopen(PYTHON_LIBRARY, RTLD_NOW | RTLD_GLOBAL) || dlopen(PYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL))
+        return 1;
+    snprintf(load_error, sizeof load_error,
+             "this FMU runs its model in Python: the host has no Python loaded and neither "
+             "%s nor %s could be loaded (%s); install that Python, or preload its libpython",
+             PYTHON_LIBRARY, PYTHON_SONAME, dlerror());
+    return 0;
 }
 
 static int load_runtime(void)
@@ -76,8 +66,8 @@ static int load_runtime(void)
             int dir = slash ? (int)(slash - self.dli_fname) : 1;
             snprintf(path, sizeof path, "%.*s/%s", dir, slash ? self.dli_fname : ".", PYTHON_RUNTIME_FILE);
             rt = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-            if (!rt) snprintf(load_error, sizeof load_error, "the FMU's Python runtime %s could not be "
-                              "loaded: %s", path, dlerror());
+            if (!rt) snprintf(load_error, sizeof load_error, "the FMU's Python runtime %.600s could not be "
+                              "loaded: %.300s", path, dlerror());
         }
         int ok = rt != NULL;
 #define RESOLVE(name)                                                                          \
@@ -86,7 +76,8 @@ static int load_runtime(void)
             ok = 0;                                                                              \
         }
         FMI_FUNCTIONS(RESOLVE)
-        loaded = ok ? 1 : -1;
+        if (ok) loaded = 1;            /* a failure is not kept: a later call tries again */
+        else if (rt) dlclose(rt);
     }
     pthread_mutex_unlock(&load_lock);
     return loaded == 1;

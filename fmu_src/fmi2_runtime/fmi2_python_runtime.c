@@ -21,6 +21,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <dlfcn.h>
 #include <limits.h>
 #include <pthread.h>
 #include <stdlib.h>
@@ -101,7 +102,6 @@ static const char *HELPERS =
 
 static PyObject *helpers;       /* dict of the functions above */
 static void free_state(Instance *in, State *state);
-static pthread_mutex_t init_lock = PTHREAD_MUTEX_INITIALIZER;
 
 /* The slave's methods, interned once: the hot calls then cost no string building. */
 enum { M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
@@ -246,14 +246,41 @@ static fmi2Status status_of(const Instance *in, PyObject *r, const char *call)
 
 /* ---- Python ----------------------------------------------------------------------- */
 
+static char start_error[600];    /* why Python could not be started, if it could not */
+
+/* Where no interpreter runs yet (a C/C++ host: the loader has loaded libpython), start
+ * one.  In a constructor: the dynamic linker runs constructors under its own lock, so two
+ * FMUs (two copies of this runtime) that a host loads at once cannot both start it.  The
+ * build's Python gets its home (PYTHON_HOME) when it is the libpython in use and the host
+ * set no PYTHONHOME; another Python finds its own.  A failure is kept, not fatal: the
+ * host gets NULL from fmi2Instantiate and the reason in its log. */
+__attribute__((constructor)) static void start_python(void)
+{
+    if (Py_IsInitialized()) return;      /* a Python host, or another FMU started it */
+    PyConfig config;
+    PyConfig_InitPythonConfig(&config);
+    config.install_signal_handlers = 0;  /* the host owns the signals */
+    PyStatus st = PyStatus_Ok();
+#if defined(PYTHON_HOME) && defined(PYTHON_LIBRARY)
+    Dl_info info;
+    char in_use[PATH_MAX], built[PATH_MAX];
+    if (!getenv("PYTHONHOME") && dladdr((void *)&Py_IsInitialized, &info) && info.dli_fname
+        && realpath(info.dli_fname, in_use) && realpath(PYTHON_LIBRARY, built) && strcmp(in_use, built) == 0)
+        st = PyConfig_SetBytesString(&config, &config.home, PYTHON_HOME);
+#endif
+    if (!PyStatus_Exception(st)) st = Py_InitializeFromConfig(&config);
+    PyConfig_Clear(&config);
+    if (PyStatus_Exception(st)) {
+        snprintf(start_error, sizeof start_error, "Python could not start: %s%s%s",
+                 st.func ? st.func : "", st.func ? ": " : "", st.err_msg ? st.err_msg : "?");
+        return;
+    }
+    PyEval_SaveThread();                 /* every call takes the GIL with PyGILState_Ensure */
+}
+
 static int ensure_python(void)
 {
-    pthread_mutex_lock(&init_lock);      /* only around the start of the interpreter */
-    if (!Py_IsInitialized()) {           /* a C/C++ host with libpython preloaded */
-        Py_InitializeEx(0);
-        PyEval_SaveThread();             /* every call takes the GIL with PyGILState_Ensure */
-    }
-    pthread_mutex_unlock(&init_lock);
+    if (!Py_IsInitialized()) return 0;   /* start_python failed: start_error says why */
     PyGILState_STATE g = PyGILState_Ensure();
     int ok = helpers != NULL;            /* the GIL serialises this part */
     if (!ok) {
@@ -358,7 +385,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     if (!fmuResourceLocation || !ensure_python()) {
-        emit(in, ERROR, "logStatusError", "fmi2Instantiate: no resource location, or Python could not start");
+        char msg[700];
+        snprintf(msg, sizeof msg, "fmi2Instantiate: %s", !fmuResourceLocation ? "no resource location"
+                 : *start_error ? start_error : "the runtime's Python helpers could not be set up");
+        emit(in, ERROR, "logStatusError", msg);
         free(in->name);
         free(in);
         return NULL;

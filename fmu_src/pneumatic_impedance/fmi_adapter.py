@@ -382,7 +382,7 @@ class DeclaredSlave(Fmi2Slave):
         if status != OK:
             return status
         self.phase = "terminated"
-        return OK
+        return WARNING if self._drain_messages() else OK   # what the last outputs reported
 
     def fmi2_reset(self) -> int:
         self._reset()

@@ -41,6 +41,11 @@ TUNABLE = tuple(v.name for v in CONTROLLER_VARIABLES
                 if v.causality == "parameter" and v.fmi_variability == "tunable")
 
 
+def _same(a: dict, b: dict) -> bool:
+    """Equal inputs, NaN equal to NaN (a failed sensor's reading repeated is no change)."""
+    return a.keys() == b.keys() and all(x == b[k] or (x != x and b[k] != b[k]) for k, x in a.items())
+
+
 class ImpedanceController:
     """Zhu & Barth's pneumatic impedance controller for one parameter set."""
 
@@ -77,6 +82,7 @@ class ImpedanceController:
         self._sampled_now = False   # the sample of the current instant is done
         self._before_sample = None  # state before it, to redo it if the inputs change
         self._sample_inputs = None  # the inputs it was computed from
+        self._pending = None        # computational_delay: outputs waiting for the next instant
         self.outputs = {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS,
                         "fd": 0.0, "pad": 0.0, "pbd": 0.0, "v_est": 0.0, "a_est": 0.0,
                         "s_a": 0.0, "s_b": 0.0, "fault": 0}
@@ -135,29 +141,49 @@ class ImpedanceController:
         if self.delayed or self._phase != 0.0:
             return self.outputs
         if self._sampled_now:
-            if u == self._sample_inputs:
+            if _same(u, self._sample_inputs):
                 return self.outputs
-            self.set_state(self._before_sample)
-        self._before_sample = self.get_state()
+            state, n_messages = self._before_sample
+            self.set_state(state)
+            del self.messages[n_messages:]        # the redone sample reports for itself
+        self._before_sample = self.get_state(), len(self.messages)
         self.sample(u)
         self._sampled_now, self._sample_inputs = True, dict(u)
         return self.outputs
+
+    def _run_sample(self, u: dict) -> None:
+        """One sample; with ``computational_delay`` its outputs wait (``_pending``) until the
+        next sample instant."""
+        if not self.delayed:
+            self.sample(u)
+            return
+        shown = self.outputs
+        self.sample(u)
+        self._pending, self.outputs = self.outputs, shown
+
+    def _publish(self) -> None:
+        """At a sample instant: the delayed outputs of the sample before it appear."""
+        if self._pending is not None:
+            self.outputs, self._pending = self._pending, None
 
     def advance(self, h: float, u: dict) -> None:
         """Run the samples of the communication step [t, t+h) with held inputs ``u``."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
         if self._phase == 0.0:                    # t is a sample instant
-            if self._sampled_now and u != self._sample_inputs:
+            if self._sampled_now and not _same(u, self._sample_inputs):
                 self.output_at(u)                 # its inputs changed after its outputs were read
             if not self._sampled_now:
-                self.sample(u)
+                self._run_sample(u)
         end = (self._phase + h) / self.ts         # the step's end, in periods after the last instant
         whole = round(end)
         on_instant = whole >= 1 and abs(end - whole) <= GRID_TOL
         last = whole if on_instant else math.floor(end)
         for _ in range(last - 1 if on_instant else last):   # the instants strictly inside the step
-            self.sample(u)
+            self._publish()
+            self._run_sample(u)
+        if on_instant:
+            self._publish()
         self._phase = 0.0 if on_instant else (end - last) * self.ts
         self._sampled_now, self._before_sample, self._sample_inputs = False, None, None
 
@@ -174,6 +200,7 @@ class ImpedanceController:
                 "compensators": [c.get_state() for c in self.compensators],
                 "velocity": self.velocity.get_state(), "acceleration": self.acceleration.get_state(),
                 "n_samples": self.n_samples, "phase": self._phase, "outputs": dict(self.outputs),
+                "pending": None if self._pending is None else dict(self._pending),
                 "tunable": {n: self.params[n] for n in TUNABLE},
                 "sampled_now": self._sampled_now, "before_sample": self._before_sample,
                 "sample_inputs": self._sample_inputs}
@@ -187,6 +214,7 @@ class ImpedanceController:
         self.velocity.set_state(s["velocity"])
         self.acceleration.set_state(s["acceleration"])
         self.n_samples, self._phase = s["n_samples"], s["phase"]
+        self._pending = None if s["pending"] is None else dict(s["pending"])
         self.outputs = dict(s["outputs"])
         self.params.update(s["tunable"])
         self._sampled_now, self._before_sample = s.get("sampled_now", False), s.get("before_sample")
