@@ -93,3 +93,33 @@ def test_a_python_that_cannot_start_gives_null_and_the_reason_not_an_exit(fmus, 
                           timeout=120)
     assert done.returncode == 4, (done.returncode, done.stdout, done.stderr)   # NULL from fmi2Instantiate
     assert "Python could not start" in done.stdout and "fmi2Instantiate returned NULL" in done.stdout
+
+
+def test_a_c_master_runs_the_closed_loop_as_the_fmpy_master_does(fmus, tmp_path):
+    """Plant and controller coupled by a C master in the fmpy master's order (plant outputs
+    to the controller, controller outputs to the plant, then both doSteps): the same
+    trajectory, bit for bit, with no Python in the master."""
+    from harness.connections import CLOSED_LOOP
+    from harness.master import Setup, run
+    reference = dict(xd=0.09, xd_dot=0.0, xd_ddot=0.0, pa_demand=3e5, pb_demand=3e5)
+    steps = 300
+    result = run(Setup(fmus={"plant": fmus["plant"], "controller": fmus["controller"]},
+                       connections=CLOSED_LOOP, sources={"reference": lambda t: reference},
+                       step=1e-3, stop_time=steps * 1e-3, record={"plant": ["x"]}))
+    assert result.error is None
+    program = _compile(HOST.with_name("fmi2_c_loop.c"), tmp_path)
+    with FmuHandle("plant", fmus["plant"]) as p, FmuHandle("controller", fmus["controller"]) as c:
+        links = [f"pc:{p.vr(x.src_var)}:{c.vr(x.dst_var)}" for x in CLOSED_LOOP if x.src == "plant"]
+        links += [f"cp:{c.vr(x.src_var)}:{p.vr(x.dst_var)}" for x in CLOSED_LOOP if x.src == "controller"]
+        links += [f"c={c.vr(name)}:{value!r}" for name, value in reference.items()]
+        record = p.vr("x")
+    args = [str(program), *[str(a) for a in unpacked(fmus["plant"], tmp_path / "plant")],
+            *[str(a) for a in unpacked(fmus["controller"], tmp_path / "controller")],
+            str(steps), "0.001", str(record), *links]
+    done = subprocess.run(args, capture_output=True, text=True, env={"PATH": os.environ.get("PATH", "")},
+                          timeout=300)
+    lines = done.stdout.splitlines()
+    assert done.returncode == 0 and lines[-1] == "done", done.stdout[-2000:] + done.stderr[-2000:]
+    x = [float(line) for line in lines if not line.startswith(("log", "done"))]
+    assert x == list(result["x"])                   # bit for bit
+    assert max(x) - min(x) > 0.005                  # the piston really moved toward xd
