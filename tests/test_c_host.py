@@ -65,8 +65,9 @@ def test_a_c_host_without_python_runs_the_controller_fmu_as_the_fmpy_master_does
                           timeout=120)
     lines = done.stdout.splitlines()
     assert done.returncode == 0 and lines[-1] == "done", done.stdout + done.stderr
-    values = [float(line) for line in lines if not line.startswith(("log", "done"))]
+    values = [float(line) for line in lines if not line.startswith(("log", "done", "locale", "env"))]
     assert values == expected                       # bit for bit
+    assert "locale C" in lines and "env LC_CTYPE unset" in lines   # Python left the host's locale alone
     assert len(set(values)) > 5                     # the commands really move
 
 
@@ -123,3 +124,17 @@ def test_a_c_master_runs_the_closed_loop_as_the_fmpy_master_does(fmus, tmp_path)
     x = [float(line) for line in lines if not line.startswith(("log", "done"))]
     assert x == list(result["x"])                   # bit for bit
     assert max(x) - min(x) > 0.005                  # the piston really moved toward xd
+
+
+def test_after_a_failed_start_a_second_fmu_says_so_instead_of_starting_python_again(fmus, tmp_path):
+    """CPython cannot be started twice in a process: the second FMU reports the first
+    failure, both return NULL, the host goes on."""
+    program = _compile(HOST.with_name("fmi2_c_parallel.c"), tmp_path)
+    args = [str(program)]
+    for role in ("controller", "plant"):
+        args += [str(a) for a in unpacked(fmus[role], tmp_path / role)]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=120,
+                          env={"PATH": os.environ.get("PATH", ""), "PYTHONHOME": str(tmp_path)})
+    assert done.returncode == 0 and done.stdout.splitlines()[-3:] == ["0 failed", "1 failed", "done"], done.stdout
+    assert done.stdout.count("Python could not start") == 1
+    assert done.stdout.count("an earlier start of Python in this process failed") == 1

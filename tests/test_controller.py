@@ -277,3 +277,14 @@ def test_computational_delay_is_one_sample_whatever_the_communication_step():
         coarse.advance(1e-3, u)
         assert all(out == ref for kk, _, out in seen if kk == k), k
     assert seen[0][2] != seen[-1][2]              # the outputs did move
+
+
+def test_a_retune_between_a_read_and_a_redo_of_the_instant_is_kept():
+    """Outputs read, k retuned, then the instant's inputs corrected: the redone sample uses
+    the new k (it used to restore the old one with the saved state)."""
+    c = ImpedanceController()
+    c.output_at(_held_inputs(0))
+    c.retune("k", 5000.0)
+    redone = dict(c.output_at(_held_inputs(3)))
+    fresh = ImpedanceController({"k": 5000.0})
+    assert c.params["k"] == 5000.0 and redone == fresh.output_at(_held_inputs(3))

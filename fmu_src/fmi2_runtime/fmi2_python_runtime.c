@@ -246,6 +246,14 @@ static fmi2Status status_of(const Instance *in, PyObject *r, const char *call)
 
 /* ---- Python ----------------------------------------------------------------------- */
 
+/* The running interpreter is the major.minor version the runtime was compiled for. */
+static int same_python(void)
+{
+    char want[16];
+    snprintf(want, sizeof want, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    return strncmp(Py_GetVersion(), want, strlen(want)) == 0;
+}
+
 static char start_error[600];    /* why Python could not be started, if it could not */
 
 /* Where no interpreter runs yet (a C/C++ host: the loader has loaded libpython), start
@@ -257,10 +265,27 @@ static char start_error[600];    /* why Python could not be started, if it could
 __attribute__((constructor)) static void start_python(void)
 {
     if (Py_IsInitialized()) return;      /* a Python host, or another FMU started it */
+    if (!same_python()) {                /* PyConfig's layout is this version's: touch no other */
+        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %.20s; this FMU's "
+                 "binary was built for Python %d.%d", Py_GetVersion(), PY_MAJOR_VERSION, PY_MINOR_VERSION);
+        return;
+    }
+    if (PyInterpreterState_Main()) {     /* a start failed before: CPython cannot start again */
+        snprintf(start_error, sizeof start_error, "an earlier start of Python in this process failed "
+                 "(see the first FMU's message)");
+        return;
+    }
+    PyPreConfig pre;                     /* leave the host's locale and environment alone */
+    PyPreConfig_InitPythonConfig(&pre);
+    pre.configure_locale = 0;
+    PyStatus st = Py_PreInitialize(&pre);
+    if (PyStatus_Exception(st)) {
+        snprintf(start_error, sizeof start_error, "Python could not start: %s", st.err_msg ? st.err_msg : "?");
+        return;
+    }
     PyConfig config;
     PyConfig_InitPythonConfig(&config);
     config.install_signal_handlers = 0;  /* the host owns the signals */
-    PyStatus st = PyStatus_Ok();
 #if defined(PYTHON_HOME) && defined(PYTHON_LIBRARY)
     Dl_info info;
     char in_use[PATH_MAX], built[PATH_MAX];
@@ -302,13 +327,6 @@ static int ensure_python(void)
     return ok;
 }
 
-/* The running interpreter is the major.minor version the runtime was compiled for. */
-static int same_python(void)
-{
-    char want[16];
-    snprintf(want, sizeof want, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
-    return strncmp(Py_GetVersion(), want, strlen(want)) == 0;
-}
 
 /* The value references as a tuple of ints, reused while the host repeats the same array. */
 static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)

@@ -5,8 +5,10 @@
  *
  * Sets the Real inputs VR=VALUE before every step, reads the Real OUT_VR after setting
  * them (the value at that instant), prints it with 17 digits, one line per step, then
- * "done"; status failures and the FMU's log go to stdout too. */
+ * "done"; status failures, the FMU's log, and the host's locale after fmi2Instantiate go
+ * to stdout too. */
 #include <dlfcn.h>
+#include <locale.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,6 +47,8 @@ int main(int argc, char **argv)
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = instantiate("c_host", fmi2CoSimulation, argv[2], argv[3], &cb, fmi2False, fmi2False);
     if (!c) { printf("fmi2Instantiate returned NULL\n"); return 4; }
+    printf("locale %s\n", setlocale(LC_CTYPE, NULL));           /* the FMU must leave them alone */
+    printf("env LC_CTYPE %s\n", getenv("LC_CTYPE") ? getenv("LC_CTYPE") : "unset");
     int steps = atoi(argv[4]);
     double h = atof(argv[5]);
     fmi2ValueReference out = (fmi2ValueReference)strtoul(argv[6], NULL, 10);

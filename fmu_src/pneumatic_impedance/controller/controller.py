@@ -144,7 +144,9 @@ class ImpedanceController:
             if _same(u, self._sample_inputs):
                 return self.outputs
             state, n_messages = self._before_sample
+            tuned = {n: self.params[n] for n in TUNABLE}   # a retune since then stays
             self.set_state(state)
+            self.params.update(tuned)
             del self.messages[n_messages:]        # the redone sample reports for itself
         self._before_sample = self.get_state(), len(self.messages)
         self.sample(u)
@@ -214,7 +216,8 @@ class ImpedanceController:
         self.velocity.set_state(s["velocity"])
         self.acceleration.set_state(s["acceleration"])
         self.n_samples, self._phase = s["n_samples"], s["phase"]
-        self._pending = None if s["pending"] is None else dict(s["pending"])
+        pending = s.get("pending")
+        self._pending = None if pending is None else dict(pending)
         self.outputs = dict(s["outputs"])
         self.params.update(s["tunable"])
         self._sampled_now, self._before_sample = s.get("sampled_now", False), s.get("before_sample")
