@@ -66,7 +66,8 @@ def error_norm(err: Sequence[float], y0: Sequence[float], y1: Sequence[float],
 
 def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol: float,
               atol: Sequence[float], h_max: float, events: Sequence[Event] = (),
-              event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[List[int]] = None
+              event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[List[int]] = None,
+              dydt: Optional[List[float]] = None
               ) -> Tuple[float, List[float], float, Optional[int], Optional[List[float]]]:
     """Integrate dy/dt = f(t, y) from ``t`` to ``t_end`` or to the first event.
 
@@ -75,9 +76,9 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
     stage, free), else None.  Raises FloatingPointError for a non-finite state,
     StepSizeUnderflow when the error control cannot make progress, and TooManySteps
     when ``budget`` (a one-element list: steps left, shared by the caller's calls)
-    runs out.
+    runs out.  ``dydt``: f(t, y), where the caller has it already.
     """
-    k1 = f(t, y)
+    k1 = f(t, y) if dydt is None else dydt
     g_old = [g(y) for g in events]
     h = min(max(h, h_min), h_max)
     while t < t_end:

@@ -56,6 +56,7 @@ class PlantSimulator:
         self._x_frozen = None
         self._h_last = 0.0
         self._dydt = None                # f(y) at the end of the last step, if the integrator has it
+        self._last_rates = None          # (f at the end of the last step, mode, f_ext, p_supply)
         self.calculated = self.model.calculated_parameters()
         self._measure()
 
@@ -68,12 +69,12 @@ class PlantSimulator:
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
         saved = (self.t, list(self.y), list(self.spools), self.mode, list(self.z_cmd), self.h, self.f_ext,
-                 self.n_events, self.model.ps)
+                 self.n_events, self.model.ps, self._last_rates)
         try:
             self._integrate(h, u_valve_a, u_valve_b, f_ext)
         except FloatingPointError:
             (self.t, self.y, self.spools, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events,
-             self.model.ps) = saved
+             self.model.ps, self._last_rates) = saved
             raise
         self._h_last = h
         self._measure()
@@ -91,6 +92,10 @@ class PlantSimulator:
         if self.mode == STUCK or self.y[V] == 0.0:
             # inputs jump at communication points: a piston at rest may break away now
             self.mode = self.model.mode_from_rest(self.model.applied_force(self.y, f_ext))
+        # f at the start: the last step's final stage, where nothing it depends on has
+        # changed (the spools are continuous, so a new command does not change it)
+        last = self._last_rates
+        dydt = last[0] if last is not None and last[1:] == (self.mode, f_ext, self.model.ps) else None
         t_end = self.t + h
         spool, (za, zda, zb, zdb) = self.model.spool, self.spools
         self._held = (self.t, spool.held(za, zda, self.z_cmd[0]), spool.held(zb, zdb, self.z_cmd[1]))
@@ -98,8 +103,8 @@ class PlantSimulator:
         while True:
             t, y, self.h, event, self._dydt = integrate(
                 self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
-                h_max=self.h_max, events=self._events(), budget=budget)
-            self.t, self.y = t, y
+                h_max=self.h_max, events=self._events(), budget=budget, dydt=dydt)
+            self.t, self.y, dydt = t, y, None
             if event is None:
                 break
             self.n_events += 1
@@ -111,6 +116,7 @@ class PlantSimulator:
         if not (model.patm * 1e-3 < self.y[PA] < 10 * model.ps and model.patm * 1e-3 < self.y[PB] < 10 * model.ps):
             raise FloatingPointError(f"chamber pressures pa = {self.y[PA]:.6g} Pa, pb = {self.y[PB]:.6g} Pa "
                                      "left the physical range")
+        self._last_rates = (self._dydt, self.mode, self.f_ext, self.model.ps)
 
     def advance(self, h: float, inputs: dict) -> None:
         """Host interface: one communication step with the inputs held."""
@@ -201,6 +207,7 @@ class PlantSimulator:
                 "z_cmd": list(self.z_cmd),
                 "h": self.h, "f_ext": self.f_ext, "n_events": self.n_events, "ps": self.model.ps,
                 "x_frozen": self._x_frozen, "h_last": self._h_last,
+                "last_rates": None if self._last_rates is None else [list(self._last_rates[0]), *self._last_rates[1:]],
                 "rng": self.sensors.get_state(), "outputs": dict(self.outputs)}
 
     def set_state(self, s: dict) -> None:
@@ -208,6 +215,8 @@ class PlantSimulator:
         self.z_cmd, self.h, self.f_ext = list(s["z_cmd"]), s["h"], s["f_ext"]
         self.n_events = s["n_events"]
         self.model.ps, self._x_frozen, self._h_last = s["ps"], s["x_frozen"], s["h_last"]
+        last = s.get("last_rates")
+        self._last_rates = None if last is None else (list(last[0]), *last[1:])
         self.sensors.set_state(s["rng"])
         self.outputs = dict(s["outputs"])
 
