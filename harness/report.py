@@ -82,14 +82,22 @@ def build_markdown(runs: dict, step: float) -> str:
     for fig, imp in PAPER_SETS.items():
         r = runs[f"contact_{fig}"]
         fd, lo, hi = _band(r)
+        peaks = [r["summary"]["peak_contact_force_N"]] + [
+            v["summary"]["peak_contact_force_N"] for k, v in runs.items() if k.startswith(f"contact_{fig}_rtol")]
         rows.append([fig.replace("fig", "Fig. "), f"{imp['m']:g} / {imp['b']:g} / {imp['k']:g}",
                      f"{PAPER_PEAK_FORCE[fig]:g} N", f"{r['summary']['peak_contact_force_N']:.1f} N",
+                     f"{min(peaks):.1f} .. {max(peaks):.1f} N",
                      f"{r['summary']['steady_contact_force_N']:.1f} N", f"{r['summary']['k_times_dx_N']:.2f} N",
                      f"{fd:.2f} N", f"{lo:.1f} .. {hi:.1f} N",
                      f"{r['summary']['tracking_rms_m'] * 1e3:.2f} mm"])
     md += ["## Figs. 6-8: free motion to contact", "", runs["contact_fig7"]["scenario"].description, "",
-           _table(["set", "m / b / k", "paper peak", "our peak", "our steady", "k dx (60 - 55.6 mm)",
-                   "k (60 mm - x_end)", "static-friction band", "tracking RMS before contact"], rows), "",
+           _table(["set", "m / b / k", "paper peak", "our peak", "our peak, plant rtol 1e-6 .. 1e-8",
+                   "our steady", "k dx (60 - 55.6 mm)", "k (60 mm - x_end)", "static-friction band",
+                   "tracking RMS before contact"], rows), "",
+           "The plant's tolerance changes the trajectory only within the step-size test's error, yet a "
+           "peak can move by newtons: where the piston bounces on the wall under stick-slip friction, "
+           "the height of the peak depends on small details of the impact. The range column says how far "
+           "each peak can be read.", "",
            "The steady contact force differs from k dx because the piston comes to rest on the wall "
            "and static friction (breakaway 1.3 x Coulomb) then carries part of the wall's push: the "
            "actuator force is held at k (60 mm - x_end), and the contact force settles anywhere in the "

@@ -32,6 +32,11 @@ SENSITIVITY = [
 estimate of the same quantity (where it has one) follows, so the model stays matched."""
 
 
+TOLERANCE_CHECK = (1e-7, 1e-8)
+"""Plant tolerances at which the contact runs are repeated: the spread of the peak force
+against the default 1e-6 shows how far the impact is sensitive to small numerical details."""
+
+
 def _scaled_estimates(factor: float) -> dict:
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
     return {n: CONTROLLER_VARIABLES[n].start * factor for n in ESTIMATES}
@@ -66,6 +71,9 @@ def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitiv
                                f"{fig.replace('fig', 'Fig. ')}: contact, m = {imp['m']:g}, b = {imp['b']:g}, k = {imp['k']:g}",
                                CONTACT.plant["wall_position"])
     figures.contact_overlay(contact, figs / "contact_overlay", PAPER_PEAK_FORCE)
+    for fig, imp in PAPER_SETS.items():     # how much the peaks owe to rounding-level details
+        for rtol in TOLERANCE_CHECK:
+            go(f"contact_{fig}_rtol{rtol:g}", CONTACT.with_impedance(**imp), plant={"rtol": rtol})
     go("contact_loadcell", CONTACT, controller={"mode": 3})
     go("contact_stiff_position", CONTACT.with_impedance(**STIFF_POSITION))
     go("contact_no_spool_compensation", CONTACT, controller={"valve_compensation": False})
