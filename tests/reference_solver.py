@@ -5,7 +5,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from fmu_src.pneumatic_impedance.conventions import volts_to_opening
-from fmu_src.pneumatic_impedance.plant.dynamics import SLIDE_NEG, SLIDE_POS, STUCK, V, PlantModel
+from fmu_src.pneumatic_impedance.plant.dynamics import (SLIDE_NEG, SLIDE_POS, SPOOL_NOMINALS, STATE_NOMINALS,
+                                                        STUCK, V, PlantModel)
 from fmu_src.pneumatic_impedance.plant.simulator import play
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
@@ -18,7 +19,7 @@ def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-
     y = np.array([p["x0"], p["v0"], p["pa0"], p["pb0"], 0, 0, 0, 0], dtype=float)
     mode = m.mode_from_rest(m.applied_force(list(y), 0.0))
     z = [0.0, 0.0]
-    atol = rtol * np.array([0.15, 1.0, 1e5, 1e5, 1.0, 600.0, 1.0, 600.0])
+    atol = rtol * np.array(STATE_NOMINALS + SPOOL_NOMINALS + SPOOL_NOMINALS)
     width = 2 * p["valve_hysteresis"]
     n = int(round(duration / hold))
     times, states = [0.0], [y.copy()]

@@ -23,7 +23,6 @@
 #include <Python.h>
 #include <dlfcn.h>
 #include <limits.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 

@@ -178,8 +178,9 @@ class DeclaredSlave(Fmi2Slave):
     def _inputs(self):
         return {n: self.values[n] for n in self._input_names}
 
-    def _params(self):
-        return {n: self.values[n] for n in self._parameter_names}
+    def _params(self, values=None):
+        values = self.values if values is None else values
+        return {n: values[n] for n in self._parameter_names}
 
     def _ensure_model(self):
         if self.model is None or (self._model_stale and self.phase not in ("stepping", "terminated")):
@@ -405,9 +406,13 @@ class DeclaredSlave(Fmi2Slave):
                 "error": self._error, "model": self.model.get_state() if current else None,
                 "inputs_fresh": self._inputs_fresh, "time": self.fmi2_time}
 
+    def _saved_here(self, state) -> bool:
+        """The state carries this FMU's GUID (``_get_fmu_state`` puts it in)."""
+        return isinstance(state, dict) and state.get("guid") == str(self.guid)
+
     def _set_fmu_state(self, state) -> int:
         """All or nothing: the restored model is built aside and only then takes over."""
-        if not isinstance(state, dict) or state.get("guid") != str(self.guid):
+        if not self._saved_here(state):
             return self._refuse("FMU state refused: it was not saved by this FMU (GUID "
                                 f"{state.get('guid') if isinstance(state, dict) else None!r}, "
                                 f"this FMU {str(self.guid)!r})")
@@ -416,8 +421,7 @@ class DeclaredSlave(Fmi2Slave):
             if state["model"] is None:   # saved before the model was built (or while stale)
                 model, stale, fresh = None, True, self._inputs_fresh
             else:
-                params = {n: values[n] for n in self._parameter_names}
-                model, stale, fresh = type(self).model_factory(params), False, state["inputs_fresh"]
+                model, stale, fresh = type(self).model_factory(self._params(values)), False, state["inputs_fresh"]
                 model.set_state(state["model"])
             phase, error, time = state["phase"], state["error"], state["time"]
         except Exception as e:  # noqa: BLE001
@@ -438,7 +442,7 @@ class DeclaredSlave(Fmi2Slave):
     def fmi2_deserialize(self, data: bytes):
         try:
             state = self._fmu_state_from_bytes(data)
-            if not isinstance(state, dict) or state.get("guid") != str(self.guid):
+            if not self._saved_here(state):
                 raise ValueError("it carries another FMU's GUID, or none")
             return state
         except ValueError as e:

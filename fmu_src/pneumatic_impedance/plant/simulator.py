@@ -55,7 +55,6 @@ class PlantSimulator:
         self.f_ext = 0.0
         self._x_frozen = None
         self._h_last = 0.0
-        self._dydt = None                # f(y) at the end of the last step, if the integrator has it
         self._last_rates = None          # (f at the end of the last step, mode, f_ext, p_supply)
         self.calculated = self.model.calculated_parameters()
         self._measure()
@@ -101,7 +100,7 @@ class PlantSimulator:
         self._held = (self.t, spool.held(za, zda, self.z_cmd[0]), spool.held(zb, zdb, self.z_cmd[1]))
         budget = [self.max_steps]            # internal steps and events of this doStep together
         while True:
-            t, y, self.h, event, self._dydt = integrate(
+            t, y, self.h, event, end_rates = integrate(
                 self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
                 h_max=self.h_max, events=self._events(), budget=budget, dydt=dydt)
             self.t, self.y, dydt = t, y, None
@@ -116,7 +115,7 @@ class PlantSimulator:
         if not (model.patm * 1e-3 < self.y[PA] < 10 * model.ps and model.patm * 1e-3 < self.y[PB] < 10 * model.ps):
             raise FloatingPointError(f"chamber pressures pa = {self.y[PA]:.6g} Pa, pb = {self.y[PB]:.6g} Pa "
                                      "left the physical range")
-        self._last_rates = (self._dydt, self.mode, self.f_ext, self.model.ps)
+        self._last_rates = (end_rates, self.mode, self.f_ext, self.model.ps)
 
     def advance(self, h: float, inputs: dict) -> None:
         """Host interface: one communication step with the inputs held."""
@@ -182,9 +181,8 @@ class PlantSimulator:
         f_app = m.applied_force(y, self.f_ext)
         f_contact = contact_force_magnitude(m.wall_force(y[X], v))
         # the integrator's last stage is f(y) at the end of the step, for this mode and these
-        # inputs: the acceleration needs no extra evaluation (after an event it does)
-        acc = (self._dydt or self.rates_now())[1]
-        self._dydt = None
+        # inputs: the acceleration needs no extra evaluation (before the first step it does)
+        acc = (self._last_rates[0] if self._last_rates is not None else self.rates_now())[1]
         x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(y[X], y[PA], y[PB], f_contact)
         p = self.params
         if self.t >= p["fault_x_freeze_time"]:            # fault: position reading frozen
