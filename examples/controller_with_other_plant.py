@@ -41,9 +41,9 @@ def build(dest: Path) -> dict:
 
 
 def run_example(duration: float = 6.0, out: Path | None = None, fmu_dir: Path | None = None):
-    from harness.connections import wire
-    from harness.master import Setup, run
-    from harness.metrics import rms, window
+    from harness.cosim.connections import wire
+    from harness.cosim.master import Setup, run
+    from harness.paper.metrics import rms, window
     fmus = build(Path(fmu_dir or tempfile.mkdtemp(prefix="example_fmus_")))
 
     def reference(t):
@@ -65,7 +65,7 @@ def run_example(duration: float = 6.0, out: Path | None = None, fmu_dir: Path | 
     result = run(setup)
     err = window(result.time, result["x_meas"] - result["xd"], 2.5) if not result.error else [float("nan")]
     if out is not None:
-        from harness.results import write_csv
+        from harness.cosim.results import write_csv
         write_csv(result, Path(out) / "controller_with_other_plant.csv")
     return result, rms(err)
 

@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .scenarios import SCENARIOS
+from .paper.scenarios import SCENARIOS
 
 EPILOG = """\
 examples:
@@ -46,8 +46,8 @@ def _progress(label: str):
 
 def _sweep(args, fmus) -> int:
     import time
-    from . import sweep as sw
-    from .sweep_plots import heat_map, paper_line
+    from .tools import sweep as sw
+    from .tools.sweep_plots import heat_map, paper_line
     if args.paper_line:
         cases = [{"controller.m": m, "controller.b": 400 * m, "controller.k": 1600 * m}
                  for m in (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5)]
@@ -114,7 +114,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     if args.what == "bench":
-        from .bench import main as bench
+        from .tools.bench import main as bench
         bench(args.reps, args.fmu_dir, with_profile=args.profile)
         return 0
 
@@ -125,28 +125,28 @@ def main(argv=None) -> int:
     if args.what == "sweep":
         return _sweep(args, fmus)
     if args.what == "faults":
-        from .faults import run_faults
+        from .paper.faults import run_faults
         rows = run_faults(fmus, args.out)
         print(f"wrote {args.out / 'faults.md'}: {sum(r['completed'] for r in rows)}/{len(rows)} fault runs completed")
         return 0
     if args.what == "build":
         return 0
     if args.what == "ssp":
-        from .ssp import write_ssp
+        from .tools.ssp import write_ssp
         path = write_ssp(args.out / "loop.ssp", fmus)
         print(f"wrote {path} (parameter sets fig4_pressure, fig5_freespace, fig6/7/8_contact)")
         return 0
 
     if args.what == "all":
-        from .study import run_study
+        from .paper.study import run_study
         runs = run_study(fmus, args.out, step=args.step, progress=lambda key: print(f"running {key} ...", flush=True))
         failed = [k for k, r in runs.items() if r["result"].error]
         print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
               f"({len(runs)} runs, {len(failed)} failed)")
         return 1 if failed else 0
 
-    from .experiment import run_scenario
-    from . import figures
+    from .paper.experiment import run_scenario
+    from .paper import figures
     names = [args.what]
     status = 0
     for name in names:

@@ -11,7 +11,7 @@ import pytest
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
 from fmu_src.pneumatic_impedance.declarations import RangeError
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
-from harness.fmu_handle import CoSimulationError, FmuHandle
+from harness.cosim.fmu_handle import CoSimulationError, FmuHandle
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 VALUES = (math.nan, math.inf, -math.inf, 1e300, 0.0, -1.0)

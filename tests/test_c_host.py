@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from harness.fmu_handle import FmuHandle
+from harness.cosim.fmu_handle import FmuHandle
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 HOST = Path(__file__).resolve().parent / "c_host" / "fmi2_c_host.c"
@@ -100,8 +100,8 @@ def test_a_c_master_runs_the_closed_loop_as_the_fmpy_master_does(fmus, tmp_path)
     """Plant and controller coupled by a C master in the fmpy master's order (plant outputs
     to the controller, controller outputs to the plant, then both doSteps): the same
     trajectory, bit for bit, with no Python in the master."""
-    from harness.connections import CLOSED_LOOP
-    from harness.master import Setup, run
+    from harness.paper.wiring import CLOSED_LOOP
+    from harness.cosim.master import Setup, run
     reference = dict(xd=0.09, xd_dot=0.0, xd_ddot=0.0, pa_demand=3e5, pb_demand=3e5)
     steps = 300
     result = run(Setup(fmus={"plant": fmus["plant"], "controller": fmus["controller"]},

@@ -1,7 +1,7 @@
 """Physical faults: every run completes, the plant stays physical, the monitor reacts."""
 import pytest
 
-from harness.faults import FAULTS, run_faults
+from harness.paper.faults import FAULTS, run_faults
 
 pytestmark = pytest.mark.fmu
 

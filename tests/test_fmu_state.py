@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from harness.connections import CLOSED_LOOP
-from harness.fmu_handle import FmuHandle
-from harness.scenarios import CONTACT
+from harness.paper.wiring import CLOSED_LOOP
+from harness.cosim.fmu_handle import FmuHandle
+from harness.paper.scenarios import CONTACT
 
 pytestmark = pytest.mark.fmu
 

@@ -14,9 +14,9 @@ from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLE
 from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
-from harness.experiment import run_scenario, setup_for
-from harness.fmu_handle import CoSimulationError, FmuHandle
-from harness.scenarios import CONTACT, FREESPACE
+from harness.paper.experiment import run_scenario, setup_for
+from harness.cosim.fmu_handle import CoSimulationError, FmuHandle
+from harness.paper.scenarios import CONTACT, FREESPACE
 
 pytestmark = pytest.mark.fmu
 DECLS = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES, "reference": TRAJECTORY_VARIABLES}
@@ -102,7 +102,7 @@ def test_many_instances_in_one_process_and_the_fmu_runs_its_own_bundled_code(fmu
 
 def test_cosimulation_equals_the_plain_python_loop_bit_for_bit(fmus):
     setup = setup_for(CONTACT, fmus, duration=1.0)
-    from harness.master import run
+    from harness.cosim.master import run
     res = run(setup)
     assert res.error is None
     plant = PlantSimulator(setup.parameters["plant"])

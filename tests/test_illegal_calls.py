@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from harness.fmu_handle import CoSimulationError, FmuHandle
+from harness.cosim.fmu_handle import CoSimulationError, FmuHandle
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 
@@ -277,8 +277,8 @@ def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolle
 
 
 def test_the_master_substeps_a_discarded_step_and_reports_it(fmus, tmp_path):
-    from harness.connections import wire
-    from harness.master import Setup, run
+    from harness.cosim.connections import wire
+    from harness.cosim.master import Setup, run
     setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a", "u_valve_b"),
                   sources={"cmd": lambda t: {"u_valve_a": 10.0, "u_valve_b": 0.0}},
                   parameters={"plant": STIFF}, step=1e-3, stop_time=0.004, record={"plant": ["x", "pa"]},
@@ -289,7 +289,7 @@ def test_the_master_substeps_a_discarded_step_and_reports_it(fmus, tmp_path):
     assert [n for _, _, n in res.retries[:3]] == [2, 4, 8]   # 1 ms fails, 0.5 and 0.25 ms too
     assert np.all(np.isfinite(res["x"])) and 101325.0 * 0.999 <= res["pa"].min()
     import json
-    from harness.results import write_json
+    from harness.cosim.results import write_json
     doc = json.loads(write_json(res, tmp_path / "r.json").read_text())
     assert [r["substeps"] for r in doc["retries"]] == [n for _, _, n in res.retries]
     no_retry = run(replace(setup, retry_discard=0))

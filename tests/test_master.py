@@ -4,9 +4,10 @@ import csv
 import numpy as np
 import pytest
 
-from harness.connections import CLOSED_LOOP, wire
-from harness.master import Setup, run
-from harness.results import write_csv, write_json
+from harness.cosim.connections import wire
+from harness.paper.wiring import CLOSED_LOOP
+from harness.cosim.master import Setup, run
+from harness.cosim.results import write_csv, write_json
 
 pytestmark = pytest.mark.fmu
 
@@ -37,8 +38,8 @@ def test_an_fmu_failure_stops_the_run_names_fmu_call_time_and_log_and_keeps_the_
 
 
 def test_the_closed_loop_is_ordered_plant_before_controller(fmus):
-    from harness.fmu_handle import FmuHandle
-    from harness.master import data_flow_order
+    from harness.cosim.fmu_handle import FmuHandle
+    from harness.cosim.master import data_flow_order
     handles = {"controller": FmuHandle("controller", fmus["controller"]),
                "plant": FmuHandle("plant", fmus["plant"])}
     try:
@@ -49,8 +50,8 @@ def test_the_closed_loop_is_ordered_plant_before_controller(fmus):
 
 
 def test_two_runs_with_the_same_settings_and_noise_seed_give_identical_csvs(fmus, tmp_path):
-    from harness.experiment import setup_for
-    from harness.scenarios import CONTACT
+    from harness.paper.experiment import setup_for
+    from harness.paper.scenarios import CONTACT
     paths = []
     for k in range(2):
         res = run(setup_for(CONTACT, fmus, duration=2.0, plant={"noise_on": True, "quantization_on": True,
@@ -90,8 +91,8 @@ def test_recorded_values_are_those_the_fmus_exchanged_at_that_instant(fmus, coup
     outputs (Gauss-Seidel: same instant; Jacobi: the controller receives the plant's
     outputs of the same instant too, the plant the controller's outputs read before)."""
     from dataclasses import replace
-    from harness.experiment import setup_for
-    from harness.scenarios import CONTACT
+    from harness.paper.experiment import setup_for
+    from harness.paper.scenarios import CONTACT
     setup = replace(setup_for(CONTACT, fmus, duration=0.3, controller={"computational_delay": True}),
                     coupling=coupling,
                     record={"plant": ["x_meas", "u_valve_a", "u_valve_b"],
@@ -111,8 +112,8 @@ def test_a_feedthrough_output_is_recorded_after_the_exchange_that_changes_it(fmu
     records the same commands; Jacobi sends the commands read before the instant's inputs
     were set, and records those after (re-read), which differ."""
     from dataclasses import replace
-    from harness.experiment import setup_for
-    from harness.scenarios import CONTACT
+    from harness.paper.experiment import setup_for
+    from harness.paper.scenarios import CONTACT
     record = {"plant": ["u_valve_a"], "controller": ["u_valve_a"]}
     gs = run(replace(setup_for(CONTACT, fmus, duration=0.3), record=record))
     jac = run(replace(setup_for(CONTACT, fmus, duration=0.3), record=record, coupling="jacobi"))

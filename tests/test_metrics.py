@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from harness.metrics import rms, sine_fit, steady_value, window
+from harness.paper.metrics import rms, sine_fit, steady_value, window
 
 
 def test_sine_fit_recovers_amplitude_phase_and_offset():

@@ -15,11 +15,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from harness.connections import CLOSED_LOOP
-from harness.experiment import setup_for
-from harness.master import run
-from harness.scenarios import CONTACT, PAPER_SETS
-from harness.ssp import paper_parameter_sets, read_ssp, write_ssp
+from harness.paper.wiring import CLOSED_LOOP
+from harness.paper.experiment import setup_for
+from harness.cosim.master import run
+from harness.paper.scenarios import CONTACT, PAPER_SETS
+from harness.tools.ssp import paper_parameter_sets, read_ssp, write_ssp
 
 pytestmark = pytest.mark.fmu
 
@@ -88,7 +88,7 @@ def test_ecos_python_api_agrees_with_the_fmpy_master_to_the_bit(ssp):
 
 def test_the_ecos_executable_a_non_python_host_runs_the_ssp(ssp, tmp_path):
     _ecospy()
-    from harness.ecos_host import read_ecos_csv, run_ecos_cli
+    from harness.tools.hosts import read_ecos_csv, run_ecos_cli
     csv = run_ecos_cli(ssp, "fig6_contact_delayed", 1e-3, 2.5, tmp_path)
     cols = read_ecos_csv(csv)
     ours = run(replace(read_ssp(ssp, "fig6_contact_delayed", stop_time=2.5), record={"plant": ["x", "pa"]}))

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from harness.connections import wire
-from harness.master import Setup, run
+from harness.cosim.connections import wire
+from harness.cosim.master import Setup, run
 from reference_solver import reference_run
 
 PLANT = dict(x0=0.045, pa0=2e5, pb0=2.2e5, wall_on=True, wall_position=0.0556)

@@ -1,7 +1,7 @@
 """Every scenario runs through both FMUs and produces its figures and the report."""
 import pytest
 
-from harness.study import run_study
+from harness.paper.study import run_study
 
 pytestmark = pytest.mark.fmu
 

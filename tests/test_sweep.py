@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from harness import sweep as sw
+from harness.tools import sweep as sw
 
 pytestmark = pytest.mark.fmu
 

@@ -1,6 +1,6 @@
 """Reference trajectories (xd, xd', xd'') and pressure demands of the paper's experiments.
 
-The fmpy master uses them directly as its source (``harness/reference.py``); the
+The fmpy master uses them directly as its source (``harness/paper/scenarios.py``); the
 ``ReferenceTrajectory`` FMU wraps the same functions for other masters (SSP, Ecos),
 so the controller FMU stays a clean component either way."""
 from __future__ import annotations

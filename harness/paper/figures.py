@@ -8,7 +8,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .master import Result  # noqa: E402
+from ..cosim.master import Result  # noqa: E402
 
 
 def _save(fig, path: Path) -> list:

@@ -4,12 +4,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from .connections import CLOSED_LOOP
-from .master import Result, Setup, run
+from .wiring import CLOSED_LOOP
+from ..cosim.master import Result, Setup, run
 import numpy as np
 
 from .metrics import rms, sine_fit, steady_value, window
-from .results import write_csv, write_json
+from ..cosim.results import write_csv, write_json
 from .scenarios import Scenario
 
 

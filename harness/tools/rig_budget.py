@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from .fmu_handle import FmuHandle
+from ..cosim.fmu_handle import FmuHandle
 
 
 def controller_samples(controller_fmu, result, parameters: dict, period: float) -> tuple:

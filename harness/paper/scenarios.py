@@ -8,7 +8,7 @@ from fmu_src.pneumatic_impedance.controller.impedance_loop import pressure_split
 from fmu_src.pneumatic_impedance.cylinder import Cylinder
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
-from .reference import RampHold, Sine, SinePressure
+from fmu_src.pneumatic_impedance.trajectory import RampHold, Sine, SinePressure
 
 PAPER_SETS = {"fig6": dict(m=0.5, b=200.0, k=800.0),
               "fig7": dict(m=1.0, b=400.0, k=1600.0),

@@ -5,20 +5,7 @@ Connected signals carry the same name on both sides ("same name everywhere").
 """
 from __future__ import annotations
 
-from typing import NamedTuple
-
-
-class Connection(NamedTuple):
-    src: str
-    src_var: str
-    dst: str
-    dst_var: str
-
-
-def wire(src: str, dst: str, *names: str):
-    """Connections of equally named signals from ``src`` to ``dst``."""
-    return [Connection(src, n, dst, n) for n in names]
-
+from ..cosim.connections import wire
 
 CLOSED_LOOP = tuple(
     wire("plant", "controller", "x_meas", "pa_meas", "pb_meas", "f_loadcell")

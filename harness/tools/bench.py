@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .experiment import setup_for
-from .master import run
+from ..paper.experiment import setup_for
+from ..cosim.master import run
 from .rig_budget import budget, controller_samples
-from .scenarios import CONTACT
+from ..paper.scenarios import CONTACT
 
 
 def _stats(xs):
@@ -105,8 +105,8 @@ def fmpy_ssp_run(ssp: Path, duration: float) -> float:
 def peak_memory(fmu_dir: Path, duration: float) -> float:
     """Peak resident memory (MB) of a fresh process running the contact loop for ``duration``."""
     code = (f"import resource, sys; sys.path[:0] = {sys.path!r}\n"
-            "import build_fmu\nfrom harness.experiment import setup_for\nfrom harness.master import run\n"
-            "from harness.scenarios import CONTACT\n"
+            "import build_fmu\nfrom harness.paper.experiment import setup_for\nfrom harness.cosim.master import run\n"
+            "from harness.paper.scenarios import CONTACT\n"
             f"fmus = build_fmu.build({str(fmu_dir)!r})\n"
             f"r = run(setup_for(CONTACT, fmus, duration={duration}))\n"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")

@@ -16,10 +16,11 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .connections import CLOSED_LOOP, Connection
-from .master import Setup
-from .reference import RampHold, Sine
-from .scenarios import CONTACT, FREESPACE, PAPER_SETS, PRESSURE, Scenario
+from ..cosim.connections import Connection
+from ..paper.wiring import CLOSED_LOOP
+from ..cosim.master import Setup
+from fmu_src.pneumatic_impedance.trajectory import RampHold, Sine
+from ..paper.scenarios import CONTACT, FREESPACE, PAPER_SETS, PRESSURE, Scenario
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",

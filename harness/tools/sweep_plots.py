@@ -4,8 +4,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .figures import _save, plt
-from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS
+from ..paper.figures import _save, plt
+from ..paper.scenarios import PAPER_PEAK_FORCE, PAPER_SETS
 
 
 def heat_map(rows: list, path: Path, x="controller.m", y="controller.k", z="peak_contact_force_N") -> list:

@@ -80,8 +80,8 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
     row = {"case_id": case_id(case), **case}
     try:
         import numpy as np
-        from .experiment import run_scenario
-        from .scenarios import SCENARIOS
+        from ..paper.experiment import run_scenario
+        from ..paper.scenarios import SCENARIOS
         scenario = SCENARIOS[scenario_name]
         plant, controller = _split(case)
         result, summary = run_scenario(scenario, _fmus_on_worker(fmu_bytes), step=step, duration=duration,
