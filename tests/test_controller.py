@@ -122,8 +122,10 @@ def _held_inputs(k):
 
 def test_samples_fall_on_the_sample_grid_however_the_master_cuts_time():
     """A 1.5 ms master and a 0.5 ms master that hold the same inputs over each 1.5 ms see
-    the same samples (at 0, 1, 2, ... ms): equal outputs and state at the common points."""
-    coarse, fine = ImpedanceController(), ImpedanceController()
+    the same samples (at 0, 1, 2, ... ms): equal outputs and state at the common points
+    (but for the warning that the coarse master's steps are longer than a sample)."""
+    direct = {"computational_delay": False}
+    coarse, fine = ImpedanceController(direct), ImpedanceController(direct)
     for k in range(40):                               # 60 ms
         u = _held_inputs(k)
         out_coarse = dict(coarse.output_at(u))
@@ -133,24 +135,31 @@ def test_samples_fall_on_the_sample_grid_however_the_master_cuts_time():
         for _ in range(3):
             fine.output_at(u)
             fine.advance(0.5e-3, u)
-        assert coarse.get_state() == fine.get_state(), k
-    assert coarse.n_samples == 60                     # 0 .. 59 ms: one sample per period
+        assert _without_reports(coarse.get_state()) == _without_reports(fine.get_state()), k
+    assert coarse.state.long_step_reported and not fine.state.long_step_reported
+    assert coarse.state.n_samples == 60               # 0 .. 59 ms: one sample per period
+
+
+def _without_reports(state):
+    state = dict(state, own=dict(state["own"]))
+    del state["own"]["long_step_reported"]
+    return state
 
 
 def test_between_sample_instants_the_outputs_hold_the_last_sample():
-    c = ImpedanceController()
+    c = ImpedanceController({"computational_delay": False})
     u = _held_inputs(0)
     first = dict(c.output_at(u))
     c.advance(0.4e-3, u)                              # t = 0.4 ms: no sample instant
-    assert c.output_at(_held_inputs(7)) == first and c.n_samples == 1
+    assert c.output_at(_held_inputs(7)) == first and c.state.n_samples == 1
     c.advance(0.6e-3, u)                              # t = 1 ms: an instant again
-    assert c.output_at(_held_inputs(7)) != first and c.n_samples == 2
+    assert c.output_at(_held_inputs(7)) != first and c.state.n_samples == 2
 
 
 def test_outputs_at_an_instant_are_recomputed_when_the_inputs_change():
     inputs = dict(x_meas=0.05, pa_meas=2e5, pb_meas=2e5, xd=0.05, xd_dot=0.0, xd_ddot=0.0,
                   f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5)
-    a, b = ImpedanceController(), ImpedanceController()
+    a, b = ImpedanceController({"computational_delay": False}), ImpedanceController({"computational_delay": False})
     a.output_at(dict(inputs, pa_meas=3e5))
     first = dict(a.output_at(inputs))
     assert first == b.output_at(inputs)
@@ -177,7 +186,8 @@ def test_pressure_mode_tracks_constant_demands_on_a_held_piston():
 def test_a_late_input_redoes_the_instant_and_the_delay_option_removes_feedthrough():
     base = dict(x_meas=0.05, pa_meas=2e5, pb_meas=2e5, xd=0.05, xd_dot=0.0, xd_ddot=0.0,
                 f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5)
-    late, direct = ImpedanceController(), ImpedanceController()
+    late, direct = (ImpedanceController({"computational_delay": False}),
+                    ImpedanceController({"computational_delay": False}))
     late.output_at(base)                      # outputs read before the instant's input came
     late.advance(1e-3, dict(base, x_meas=0.051))
     direct.output_at(dict(base, x_meas=0.051))
@@ -197,12 +207,12 @@ def _inputs(**kw):
 
 @pytest.mark.parametrize("bad, code", [(dict(x_meas=float("nan")), 1), (dict(pa_meas=5e6), 2),
                                        (dict(x_meas=0.3), 2)])
-def test_an_implausible_measurement_sends_both_valves_to_closed_centre(bad, code):
-    c = ImpedanceController()
+def test_an_implausible_measurement_vents_both_chambers(bad, code):
+    c = ImpedanceController({"computational_delay": False})
     c.output_at(_inputs(pa_meas=1.5e5))
     c.advance(1e-3, _inputs(pa_meas=1.5e5))
     out = c.output_at(_inputs(**bad))
-    assert out["fault"] == code and out["u_valve_a"] == 5.0 and out["u_valve_b"] == 5.0
+    assert out["fault"] == code and out["u_valve_a"] == 0.0 and out["u_valve_b"] == 0.0
     assert len(c.messages) == 1 and "safe state" in c.messages[0]
     c.advance(1e-3, _inputs(**bad))
     assert c.output_at(_inputs())["fault"] == code      # latched
@@ -218,7 +228,7 @@ def test_a_frozen_position_during_a_ramp_trips_the_monitor_but_a_reference_at_re
         u = _inputs(xd=0.05 + 0.03e-3 * k, xd_dot=0.03)
         c.output_at(u)
         c.advance(1e-3, u)
-    assert c.outputs["fault"] == 3 and c.outputs["u_valve_a"] == 5.0
+    assert c.outputs["fault"] == 3 and c.outputs["u_valve_a"] == 0.0
 
 
 def test_the_monitor_trips_when_a_chamber_pressure_stays_far_from_its_demand():
@@ -233,7 +243,7 @@ def test_the_monitor_trips_when_a_chamber_pressure_stays_far_from_its_demand():
     faults = [ctrl.sample(u)["fault"] for _ in range(150)]
     first = faults.index(4)
     assert 100 <= first <= 101                          # 0.1 s of 1 ms samples
-    assert ctrl.outputs["u_valve_a"] == ctrl.outputs["u_valve_b"] == 5.0
+    assert ctrl.outputs["u_valve_a"] == ctrl.outputs["u_valve_b"] == 0.0
     assert "pa_meas" in ctrl.messages[0] and "stuck valve" in ctrl.messages[0]
     ctrl2 = ImpedanceController({"mode": MODES.index("pressure") + 1})
     u_ok = dict(u, pa_meas=360e3)                       # 40 kPa off: within the threshold
@@ -251,7 +261,7 @@ def test_the_monitor_trips_when_a_chamber_pressure_stays_far_from_its_demand():
 def test_a_redone_sample_reports_only_its_own_trip():
     """Inputs of one instant corrected after a read: a trip of the first reading is undone
     with its warning; a failed sensor read again (NaN) is no new reading."""
-    c = ImpedanceController()
+    c = ImpedanceController({"computational_delay": False})
     good = _held_inputs(0)
     assert c.output_at(dict(good, x_meas=0.3))["fault"] == 2 and len(c.messages) == 1
     assert c.output_at(good)["fault"] == 0 and c.messages == []
@@ -282,9 +292,9 @@ def test_computational_delay_is_one_sample_whatever_the_communication_step():
 def test_a_retune_between_a_read_and_a_redo_of_the_instant_is_kept():
     """Outputs read, k retuned, then the instant's inputs corrected: the redone sample uses
     the new k (it used to restore the old one with the saved state)."""
-    c = ImpedanceController()
+    c = ImpedanceController({"computational_delay": False})
     c.output_at(_held_inputs(0))
     c.retune("k", 5000.0)
     redone = dict(c.output_at(_held_inputs(3)))
-    fresh = ImpedanceController({"k": 5000.0})
+    fresh = ImpedanceController({"k": 5000.0, "computational_delay": False})
     assert c.params["k"] == 5000.0 and redone == fresh.output_at(_held_inputs(3))

@@ -1,36 +1,39 @@
 """The discrete-time controller: filters, outer loop, two inner loops, one sample at a time.
 
-Timing: at each sample instant t_k = k Ts (counted from the start) the controller
-reads its inputs, computes and writes its outputs at once (the computation time of a
-PC is negligible against the 1 ms period), and holds them until t_k+1.  So its
-outputs depend directly on its inputs (direct feedthrough), while the plant's sensor
-outputs depend on its states only: no algebraic loop.  ``output_at`` computes the
-sample of the current instant on demand (and recomputes it if the inputs of that
-instant change); ``advance`` runs the samples of a communication step, first redoing
-the current instant's sample if its inputs changed after the outputs were read.  So
-each measurement enters the controller's state exactly once, whatever the master's
-order: with a Jacobi master (every output read before any input is set, e.g. Ecos),
-the plant gets the valve commands of the previous instant's measurements, a clean
-one-sample delay.
+Timing.  Samples fall on the grid t_k = k Ts counted from the start, whatever the
+communication step: sample instants inside a step use the inputs the master set at its
+start (held, as FMI co-simulation holds inputs); at a communication point between
+instants the outputs are those of the last sample.  A communication point within
+``GRID_TOL`` sample periods of an instant counts as that instant.
 
-The communication step need not be a multiple of the sample period: sample instants
-inside a step use the inputs the master set at its start (held, as FMI co-simulation
-holds inputs), and at a communication point between sample instants the outputs are
-those of the last sample.  A communication point within ``GRID_TOL`` sample periods of
-a sample instant counts as that instant.
+- ``computational_delay`` (default): the sample of t_k is computed in the doStep that
+  starts at t_k, from the inputs set at t_k, and its valve commands appear at t_k+1, as
+  on a rig (A/D, computation, D/A take the sample period).  The outputs at a
+  communication point never depend on the inputs set there, and are final as soon as the
+  doStep that computed them returns: Jacobi and Gauss-Seidel masters in either order, and
+  hosts that read outputs right after doStep, all get the same trajectory.
+- without it, each sample's commands are written at its own instant (direct
+  feedthrough): ``output_at`` computes the instant's sample on demand and recomputes it
+  if the inputs of that instant change; ``advance`` first redoes it if its inputs changed
+  after the outputs were read.  Each measurement enters the controller's state exactly
+  once, but what the plant gets depends on the master's order.
 """
 from __future__ import annotations
 
+import copy
 import math
+from dataclasses import asdict, dataclass, field
+from typing import Optional
 
-from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS
+from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS, VALVE_MIN_VOLTS
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
-from .filters import DifferentiatingFilter
+from .filters import DifferentiatingFilter, LowPassFilter
 from .monitor import MeasurementMonitor
-from .impedance_loop import (clamp_demands, friction_compensation, impedance_force,
-                             loadcell_impedance_force, pressure_split)
+from .impedance_loop import (clamp_demands, environment_force, force_range, friction_compensation,
+                             impedance_force, loadcell_impedance_force, model_force, split_within_limits)
 from .pressure_loop import SlidingModePressureLoop
+from .reference_model import MotionLoop, ReferenceModel
 from .spool_compensation import SpoolCompensator
 from .variables import CONTROLLER_VARIABLES, MODES
 
@@ -39,6 +42,10 @@ GRID_TOL = 1e-6
 """Fraction of a sample period within which a communication point is a sample instant."""
 TUNABLE = tuple(v.name for v in CONTROLLER_VARIABLES
                 if v.causality == "parameter" and v.fmi_variability == "tunable")
+SAFE_VOLTS = VALVE_MIN_VOLTS
+"""Safe state: both valves fully open to exhaust.  Both chambers vent to the atmosphere,
+so the actuator force (18) goes to Patm (Aa - Ab - Ar) = 0 whatever the spool's play and
+leakage (a closed centre would let a leaking or hysteretic spool keep filling a chamber)."""
 
 
 def _same(a: dict, b: dict) -> bool:
@@ -46,8 +53,36 @@ def _same(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(x == b[k] or (x != x and b[k] != b[k]) for k, x in a.items())
 
 
+def _initial_outputs() -> dict:
+    return {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS, "fd": 0.0, "pad": 0.0,
+            "pbd": 0.0, "v_est": 0.0, "a_est": 0.0, "s_a": 0.0, "s_b": 0.0, "fault": 0, "force_saturated": 0}
+
+
+@dataclass
+class ControllerState:
+    """The controller's own state; its components (loops, filters, reference model, monitor)
+    keep theirs, and ``ImpedanceController.get_state`` takes both whole."""
+
+    n_samples: int = 0
+    phase: float = 0.0
+    """Time since the last sample instant, 0 on an instant."""
+    sampled_now: bool = False
+    """The sample of the current instant is done (direct feedthrough)."""
+    before_sample: Optional[list] = None
+    """[controller state, number of queued messages] before it, to redo it if the inputs change."""
+    sample_inputs: Optional[dict] = None
+    """The inputs it was computed from."""
+    pending: Optional[dict] = None
+    """computational_delay: the outputs of the last sample, waiting for the next instant."""
+    outputs: dict = field(default_factory=_initial_outputs)
+    saturation_reported: bool = False
+    long_step_reported: bool = False
+
+
 class ImpedanceController:
     """Zhu & Barth's pneumatic impedance controller for one parameter set."""
+
+    uses_host_time = False
 
     def __init__(self, params: dict | None = None):
         self.params = CONTROLLER_VARIABLES.checked(params or {}, "parameter")
@@ -64,7 +99,7 @@ class ImpedanceController:
         rt = p["gas_r"] * p["gas_temperature"]
         self.loops = [SlidingModePressureLoop(
             self.flow, p["p_supply"], p["p_atm"], rt, p["r_poly"], p["lam"], p["K"],
-            p["boundary_layer"], p["valve_area_max"], self.ts, p["demand_rate_cutoff"])
+            p["boundary_layer_pole"], p["valve_area_max"], self.ts, p["demand_rate_cutoff"])
             for _ in range(2)]
         self.compensators = ([SpoolCompensator(p["valve_frequency_est"], p["valve_damping_est"],
                                                p["valve_compensation_frequency"], self.ts)
@@ -76,17 +111,22 @@ class ImpedanceController:
         self.messages = []          # warnings for the host's log, drained by the FMU adapter
         self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
+        self.force_estimate = LowPassFilter(p["force_estimate_cutoff"], self.ts)
+        self.reference = ReferenceModel()
+        self.motion = MotionLoop(p["tracking_bandwidth"], p["mass_est"], self.ts)
+        self.force_limits = force_range(self.cyl, p["p_atm"], p["p_supply"])
+        self.components = {"loops": self.loops, "compensators": self.compensators,
+                           "filters": [self.velocity, self.acceleration, self.force_estimate],
+                           "reference": [self.reference, self.motion], "monitor": [self.monitor]}
+        """Every part that keeps state, once: get_state and set_state walk this."""
         self.calculated = {}
-        self.n_samples = 0
-        self._phase = 0.0           # time since the last sample instant, 0 on an instant
-        self._sampled_now = False   # the sample of the current instant is done
-        self._before_sample = None  # state before it, to redo it if the inputs change
-        self._sample_inputs = None  # the inputs it was computed from
-        self._pending = None        # computational_delay: outputs waiting for the next instant
-        self.outputs = {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS,
-                        "fd": 0.0, "pad": 0.0, "pbd": 0.0, "v_est": 0.0, "a_est": 0.0,
-                        "s_a": 0.0, "s_b": 0.0, "fault": 0}
+        self.state = ControllerState()
 
+    @property
+    def outputs(self) -> dict:
+        return self.state.outputs
+
+    # --- one sample --------------------------------------------------------------------
     def sample(self, u: dict) -> dict:
         """One sample period with inputs ``u`` (names of ``CONTROLLER_VARIABLES``)."""
         p, cyl = self.params, self.cyl
@@ -95,19 +135,20 @@ class ImpedanceController:
         x = u["x_meas"]
         v = self.velocity.update(x)
         a = self.acceleration.update(v)
+        saturation, fd = 0, None
         if self.mode == PRESSURE:
-            pad, pbd = u["pa_demand"], u["pb_demand"]
+            pad, pbd = clamp_demands(u["pa_demand"], u["pb_demand"], p["p_atm"], p["p_supply"])
         else:
-            ff = friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"])
-            if self.mode == IMPEDANCE:
-                fd = impedance_force(x, v, a, u["xd"], u["xd_dot"], u["xd_ddot"], p["m"], p["b"],
-                                     p["k"], p["mass_est"], p["viscous_est"], ff)
-            else:
-                fd = loadcell_impedance_force(x, v, u["xd"], u["xd_dot"], u["xd_ddot"],
-                                              -u["f_loadcell"], p["m"], p["b"], p["k"],
-                                              p["mass_est"], p["viscous_est"], ff)
-            pad, pbd = pressure_split(fd, p["psum"], cyl, p["p_atm"])
-        pad, pbd = clamp_demands(pad, pbd, p["p_atm"], p["p_supply"])
+            fd, error = self._force_demand(u, x, v, a)
+            pad, pbd, saturation = split_within_limits(fd, p["psum"], cyl, p["p_atm"], p["p_supply"])
+            if error is not None:
+                self.motion.integrate(error, saturation)
+            if saturation and not self.state.saturation_reported:
+                self.state.saturation_reported = True
+                lo, hi = self.force_limits
+                self.messages.append(f"force demand {fd:.4g} N exceeds what the supply and the piston "
+                                     f"areas give ({lo:.4g} .. {hi:.4g} N): the actuator force saturates "
+                                     "(output force_saturated); reported once")
         if self.monitor.check_tracking((u["pa_meas"], u["pb_meas"]), (pad, pbd)):
             return self._safe_state()
         va, vb = cyl.volumes(x)
@@ -118,66 +159,99 @@ class ImpedanceController:
         if self.compensators:
             z_a = self.compensators[0].update(z_a)
             z_b = self.compensators[1].update(z_b)
-        self.n_samples += 1
-        self.outputs = {
+        self.state.n_samples += 1
+        self.state.outputs = {
             "u_valve_a": opening_to_volts(z_a), "u_valve_b": opening_to_volts(z_b),
             "fd": cyl.force(pad, pbd, p["p_atm"]), "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
-            "s_a": self.loops[0].s, "s_b": self.loops[1].s, "fault": 0}
-        return self.outputs
+            "s_a": self.loops[0].s, "s_b": self.loops[1].s, "fault": 0, "force_saturated": saturation}
+        return self.state.outputs
+
+    def _force_demand(self, u: dict, x: float, v: float, a: float):
+        """(Fd, tracking error xr - x or None): the force the impedance law asks for."""
+        p = self.params
+        ff = friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"])      # (25)-(26)
+        if self.mode == IMPEDANCE_LOADCELL:
+            return loadcell_impedance_force(x, v, u["xd"], u["xd_dot"], u["xd_ddot"], -u["f_loadcell"],
+                                            p["m"], p["b"], p["k"], p["mass_est"], p["viscous_est"],
+                                            ff), None                                  # (3)-(4)
+        if not p["reference_model"]:
+            return impedance_force(x, v, a, u["xd"], u["xd_dot"], u["xd_ddot"], p["m"], p["b"], p["k"],
+                                   p["mass_est"], p["viscous_est"], ff), None          # (20) as printed
+        f_actuator = self.cyl.force(u["pa_meas"], u["pb_meas"], p["p_atm"])            # (18)
+        fe = self.force_estimate.update(
+            environment_force(a, v, f_actuator, p["mass_est"], p["viscous_est"], ff))  # (18)
+        xr, vr, ar = self.reference.step(fe, u["xd"], u["xd_dot"], u["xd_ddot"],
+                                         p["m"], p["b"], p["k"], self.ts)              # (19)
+        error = xr - x
+        return (model_force(ar, vr, p["mass_est"], p["viscous_est"], ff)
+                + self.motion.force(error, vr - v)), error                             # (20)
 
     def _safe_state(self) -> dict:
-        """The monitor tripped: both valves to the closed centre, reported once."""
-        if not self.outputs["fault"]:
+        """The monitor tripped: both chambers vented (``SAFE_VOLTS``), reported once."""
+        if not self.state.outputs["fault"]:
             self.messages.append(self.monitor.message)
-        self.n_samples += 1
-        self.outputs = dict(self.outputs, u_valve_a=VALVE_CENTRE_VOLTS, u_valve_b=VALVE_CENTRE_VOLTS,
-                            fault=self.monitor.fault)
-        return self.outputs
+        self.state.n_samples += 1
+        self.state.outputs = dict(self.state.outputs, u_valve_a=SAFE_VOLTS, u_valve_b=SAFE_VOLTS,
+                                  fault=self.monitor.fault)
+        return self.state.outputs
 
+    # --- timing ------------------------------------------------------------------------
     def output_at(self, u: dict) -> dict:
         """Outputs at the current instant: on a sample instant, those of its sample computed
         from inputs ``u`` (with ``computational_delay``: the previous sample's, whatever
         ``u``); between instants, the last sample's."""
-        if self.delayed or self._phase != 0.0:
-            return self.outputs
-        if self._sampled_now:
-            if _same(u, self._sample_inputs):
-                return self.outputs
-            state, n_messages = self._before_sample
+        st = self.state
+        if self.delayed or st.phase != 0.0:
+            return st.outputs
+        if st.sampled_now:
+            if _same(u, st.sample_inputs):
+                return st.outputs
+            state, n_messages = st.before_sample
             tuned = {n: self.params[n] for n in TUNABLE}   # a retune since then stays
             self.set_state(state)
             self.params.update(tuned)
             del self.messages[n_messages:]        # the redone sample reports for itself
-        self._before_sample = self.get_state(), len(self.messages)
+            st = self.state
+        st.before_sample = [self.get_state(), len(self.messages)]
         self.sample(u)
-        self._sampled_now, self._sample_inputs = True, dict(u)
-        return self.outputs
+        st.sampled_now, st.sample_inputs = True, dict(u)
+        return st.outputs
 
     def _run_sample(self, u: dict) -> None:
-        """One sample; with ``computational_delay`` its outputs wait (``_pending``) until the
+        """One sample; with ``computational_delay`` its outputs wait (``pending``) until the
         next sample instant."""
         if not self.delayed:
             self.sample(u)
             return
-        shown = self.outputs
+        shown = self.state.outputs
         self.sample(u)
-        self._pending, self.outputs = self.outputs, shown
+        self.state.pending, self.state.outputs = self.state.outputs, shown
 
     def _publish(self) -> None:
         """At a sample instant: the delayed outputs of the sample before it appear."""
-        if self._pending is not None:
-            self.outputs, self._pending = self._pending, None
+        st = self.state
+        if st.pending is not None:
+            st.outputs, st.pending = st.pending, None
 
     def advance(self, h: float, u: dict) -> None:
         """Run the samples of the communication step [t, t+h) with held inputs ``u``."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
-        if self._phase == 0.0:                    # t is a sample instant
-            if self._sampled_now and not _same(u, self._sample_inputs):
+        st = self.state
+        if h > self.ts * (1.0 + GRID_TOL) and not st.long_step_reported:
+            st.long_step_reported = True
+            self.messages.append(
+                f"communication step {h:.6g} s is longer than the sample period {self.ts:.6g} s: the "
+                "samples inside a step run on measurements held from its start (stale), which can "
+                f"destabilise the loop; exchange the measurements at least every {self.ts:.6g} s "
+                "(communication step <= sample_period); reported once")
+        if st.phase == 0.0:                       # t is a sample instant
+            if st.sampled_now and not _same(u, st.sample_inputs):
                 self.output_at(u)                 # its inputs changed after its outputs were read
-            if not self._sampled_now:
+            if not self.state.sampled_now:
                 self._run_sample(u)
-        end = (self._phase + h) / self.ts         # the step's end, in periods after the last instant
+        st = self.state
+        end = (st.phase + h) / self.ts            # the step's end, in periods after the last instant
         whole = round(end)
         on_instant = whole >= 1 and abs(end - whole) <= GRID_TOL
         last = whole if on_instant else math.floor(end)
@@ -186,8 +260,8 @@ class ImpedanceController:
             self._run_sample(u)
         if on_instant:
             self._publish()
-        self._phase = 0.0 if on_instant else (end - last) * self.ts
-        self._sampled_now, self._before_sample, self._sample_inputs = False, None, None
+        st.phase = 0.0 if on_instant else (end - last) * self.ts
+        st.sampled_now, st.before_sample, st.sample_inputs = False, None, None
 
     feedthrough = output_at
 
@@ -197,28 +271,16 @@ class ImpedanceController:
             raise KeyError(f"{name} is not tunable; tunable: {', '.join(TUNABLE)}")
         self.params[name] = CONTROLLER_VARIABLES[name].check(value)
 
+    # --- state -------------------------------------------------------------------------
     def get_state(self) -> dict:
-        return {"loops": [lp.get_state() for lp in self.loops], "monitor": self.monitor.get_state(),
-                "compensators": [c.get_state() for c in self.compensators],
-                "velocity": self.velocity.get_state(), "acceleration": self.acceleration.get_state(),
-                "n_samples": self.n_samples, "phase": self._phase, "outputs": dict(self.outputs),
-                "pending": None if self._pending is None else dict(self._pending),
-                "tunable": {n: self.params[n] for n in TUNABLE},
-                "sampled_now": self._sampled_now, "before_sample": self._before_sample,
-                "sample_inputs": self._sample_inputs}
+        """All of the controller's state as plain JSON-able values (a copy)."""
+        return {"own": asdict(self.state),
+                "components": {name: [c.get_state() for c in parts] for name, parts in self.components.items()},
+                "tunable": {n: self.params[n] for n in TUNABLE}}
 
     def set_state(self, s: dict) -> None:
-        for lp, st in zip(self.loops, s["loops"]):
-            lp.set_state(st)
-        self.monitor.set_state(s["monitor"])
-        for c, st in zip(self.compensators, s["compensators"]):
-            c.set_state(st)
-        self.velocity.set_state(s["velocity"])
-        self.acceleration.set_state(s["acceleration"])
-        self.n_samples, self._phase = s["n_samples"], s["phase"]
-        pending = s.get("pending")
-        self._pending = None if pending is None else dict(pending)
-        self.outputs = dict(s["outputs"])
+        for name, parts in self.components.items():
+            for c, st in zip(parts, s["components"][name]):
+                c.set_state(st)
+        self.state = ControllerState(**copy.deepcopy(s["own"]))
         self.params.update(s["tunable"])
-        self._sampled_now, self._before_sample = s.get("sampled_now", False), s.get("before_sample")
-        self._sample_inputs = s.get("sample_inputs")

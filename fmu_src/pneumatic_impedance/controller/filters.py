@@ -44,3 +44,24 @@ class DifferentiatingFilter:
         """H(exp(j w T)) of the discrete filter, for tests and reports."""
         z = complex(math.cos(2 * math.pi * f_hz * sample_period), math.sin(2 * math.pi * f_hz * sample_period))
         return self.gain * (1 - 1 / z) / (1 - self.pole / z)
+
+
+class LowPassFilter:
+    """First-order low-pass wc / (s + wc), discretised exactly for a held input (ZOH):
+    y[k] = p y[k-1] + (1 - p) u[k], p = exp(-wc T).  The first sample sets the output."""
+
+    __slots__ = ("pole", "y")
+
+    def __init__(self, cutoff_hz: float, sample_period: float):
+        self.pole = math.exp(-2.0 * math.pi * cutoff_hz * sample_period)
+        self.y = None
+
+    def update(self, u: float) -> float:
+        self.y = u if self.y is None else self.pole * self.y + (1.0 - self.pole) * u
+        return self.y
+
+    def get_state(self):
+        return [self.y]
+
+    def set_state(self, s):
+        (self.y,) = s

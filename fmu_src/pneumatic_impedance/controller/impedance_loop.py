@@ -1,5 +1,6 @@
-"""Outer loop: impedance laws (20) and (3)-(4), friction compensation (25)-(26)
-and the pressure split (22)-(24)."""
+"""Outer loop: impedance laws (20) and (3)-(4), friction compensation (25)-(26), the
+environment force from (18), and the pressure split (22)-(24) within what supply and
+atmosphere allow."""
 from __future__ import annotations
 
 from ..cylinder import Cylinder
@@ -36,6 +37,53 @@ def pressure_split(fd: float, psum: float, cyl: Cylinder, p_atm: float):
     """Pressure demands (Pad, Pbd) with Pad + Pbd = Psum (22) giving force Fd (23): eq. (24)."""
     pad = (fd + psum * cyl.area_b + p_atm * cyl.area_rod) / (cyl.area_a + cyl.area_b)  # (24)
     return pad, psum - pad                                                            # (22)
+
+
+def environment_force(a, v, f_actuator, mass_est, viscous_est, ff_est):
+    """Fe~ from the plant model (18), M~ x'' + B~ x' + Ff~ = F + Fe, with the actuator force
+    F the chamber pressures give: no load cell."""
+    return mass_est * a + viscous_est * v + ff_est - f_actuator                       # (18)
+
+
+def model_force(a, v, mass_est, viscous_est, ff_est):
+    """The force (18) asks for to move the estimated plant with acceleration ``a`` and
+    velocity ``v`` in free space."""
+    return mass_est * a + viscous_est * v + ff_est                                   # (18)
+
+
+def split_within_limits(fd: float, psum: float, cyl: Cylinder, p_atm: float, p_supply: float):
+    """Pressure demands for the force ``fd`` inside [p_atm, p_supply]: the split (24) where it
+    fits; where one demand leaves the range it is held at its limit and the other is solved
+    from (23) alone (Psum (22) gives way, the force does not); where both are at a limit the
+    force saturates.  Returns (pad, pbd, saturation), saturation +1 / -1 when ``fd`` exceeds
+    what the chambers can give in +x / -x, else 0."""
+    pad, pbd = pressure_split(fd, psum, cyl, p_atm)                                   # (24)
+    lo, hi = p_atm, p_supply
+    if lo <= pad <= hi and lo <= pbd <= hi:
+        return pad, pbd, 0
+    aa, ab, ar = cyl.area_a, cyl.area_b, cyl.area_rod
+
+    def clamp(p):
+        return lo if p < lo else (hi if p > hi else p)
+    tries = []
+    if not lo <= pbd <= hi:      # hold pbd at its limit, pad from (23)
+        tries.append(("b", clamp(pbd)))
+    if not lo <= pad <= hi:      # hold pad at its limit, pbd from (23)
+        tries.append(("a", clamp(pad)))
+    for held, value in tries + [t for t in (("b", clamp(pbd)), ("a", clamp(pad))) if t not in tries]:
+        if held == "b":
+            pa, pb = (fd + value * ab + p_atm * ar) / aa, value                          # (23)
+        else:
+            pa, pb = value, (value * aa - p_atm * ar - fd) / ab                          # (23)
+        if lo <= pa <= hi and lo <= pb <= hi:
+            return pa, pb, 0
+    pa, pb = (hi, lo) if fd > 0.0 else (lo, hi)    # the force the chambers can give at most
+    return pa, pb, (1 if fd > 0.0 else -1)
+
+
+def force_range(cyl: Cylinder, p_atm: float, p_supply: float):
+    """(F_min, F_max): the actuator force (18) with both chambers inside [p_atm, p_supply]."""
+    return cyl.force(p_atm, p_supply, p_atm), cyl.force(p_supply, p_atm, p_atm)         # (18)
 
 
 def clamp_demands(pad: float, pbd: float, p_atm: float, p_supply: float):

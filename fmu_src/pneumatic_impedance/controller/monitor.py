@@ -8,9 +8,9 @@ from its demand for longer than ``tracking_fault_timeout``: the inner loop has l
 control of that chamber (a stuck spool, lost supply, a burst line); the controller
 cannot see the spool, so this is how it notices a stuck valve.  From the position alone a frozen sensor and a piston blocked while the
 reference runs on look the same, so a long stall trips it too; the paper's
-contact run (0.15 s of ramp beyond the wall) stays well inside the defaults.  It latches: both valves go
-to the closed centre (5 V), which holds the air in the chambers, and the reason is
-reported once as a warning and as the output ``fault``.
+contact run (0.15 s of ramp beyond the wall) stays well inside the defaults.  It latches: both
+chambers are vented (the controller's safe state), and the reason is reported once as a
+warning and as the output ``fault``.
 """
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ class MeasurementMonitor:
     def _trip(self, code: int, detail: str) -> int:
         self.fault = code
         kind = "control lost" if code == TRACKING_LOST else "implausible measurement"
-        self.message = f"{kind} ({REASONS[code]}): {detail}; safe state: both valves closed (5 V), latched"
+        self.message = f"{kind} ({REASONS[code]}): {detail}; safe state: both chambers vented (valves at 0 V), latched"
         return code
 
     def get_state(self):

@@ -33,11 +33,12 @@ class SlidingModePressureLoop:
     """Tracks a pressure demand in one chamber; one instance per chamber."""
 
     def __init__(self, flow: OrificeFlow, p_supply: float, p_atm: float, rt: float, r_poly: float,
-                 lam: float, k_switch: float, boundary_layer: float, area_max: float,
+                 lam: float, k_switch: float, boundary_layer_pole: float, area_max: float,
                  sample_period: float, demand_rate_cutoff: float):
         self.flow, self.ps, self.patm = flow, p_supply, p_atm
         self.rt, self.r = rt, r_poly
-        self.lam, self.k_switch, self.phi = lam, k_switch, boundary_layer
+        self.lam, self.k_switch, self.pole = lam, k_switch, boundary_layer_pole
+        self.phi = 0.0  # boundary layer of the last sample (Pa), K b(V) / pole
         self.area_max, self.ts = area_max, sample_period
         self.demand_rate = DifferentiatingFilter(demand_rate_cutoff, sample_period)
         self.i1 = 0.0   # integral of e
@@ -46,28 +47,37 @@ class SlidingModePressureLoop:
 
     def sat(self, s: float) -> float:
         """sgn(s), smoothed to s/phi inside the boundary layer |s| < phi."""
-        if self.phi > 0.0:
-            r = s / self.phi
-            return -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
-        return (s > 0.0) - (s < 0.0)
+        r = s / self.phi
+        return -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
 
     def update(self, p: float, p_demand: float, volume: float, dvolume: float) -> float:
         """One sample: measured pressure, demand, chamber volume and its rate -> signed area."""
         lam, ts = self.lam, self.ts
         pd_dot = self.demand_rate.update(p_demand)
+        f = -self.r * p * dvolume / volume                 # (7) f = -r P V'/V
+        b = self.r * self.rt / volume                      # (7) b = r R T / V
+        # inside the layer the switching term gives s' = -(K b / phi) s: a layer scheduled with
+        # the chamber volume, phi = K b / pole, keeps that pole where it is at every position
+        # (b, the gain (6) gives the valve flow, varies tenfold over the stroke)
+        self.phi = self.k_switch * b / self.pole
         e = p - p_demand                                   # e = P - Pd
         i1 = self.i1 + e * ts
         i2 = self.i2 + i1 * ts
         self.s = e + 2.0 * lam * i1 + lam * lam * i2       # (8)
-        f = -self.r * p * dvolume / volume                 # (7) f = -r P V'/V
-        b = self.r * self.rt / volume                      # (7) b = r R T / V
         u = (pd_dot - f - 2.0 * lam * e - lam * lam * i1) / b - self.k_switch * self.sat(self.s)  # (12)
         area, saturated = invert_flow(u, p, self.flow, self.ps, self.patm, self.area_max)  # (17)
         # anti-windup: freeze the integrals while the valve is saturated (or closed because
         # the flow asked for cannot be had) and the error would drive it further that way
         # (e < 0 wants inflow, e > 0 outflow)
         if not (saturated and ((u > 0.0 and e < 0.0) or (u < 0.0 and e > 0.0))):
-            self.i1, self.i2 = i1, i2
+            self.i1 = i1
+            # the double integral stops while the switching term is saturated (|s| beyond the
+            # boundary layer) and would carry s further out: a steady flow that the switching
+            # gain cannot cover (the valve's null leakage, say) is then held by i1 alone, and
+            # s stays near the layer instead of growing without end (which left sgn(s) stuck
+            # as a bias that takes seconds to unwind when the flow reverses)
+            if not (abs(self.s) > self.phi and (i1 > 0.0) == (self.s > 0.0)):
+                self.i2 = i2
         return area
 
     def get_state(self):

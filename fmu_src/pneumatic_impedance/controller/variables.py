@@ -41,9 +41,13 @@ CONTROLLER_VARIABLES = Declarations((
     Var("valve_area_max", P, "m2", "Maximum effective valve area Cf*A used by the inversion (17)", 6.3e-6, 0.0, 1e-3, strict_min=True, nominal=1e-6, group="model"),
     # --- sliding-mode pressure loop (8)-(12) ---
     Var("lam", P, "rad/s", "lambda of the sliding surface (8)", 40.0, 0.0, 1e5, group="pressure_loop"),
-    Var("K", P, "kg/s", "Switching gain K of (12) (a mass flow)", 1e-4, 0.0, 1.0, group="pressure_loop"),
-    Var("boundary_layer", P, "Pa", "Boundary layer of sgn(s) in (12): sat(s/phi); 0 gives the pure sgn", 10e3, 0.0, 1e7, group="pressure_loop"),
+    Var("K", P, "kg/s", "Switching gain K of (12), a mass flow: the sliding condition (9) needs it above the flow the model (6)-(17) does not know, chiefly the valves' null leakage (catalogue: up to 20 l/min ANR, 4e-4 kg/s, a whole valve)", 1e-3, 0.0, 1.0, group="pressure_loop"),
+    Var("boundary_layer_pole", P, "rad/s", "Pole of the boundary layer that smooths sgn(s) in (12) to sat(s/phi): phi = K b / this, with b = r R T / V of (7), so the switching term acts alike at every chamber volume", 200.0, 0.0, 1e5, strict_min=True, group="pressure_loop"),
     Var("demand_rate_cutoff", P, "Hz", "Cut-off of the differentiating filter that gives Pd' from the demand", 300.0, 0.0, 1e5, strict_min=True, group="pressure_loop"),
+    # --- realisation of the target impedance (reference_model.py) ---
+    Var("reference_model", P, "1", "true: the target impedance (19) as a reference model driven by the environment force estimated from the pressures and (18), tracked by a motion loop of bandwidth tracking_bandwidth (load-cell free; its force is (20) where the motion loop tracks; stable over the whole envelope); false: the paper's law (20) applied directly, as printed (stable only for light, weakly damped targets)", True, type="Boolean", group="impedance"),
+    Var("tracking_bandwidth", P, "Hz", "Motion loop of the reference model: three real closed-loop poles at this frequency on the estimated mass mass_est (unstable above about 20 Hz with a sample of delay)", 8.0, 0.0, 50.0, strict_min=True, group="impedance"),
+    Var("force_estimate_cutoff", P, "Hz", "Low-pass cut-off of the environment-force estimate that drives the reference model. The estimate closes a loop of gain mass_est / m through the force loop (piston held by friction or a wall): this cut-off keeps that gain below one where the force loop's phase reaches -180 degrees (about 140 Hz) for targets down to m of about mass_est / 7", 20.0, 0.0, 1e3, strict_min=True, group="impedance"),
     # --- valve spool compensation (an addition to the paper; see spool_compensation.py) ---
     Var("valve_compensation", P, "1", "Cancel the estimated spool dynamics with a faster 2nd-order model (not in the paper; false = the paper's controller as printed)", True, type="Boolean", group="valve_compensation"),
     Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve_compensation"),
@@ -52,10 +56,10 @@ CONTROLLER_VARIABLES = Declarations((
     # --- signal processing ---
     Var("velocity_cutoff", P, "Hz", "Roll-off of the differentiating filter position -> velocity (paper: 100 Hz)", 100.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
-    Var("computational_delay", P, "1", "false: each sample's valve commands are written at its own instant (direct feedthrough; needs a master that honours the declared dependencies, e.g. Gauss-Seidel); true: one sample of computational delay, outputs independent of the instant's inputs (for Jacobi masters such as Ecos; costs phase: the paper's m = 2 set then oscillates)", False, type="Boolean", group="timing"),
+    Var("computational_delay", P, "1", "true: each sample's valve commands appear one sample period after its measurements, as on a rig (A/D, computation, D/A); outputs never depend on the inputs of the same instant, so every master (Jacobi or Gauss-Seidel, any order, outputs read right after doStep) gets the same trajectory. false: commands written at the sample's own instant (direct feedthrough), for a Gauss-Seidel master that honours the declared dependencies; under a Jacobi master that adds a stale sample", True, type="Boolean", group="timing"),
     Var("sample_period", P, "s", "Controller sample period; samples fall on this grid from the start time, whatever the communication step (inputs held between communication points)", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
     # --- plausibility monitor and safe state (monitor.py) ---
-    Var("monitor_on", P, "1", "Watch the measurements; on an implausible one close both valves (5 V), latched", True, type="Boolean", group="monitor"),
+    Var("monitor_on", P, "1", "Watch the measurements; on an implausible one vent both chambers (valves at 0 V), latched", True, type="Boolean", group="monitor"),
     Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
     Var("frozen_timeout", P, "s", "A position unchanged during more than this much reference motion is implausible (frozen sensor or stall)", 0.5, 0.0, 1e3, strict_min=True, group="monitor"),
     Var("frozen_motion", P, "m", "How far xd must move during a frozen position to trip the monitor", 1e-3, 0.0, 1.0, strict_min=True, group="monitor"),
@@ -81,5 +85,6 @@ CONTROLLER_VARIABLES = Declarations((
     Var("a_est", O, "m/s2", "Acceleration estimate (30 Hz differentiating filter)", depends_on=("x_meas",), group="outputs"),
     Var("s_a", O, "Pa", "Sliding surface (8) of chamber a", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
     Var("s_b", O, "Pa", "Sliding surface (8) of chamber b", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
-    Var("fault", O, "1", "0 ok; safe state since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost", None, 0, 4, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
+    Var("force_saturated", O, "1", "0: the force demand is within what the supply and the piston areas give; +1 / -1: it exceeds it in +x / -x and the actuator force saturates", None, -1, 1, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
+    Var("fault", O, "1", "0 ok; safe state (both chambers vented) since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost", None, 0, 4, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
 ))
