@@ -19,13 +19,18 @@ def _bundled_package(name="pneumatic_impedance"):
     init = here / name / "__init__.py"
     folder = hashlib.sha1(str(here).encode()).hexdigest()[:10]
     private = f"_{Path(__file__).stem}__{name}_{folder}"
-    if private not in sys.modules:
-        spec = importlib.util.spec_from_file_location(private, init,
-                                                      submodule_search_locations=[str(init.parent)])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[private] = module
-        spec.loader.exec_module(module)
-    return importlib.import_module(private + ".fmi_adapter"), private
+
+    class Finder:   # the import system loads the package under its lock: no thread sees it half-run
+        @staticmethod
+        def find_spec(fullname, path=None, target=None):
+            return None if fullname != private else importlib.util.spec_from_file_location(
+                private, init, submodule_search_locations=[str(init.parent)])
+
+    sys.meta_path.append(Finder)
+    try:
+        return importlib.import_module(private + ".fmi_adapter"), private
+    finally:
+        sys.meta_path.remove(Finder)
 
 
 _adapter, _pkg = _bundled_package()

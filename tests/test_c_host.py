@@ -4,6 +4,7 @@ controller FMU and reads the same valve commands as the fmpy master does."""
 import os
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -71,18 +72,49 @@ def test_a_c_host_without_python_runs_the_controller_fmu_as_the_fmpy_master_does
     assert len(set(values)) > 5                     # the commands really move
 
 
-def test_two_fmus_instantiated_at_once_from_threads_of_a_c_host(fmus, tmp_path):
-    """Plant and controller started by two threads at the same time: one of them starts
-    Python, the other waits for it (two copies of the runtime, one interpreter)."""
+def python_without_pythonfmu(folder: Path) -> dict:
+    """Environment for a C host whose Python cannot import pythonfmu: a sitecustomize swaps
+    site-packages for a copy of it (symbolic links) without pythonfmu, so the FMUs must use
+    the pythonfmu they bundle."""
+    import sysconfig
+    site, copy = Path(sysconfig.get_paths()["purelib"]), folder / "site-packages"
+    copy.mkdir(parents=True)
+    for entry in site.iterdir():
+        if not entry.name.startswith("pythonfmu"):
+            (copy / entry.name).symlink_to(entry)
+    (folder / "sitecustomize.py").write_text(
+        f"import sys\nsys.path[:] = [{str(copy)!r} if p == {str(site)!r} else p for p in sys.path]\n")
+    env = {"PATH": os.environ.get("PATH", ""), "PYTHONPATH": str(folder)}
+    probe = subprocess.run([sys.executable, "-c", "import importlib.util as u; print(u.find_spec('pythonfmu'))"],
+                           capture_output=True, text=True, env=env, check=True)
+    assert probe.stdout.strip() == "None"
+    return env
+
+
+def test_fmus_instantiated_cold_at_once_from_many_threads_of_a_c_host_under_load(fmus, tmp_path):
+    """Seven threads call fmi2Instantiate at the same moment in a fresh process: four on one
+    FMU, three on other FMUs (the plant, the reference, the controller unpacked again: three
+    more copies of the runtime), with and without pythonfmu importable by the host's Python,
+    while a child process keeps a core busy.  Every round must give seven running FMUs (the
+    runtime once put modules into sys.modules before they had run: a thread then saw a
+    half-executed pythonfmu or slave script)."""
     program = _compile(HOST.with_name("fmi2_c_parallel.c"), tmp_path)
-    args = [str(program)]
-    for role in ("controller", "plant"):
-        args += [str(a) for a in unpacked(fmus[role], tmp_path / role)]
-    for _ in range(5):                         # the race it guards against needs repeats
-        done = subprocess.run(args, capture_output=True, text=True, env={"PATH": os.environ.get("PATH", "")},
-                              timeout=120)
-        assert done.returncode == 0 and done.stdout.splitlines()[-3:] == ["0 ok", "1 ok", "done"], \
-            (done.returncode, done.stdout[-2000:], done.stderr[-2000:])
+    controller = [str(a) for a in unpacked(fmus["controller"], tmp_path / "controller")]
+    args = [str(program), "-s", "3", *controller * 4]
+    for role, folder in (("plant", "plant"), ("reference", "reference"), ("controller", "controller2")):
+        args += [str(a) for a in unpacked(fmus[role], tmp_path / folder)]
+    envs = {"bundled pythonfmu": python_without_pythonfmu(tmp_path / "no_pythonfmu"),
+            "installed pythonfmu": {"PATH": os.environ.get("PATH", "")}}
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        for k in range(50):
+            which = list(envs)[k % 2]
+            done = subprocess.run(args, capture_output=True, text=True, env=envs[which], timeout=120)
+            assert done.returncode == 0 and done.stdout.splitlines()[-8:] == [*(f"{i} ok" for i in range(7)), "done"], \
+                (k, which, done.returncode, done.stdout[-3000:], done.stderr[-2000:])
+    finally:
+        burner.kill()
+        burner.wait()
 
 
 def test_a_python_that_cannot_start_gives_null_and_the_reason_not_an_exit(fmus, host, tmp_path):

@@ -59,34 +59,36 @@ struct State {
     State *prev, *next;
 };
 
+/* load(): the slave class of the FMU unpacked at a resource URI.  Modules are loaded by the
+ * import system (importlib.import_module through a finder for the one name), never put into
+ * sys.modules by hand: the import system holds a module's own lock while it executes, so a
+ * thread that asks for a module another thread is still executing waits for it to finish
+ * (exec_module releases the GIL; modules put in place by hand were seen half-executed).  The
+ * bundled pythonfmu's finder sits last on sys.meta_path: an installed pythonfmu wins. */
 static const char *HELPERS =
-    "import hashlib, importlib.util, sys, traceback\n"
+    "import hashlib, importlib, importlib.util, sys, traceback\n"
     "from pathlib import Path\n"
     "from urllib.parse import unquote, urlparse\n"
+    "class Finder:\n"
+    "    def __init__(self, name, path, package=False):\n"
+    "        self.name, self.path, self.package = name, path, package\n"
+    "    def find_spec(self, fullname, path=None, target=None):\n"
+    "        if fullname != self.name:\n"
+    "            return None\n"
+    "        where = [str(self.path.parent)] if self.package else None\n"
+    "        return importlib.util.spec_from_file_location(fullname, self.path, submodule_search_locations=where)\n"
     "def load(uri):\n"
     "    res = Path(unquote(urlparse(uri).path) if uri.startswith('file:') else uri).resolve()\n"
     "    stem = (res / 'slavemodule.txt').read_text().strip()\n"
-    "    if 'pythonfmu' not in sys.modules and importlib.util.find_spec('pythonfmu') is None:\n"
-    "        init = res / 'pythonfmu' / '__init__.py'\n"   /* the copy pythonfmu bundles */
-    "        spec = importlib.util.spec_from_file_location('pythonfmu', init,\n"
-    "                                                      submodule_search_locations=[str(init.parent)])\n"
-    "        sys.modules['pythonfmu'] = importlib.util.module_from_spec(spec)\n"
-    "        try:\n"
-    "            spec.loader.exec_module(sys.modules['pythonfmu'])\n"
-    "        except BaseException:\n"
-    "            del sys.modules['pythonfmu']\n"
-    "            raise\n"
+    "    if importlib.util.find_spec('pythonfmu') is None:\n"   /* the copy pythonfmu bundles */
+    "        sys.meta_path.append(Finder('pythonfmu', res / 'pythonfmu' / '__init__.py', package=True))\n"
     "    name = f'_fmi2rt_{stem}_{hashlib.sha1(str(res).encode()).hexdigest()[:10]}'\n"
-    "    module = sys.modules.get(name)\n"
-    "    if module is None:\n"
-    "        spec = importlib.util.spec_from_file_location(name, res / (stem + '.py'))\n"
-    "        module = importlib.util.module_from_spec(spec)\n"
-    "        sys.modules[name] = module\n"
-    "        try:\n"
-    "            spec.loader.exec_module(module)\n"
-    "        except BaseException:\n"
-    "            del sys.modules[name]\n"
-    "            raise\n"
+    "    finder = Finder(name, res / (stem + '.py'))\n"
+    "    sys.meta_path.append(finder)\n"
+    "    try:\n"
+    "        module = importlib.import_module(name)\n"
+    "    finally:\n"
+    "        sys.meta_path.remove(finder)\n"
     "    found = [c for c in vars(module).values() if isinstance(c, type)\n"
     "             and c.__module__ == name and hasattr(c, 'fmi2_do_step')]\n"
     "    if len(found) != 1:\n"
@@ -314,8 +316,10 @@ static int ensure_python(void)
         for (int i = 0; r && i < N_NAMES; i++)
             if (!names[i] && !(names[i] = PyUnicode_InternFromString(NAMES[i]))) Py_CLEAR(r);
         ok = r != NULL;
-        if (ok) {
+        if (ok && !helpers) {            /* the imports above may have let another thread in */
             helpers = d;
+        } else if (ok) {
+            Py_DECREF(d);
         } else {
             PyErr_Print();
             Py_XDECREF(d);

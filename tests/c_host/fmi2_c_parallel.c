@@ -1,19 +1,24 @@
 /* Several FMUs instantiated at once from threads of a C host with no Python in it, as a
  * multi-threaded system simulator may do (tests/test_c_host.py).
  *
- *   fmi2_c_parallel LIBRARY GUID RESOURCE_URI [LIBRARY GUID RESOURCE_URI ...]
+ *   fmi2_c_parallel [-s STEPS] LIBRARY GUID RESOURCE_URI [LIBRARY GUID RESOURCE_URI ...]
  *
- * Each FMU is loaded, instantiated, initialised and stepped 200 times by 1 ms in its own
- * thread; prints "<i> ok" or "<i> failed ..." per FMU, then "done". */
+ * Each FMU is loaded in its own thread; all threads then call fmi2Instantiate at the same
+ * moment (a barrier), initialise and step STEPS times (default 200) by 1 ms; prints
+ * "<i> ok" or "<i> failed" per FMU, then "done". */
 #include <dlfcn.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "fmi2FunctionTypes.h"
 
 typedef struct { const char *lib, *guid, *res; int index, ok; } Job;
+
+static pthread_barrier_t start;       /* every thread instantiates at once */
+static int steps = 200;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...)
@@ -31,6 +36,7 @@ static void *run(void *arg)
 {
     Job *j = arg;
     void *lib = dlopen(j->lib, RTLD_NOW | RTLD_LOCAL);
+    pthread_barrier_wait(&start);
     if (!lib) return NULL;
     fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
     fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)dlsym(lib, "fmi2SetupExperiment");
@@ -45,7 +51,7 @@ static void *run(void *arg)
     if (!c) return NULL;
     int bad = setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning || enter(c) > fmi2Warning
               || leave(c) > fmi2Warning;
-    for (int k = 0; k < 200 && !bad; k++) bad = do_step(c, k * 1e-3, 1e-3, fmi2True) > fmi2Warning;
+    for (int k = 0; k < steps && !bad; k++) bad = do_step(c, k * 1e-3, 1e-3, fmi2True) > fmi2Warning;
     free_instance(c);
     j->ok = !bad;
     return NULL;
@@ -53,12 +59,18 @@ static void *run(void *arg)
 
 int main(int argc, char **argv)
 {
-    int n = (argc - 1) / 3;
+    int first = 1;
+    if (argc > 2 && strcmp(argv[1], "-s") == 0) {
+        steps = atoi(argv[2]);
+        first = 3;
+    }
+    int n = (argc - first) / 3;
     if (n < 1 || n > 16) return 2;
     Job jobs[16];
     pthread_t threads[16];
+    pthread_barrier_init(&start, NULL, (unsigned)n);
     for (int i = 0; i < n; i++) {
-        jobs[i] = (Job){argv[1 + 3 * i], argv[2 + 3 * i], argv[3 + 3 * i], i, 0};
+        jobs[i] = (Job){argv[first + 3 * i], argv[first + 1 + 3 * i], argv[first + 2 + 3 * i], i, 0};
         pthread_create(&threads[i], NULL, run, &jobs[i]);
     }
     for (int i = 0; i < n; i++) pthread_join(threads[i], NULL);
