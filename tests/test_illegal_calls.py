@@ -136,17 +136,23 @@ def test_another_fmus_serialized_state_is_refused_and_leaves_this_one_as_it_was(
         ctrl.call("fmi2DoStep", ctrl.fmu.doStep, 1e-3, 1e-3)
 
 
-def test_the_step_that_trips_the_monitor_returns_fmi2warning_with_the_reason_in_the_log(fmus):
+def test_the_step_that_trips_the_monitor_logs_a_warning_and_returns_fmi2ok(fmus):
     """Standalone with default inputs the chambers cannot follow the demands: the monitor
-    trips (pressure tracking lost); that doStep says so with fmi2Warning, the others fmi2OK."""
+    trips (pressure tracking lost); that doStep logs the reason with status fmi2Warning and
+    category logStatusWarning, and returns fmi2OK like every other step (strict hosts such
+    as fmusim end a run on a returned fmi2Warning; the FMU goes on in its safe state)."""
     with _handle(fmus, "controller") as h:
         do_step = h.fmu._functions["fmi2DoStep"]
-        statuses = [do_step(h.fmu.component, i * 1e-3, 1e-3, 1) for i in range(200)]
-        assert statuses.count(1) == 1 and set(statuses) == {0, 1}
-        tripped = statuses.index(1)
+        statuses, tripped = [], None
+        for i in range(200):
+            statuses.append(do_step(h.fmu.component, i * 1e-3, 1e-3, 1))
+            if tripped is None and any(s == "warning" for s, _, _ in h.log):
+                tripped = i
+        assert set(statuses) == {0}
         assert h.get(["fault"]) == [4]
-        warnings = [m for s, _, m in h.log if s == "warning"]
-        assert len(warnings) == 1 and "pa_meas" in warnings[0] and "safe state" in warnings[0]
+        warnings = [(c, m) for s, c, m in h.log if s == "warning"]
+        assert len(warnings) == 1 and "pa_meas" in warnings[0][1] and "safe state" in warnings[0][1]
+        assert warnings[0][0] == "logStatusWarning"
         assert 0.09 < tripped * 1e-3 < 0.12            # tracking_fault_timeout 0.1 s
 
 
@@ -331,7 +337,9 @@ def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_erro
         assert set_real(h.fmu.component, vr, 1, (ctypes.c_double * 1)(value)) == 1   # fmi2Warning
         assert name in h.log[-1][2] and h.log[-1][0] == "warning"
         assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [5.0, 5.0, code]
-        assert h.fmu._functions["fmi2DoStep"](h.fmu.component, 5e-3, 1e-3, 1) == 1   # the trip's warning
+        n_warnings = sum(s == "warning" for s, _, _ in h.log)
+        assert h.fmu._functions["fmi2DoStep"](h.fmu.component, 5e-3, 1e-3, 1) == 0   # goes on ...
+        assert sum(s == "warning" for s, _, _ in h.log) > n_warnings                # ... and says why
         outputs = [v.name for v in h.md.modelVariables if v.causality == "output" and v.type == "Real"]
         assert all(np.isfinite(h.get(outputs)))
         h.set(inputs)                                     # latched: good values do not undo it

@@ -42,7 +42,6 @@ typedef struct State State;
 
 typedef struct {
     PyObject *slave;
-    State *states;               /* FMU states handed out, freed with the instance */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -53,11 +52,20 @@ typedef struct {
     PyObject *strings;           /* keeps the last fmi2GetString results alive */
 } Instance;
 
+/* FMU states belong to the FMU, not to the instance that made them: any instance of the
+ * same FMU (the same binary) can restore, serialize or free a state another one saved, also
+ * after that one was freed.  All live states are listed in ``states``; a pointer the host
+ * passes is used only if it is found there (another FMU's state, or one already freed, is
+ * refused without being read).  They are freed by fmi2FreeFMUstate or, at the latest, when
+ * the FMU's last instance is freed (then no call can reach them).  The GIL guards the list. */
 struct State {
     PyObject *state;             /* what the slave's fmi2_get_state returned */
     PyObject *bytes;             /* its serialization, cached between Size and Serialize */
     State *prev, *next;
 };
+static State *states;            /* every live state of this FMU, in all its instances */
+static size_t n_instances;       /* live instances of this FMU */
+static void free_state(State *state);
 
 /* load(): the slave class of the FMU unpacked at a resource URI.  Modules are loaded by the
  * import system (importlib.import_module through a finder for the one name), never put into
@@ -102,18 +110,18 @@ static const char *HELPERS =
     "        traceback.format_exception(type(exc), exc, exc.__traceback__)).rstrip()\n";
 
 static PyObject *helpers;       /* dict of the functions above */
-static void free_state(Instance *in, State *state);
 
 /* The slave's methods, interned once: the hot calls then cost no string building. */
 enum { M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
        M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_SETUP, M_ENTER, M_EXIT, M_TERMINATE, M_RESET,
-       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, M_TIME, N_NAMES };
+       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, M_TIME, M_ERROR_STATE,
+       M_TERMINATED, N_NAMES };
 static const char *NAMES[N_NAMES] = {
     "fmi2_get_real", "fmi2_get_integer", "fmi2_get_boolean", "fmi2_get_string", "fmi2_set_real",
     "fmi2_set_integer", "fmi2_set_boolean", "fmi2_set_string", "fmi2_do_step",
     "fmi2_setup_experiment", "fmi2_enter_initialization_mode", "fmi2_exit_initialization_mode",
     "fmi2_terminate", "fmi2_reset", "fmi2_get_state", "fmi2_set_state", "fmi2_serialize",
-    "fmi2_deserialize", "log_queue", "fmi2_time"};
+    "fmi2_deserialize", "log_queue", "fmi2_time", "fmi2_enter_error_state", "fmi2_terminated"};
 static PyObject *names[N_NAMES];
 
 /* slave.<method>(a, b): a and b may be NULL (fewer arguments); returns a new reference. */
@@ -243,6 +251,29 @@ static fmi2Status status_of(const Instance *in, PyObject *r, const char *call)
     if (s == -1 && PyErr_Occurred()) return fail(in, call);
     drain(in);
     return (s >= OK && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
+}
+
+/* A call the runtime itself refuses (GIL held): the slave logs ``call: why`` and enters its
+ * error state (FMI 2.0: after fmi2Error the instance goes on only after fmi2SetFMUstate of
+ * a state saved before, or fmi2Reset), as for the refusals the slave makes itself. */
+static fmi2Status refuse(const Instance *in, const char *call, const char *why)
+{
+    size_t len = strlen(call) + strlen(why) + 3;
+    char *msg = malloc(len);
+    if (!msg) return ERROR;
+    snprintf(msg, len, "%s: %s", call, why);
+    PyObject *m = PyUnicode_FromString(msg);
+    PyObject *r = m ? PyObject_CallMethodObjArgs(in->slave, names[M_ERROR_STATE], m, NULL) : NULL;
+    Py_XDECREF(m);
+    if (r) {
+        Py_DECREF(r);
+        drain(in);
+    } else {                             /* a slave without the method: log it at least */
+        PyErr_Clear();
+        emit(in, ERROR, "logStatusError", msg);
+    }
+    free(msg);
+    return ERROR;
 }
 
 /* ---- Python ----------------------------------------------------------------------- */
@@ -458,6 +489,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     if (ok) {
         in->slave = slave;
+        n_instances++;
         drain(in);
     } else {
         Py_XDECREF(slave);
@@ -483,7 +515,8 @@ void fmi2FreeInstance(fmi2Component c)
             free(in->cache[i].vr);
         }
         Py_XDECREF(in->strings);
-        while (in->states) free_state(in, in->states);
+        if (--n_instances == 0)
+            while (states) free_state(states);   /* no instance is left to reach them */
         Py_CLEAR(in->slave);
         PyGILState_Release(g);
     }
@@ -647,35 +680,45 @@ SETTER(fmi2SetString, fmi2String, M_SET_STRING, PyUnicode_FromString(value[i] ? 
 
 /* ---- FMU state ----------------------------------------------------------------------- */
 
-static State *new_state(Instance *in)
+static State *new_state(void)
 {
     State *state = calloc(1, sizeof(State));
-    if (state) {                         /* listed with its instance, freed with it at the latest */
-        state->next = in->states;
-        if (in->states) in->states->prev = state;
-        in->states = state;
+    if (state) {
+        state->next = states;
+        if (states) states->prev = state;
+        states = state;
     }
     return state;
 }
 
-static void free_state(Instance *in, State *state)
+static void free_state(State *state)
 {
     if (state->prev) state->prev->next = state->next;
-    else in->states = state->next;
+    else states = state->next;
     if (state->next) state->next->prev = state->prev;
     Py_XDECREF(state->state);
     Py_XDECREF(state->bytes);
     free(state);
 }
 
-/* Put ``s`` (a new reference) into *FMUstate, reusing the host's state if it passed one. */
-static fmi2Status keep_state(Instance *in, PyObject *s, fmi2FMUstate *FMUstate)
+/* The host's fmi2FMUstate if it is a live state of this FMU, else NULL (not dereferenced). */
+static State *live_state(fmi2FMUstate FMUstate)
 {
-    State *state = *FMUstate ? (State *)*FMUstate : new_state(in);
+    for (State *s = states; s; s = s->next)
+        if ((void *)s == FMUstate) return s;
+    return NULL;
+}
+
+#define NOT_A_STATE "the FMU state given is not a live state of this FMU (another FMU's, or freed)"
+
+/* Put ``s`` (a new reference) into *FMUstate, reusing the host's state if it passed one. */
+static fmi2Status keep_state(Instance *in, const char *call, PyObject *s, fmi2FMUstate *FMUstate)
+{
+    State *state = *FMUstate ? live_state(*FMUstate) : new_state();
     if (!state) {
         Py_DECREF(s);
-        emit(in, ERROR, "logStatusError", "out of memory for an FMU state");
-        return ERROR;
+        return refuse(in, call, *FMUstate ? "*FMUstate is neither NULL nor a live state of this FMU"
+                                          : "out of memory for an FMU state");
     }
     Py_XSETREF(state->state, s);
     Py_CLEAR(state->bytes);
@@ -687,12 +730,11 @@ static fmi2Status keep_state(Instance *in, PyObject *s, fmi2FMUstate *FMUstate)
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2GetFMUstate")
-    PyObject *s = FMUstate ? call(in, M_GET_STATE, NULL, NULL) : NULL;
     if (!FMUstate) {
-        emit(in, ERROR, "logStatusError", "fmi2GetFMUstate: no place for the state (NULL)");
-        st_ = ERROR;
+        st_ = refuse(in, call_, "no place for the state (NULL)");
     } else {
-        st_ = s ? keep_state(in, s, FMUstate) : fail(in, call_);
+        PyObject *s = call(in, M_GET_STATE, NULL, NULL);
+        st_ = s ? keep_state(in, call_, s, FMUstate) : fail(in, call_);
     }
     LEAVE()
 }
@@ -700,10 +742,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     ENTER("fmi2SetFMUstate")
-    State *state = (State *)FMUstate;
+    State *state = live_state(FMUstate);
     if (!state || !state->state) {
-        emit(in, ERROR, "logStatusError", "fmi2SetFMUstate: no state given");
-        st_ = ERROR;
+        st_ = refuse(in, call_, FMUstate ? NOT_A_STATE : "no FMU state given (NULL)");
     } else {
         st_ = status_of(in, call(in, M_SET_STATE, state->state, NULL), call_);
     }
@@ -714,19 +755,25 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2FreeFMUstate")
     if (FMUstate && *FMUstate) {
-        free_state(in, (State *)*FMUstate);
-        *FMUstate = NULL;
+        State *state = live_state(*FMUstate);
+        if (state) {
+            free_state(state);
+            *FMUstate = NULL;
+        } else {
+            st_ = refuse(in, call_, NOT_A_STATE);
+        }
     }
-    (void)call_;
     LEAVE()
 }
 
-/* The state's serialization (borrowed, cached in the state). */
-static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
+/* The state's serialization (borrowed, cached in the state); NULL with the reason in *why
+ * (a refusal), or NULL with a Python exception set. */
+static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate, const char **why)
 {
-    State *state = (State *)FMUstate;
+    State *state = live_state(FMUstate);
+    *why = NULL;
     if (!state || !state->state) {
-        PyErr_SetString(PyExc_ValueError, "no FMU state given");
+        *why = FMUstate ? NOT_A_STATE : "no FMU state given (NULL)";
         return NULL;
     }
     if (!state->bytes) {
@@ -744,9 +791,10 @@ static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     ENTER("fmi2SerializedFMUstateSize")
-    PyObject *b = serialized(in, FMUstate);
+    const char *why = "no place for the size (NULL)";
+    PyObject *b = size ? serialized(in, FMUstate, &why) : NULL;
     if (!b) {
-        st_ = fail(in, call_);
+        st_ = why ? refuse(in, call_, why) : fail(in, call_);
     } else {
         *size = (size_t)PyBytes_GET_SIZE(b);
         drain(in);
@@ -757,12 +805,15 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
     ENTER("fmi2SerializeFMUstate")
-    PyObject *b = serialized(in, FMUstate);
+    const char *why = "no buffer given (NULL)";
+    PyObject *b = serializedState ? serialized(in, FMUstate, &why) : NULL;
     if (!b) {
-        st_ = fail(in, call_);
+        st_ = why ? refuse(in, call_, why) : fail(in, call_);
     } else if ((size_t)PyBytes_GET_SIZE(b) > size) {
-        emit(in, ERROR, "logStatusError", "fmi2SerializeFMUstate: the buffer is smaller than fmi2SerializedFMUstateSize");
-        st_ = ERROR;
+        char msg[200];
+        snprintf(msg, sizeof msg, "the buffer of %zu bytes is smaller than the state's %zu bytes "
+                 "(fmi2SerializedFMUstateSize)", size, (size_t)PyBytes_GET_SIZE(b));
+        st_ = refuse(in, call_, msg);
     } else {
         memcpy(serializedState, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
         drain(in);
@@ -774,16 +825,13 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2DeSerializeFMUstate")
-    PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
-    PyObject *s = b ? call(in, M_DESERIALIZE, b, NULL) : NULL;
-    Py_XDECREF(b);
-    if (!FMUstate) {
-        Py_XDECREF(s);
-        PyErr_Clear();
-        emit(in, ERROR, "logStatusError", "fmi2DeSerializeFMUstate: no place for the state (NULL)");
-        st_ = ERROR;
+    if (!FMUstate || (!serializedState && size)) {
+        st_ = refuse(in, call_, !FMUstate ? "no place for the state (NULL)" : "no serialized state given (NULL)");
     } else {
-        st_ = s ? keep_state(in, s, FMUstate) : fail(in, call_);
+        PyObject *b = PyBytes_FromStringAndSize(serializedState ? serializedState : "", (Py_ssize_t)size);
+        PyObject *s = b ? call(in, M_DESERIALIZE, b, NULL) : NULL;
+        Py_XDECREF(b);
+        st_ = s ? keep_state(in, call_, s, FMUstate) : fail(in, call_);
     }
     LEAVE()
 }
@@ -803,53 +851,78 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     LEAVE()
 }
 
+/* A function the FMU does not offer (its modelDescription says so): fmi2Error, and like every
+ * fmi2Error the instance enters its error state. */
 static fmi2Status unsupported(fmi2Component c, const char *what)
 {
-    Instance *in = (Instance *)c;
-    if (in) {
-        char msg[200];
-        snprintf(msg, sizeof msg, "%s is not supported by this FMU (see its modelDescription)", what);
-        emit(in, ERROR, "logStatusError", msg);
-    }
-    return ERROR;
+    ENTER(what)
+    st_ = refuse(in, call_, "not supported by this FMU (see its modelDescription)");
+    LEAVE()
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep (doStep is synchronous)"); }
 
+/* Status queries (FMI 2.0, 4.2.3).  A status this FMU does not provide is answered with
+ * fmi2Discard and a message, without the error state (as the Modelica Reference-FMUs do):
+ * fmi2DoStepStatus and fmi2PendingStatus exist for an asynchronous doStep that returned
+ * fmi2Pending, which this FMU never does; it has no Integer status.  fmi2LastSuccessfulTime
+ * is the end of the last step that was taken (after fmi2Discard: the start of the refused
+ * step, which was rolled back); fmi2Terminated is true when the FMU cannot go on (its
+ * error state, e.g. after a discarded step was requested again unchanged). */
+static fmi2Status no_status(fmi2Component c, const char *call, fmi2StatusKind s)
+{
+    static const char *const KIND[] = {"fmi2DoStepStatus", "fmi2PendingStatus", "fmi2LastSuccessfulTime",
+                                       "fmi2Terminated"};
+    const char *kind = (s >= 0 && s <= 3) ? KIND[s] : "this status kind";
+    ENTER(call)
+    char msg[300];
+    snprintf(msg, sizeof msg, "%s: %s is not provided by this FMU (its fmi2DoStep is synchronous and never "
+             "returns fmi2Pending)", call_, kind);
+    emit(in, fmi2Discard, "logStatusDiscard", msg);
+    st_ = fmi2Discard;
+    LEAVE()
+}
+
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    (void)c; (void)s; (void)value;
-    return fmi2Discard;                  /* only meaningful for asynchronous doStep */
+    (void)value;
+    return no_status(c, "fmi2GetStatus", s);
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    if (s != fmi2LastSuccessfulTime || !value) return no_status(c, "fmi2GetRealStatus", s);
     ENTER("fmi2GetRealStatus")
     PyObject *t = PyObject_GetAttr(in->slave, names[M_TIME]);   /* the slave's own clock */
-    *value = t ? PyFloat_AsDouble(t) : 0.0;
+    double v = t ? PyFloat_AsDouble(t) : 0.0;
     Py_XDECREF(t);
-    st_ = PyErr_Occurred() ? fail(in, call_) : OK;
+    if (PyErr_Occurred()) st_ = fail(in, call_);
+    else *value = v;
     LEAVE()
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
-    (void)c; (void)s; (void)value;
-    return fmi2Discard;
+    (void)value;
+    return no_status(c, "fmi2GetIntegerStatus", s);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (!c || s != fmi2Terminated) return fmi2Discard;
-    *value = fmi2False;                  /* the FMU never asks to end the simulation */
-    return OK;
+    if (s != fmi2Terminated || !value) return no_status(c, "fmi2GetBooleanStatus", s);
+    ENTER("fmi2GetBooleanStatus")
+    PyObject *t = PyObject_GetAttr(in->slave, names[M_TERMINATED]);
+    int v = t ? PyObject_IsTrue(t) : -1;
+    Py_XDECREF(t);
+    if (v < 0) st_ = fail(in, call_);
+    else *value = v ? fmi2True : fmi2False;
+    LEAVE()
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
-    (void)c; (void)s; (void)value;
-    return fmi2Discard;
+    (void)value;
+    return no_status(c, "fmi2GetStringStatus", s);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

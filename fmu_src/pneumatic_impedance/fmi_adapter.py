@@ -117,6 +117,16 @@ class DeclaredSlave(Fmi2Slave):
             self._error = msg
         return ERROR
 
+    def fmi2_enter_error_state(self, msg: str) -> None:
+        """The runtime refused a call itself (an unsupported function, a NULL argument, a
+        foreign FMU state): the same error state as the slave's own refusals."""
+        self._refuse(msg)
+
+    @property
+    def fmi2_terminated(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated): the FMU cannot go on (its error state)."""
+        return self._error is not None
+
     def _refuse_in_error_state(self, call: str) -> int:
         self.log(f"{call} refused: the FMU is in its error state since: {self._error} "
                  f"(restore a state saved before it with fmi2SetFMUstate, or call fmi2Reset)",
@@ -351,6 +361,26 @@ class DeclaredSlave(Fmi2Slave):
         return OK
 
     def fmi2_do_step(self, current_time, step_size) -> int:
+        repeated = self._refuse_a_repeated_discard(current_time, step_size)
+        if repeated is not None:
+            return repeated
+        status = self._do_step(current_time, step_size)
+        self._discarded = (current_time, step_size, dict(self.values), self.model) if status == DISCARD else None
+        return status
+
+    def _refuse_a_repeated_discard(self, current_time, step_size):
+        """ERROR for a step discarded before from the same state (the same model object: a
+        restore builds a new one), inputs and parameters: it would be discarded again, and a
+        host that retries it unchanged (fmusim does) would loop for ever; else None."""
+        last = getattr(self, "_discarded", None)
+        if (last is None or self._error is not None or last[:2] != (current_time, step_size)
+                or last[3] is not self.model or last[2] != self.values):
+            return None
+        return self._refuse(f"fmi2DoStep at t = {current_time:.9g} s of {step_size:.9g} s: this step was "
+                            f"discarded before from the same state and inputs and would be again; take "
+                            f"smaller steps (or restore a state saved before)")
+
+    def _do_step(self, current_time, step_size) -> int:
         if self._error is not None:
             return self._refuse_in_error_state(f"fmi2DoStep at t = {current_time:.9g} s")
         if self.phase != "stepping":
@@ -376,22 +406,26 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
         self.fmi2_time = current_time + step_size
-        return WARNING if self._drain_messages() else OK
+        self._drain_messages()
+        return OK
 
     def fmi2_terminate(self) -> int:
         status = self._expect_phase("fmi2Terminate", "stepping")
         if status != OK:
             return status
         self.phase = "terminated"
-        return WARNING if self._drain_messages() else OK   # what the last outputs reported
+        self._drain_messages()                          # what the last outputs reported
+        return OK
 
     def fmi2_reset(self) -> int:
         self._reset()
         return OK
 
     def _drain_messages(self) -> int:
-        """Warnings the model raised (e.g. the controller's safe state) go to the host's log,
-        and the doStep that logs them returns fmi2Warning; returns how many there were."""
+        """Warnings the model raised (e.g. the controller's safe state) go to the host's log
+        with status fmi2Warning (category logStatusWarning); the call that logs them still
+        returns fmi2OK, since the FMU goes on (in its safe state) and strict hosts (fmusim,
+        OMSimulator) end the run on a returned fmi2Warning.  Returns how many there were."""
         messages = getattr(self.model, "messages", None)
         n = 0
         while messages:
