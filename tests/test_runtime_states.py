@@ -147,10 +147,11 @@ def _calls(h):
         ("fmi2SerializedFMUstateSize", lambda: f["fmi2SerializedFMUstateSize"](c, None, ctypes.byref(ctypes.c_size_t()))),
         ("fmi2SerializedFMUstateSize", lambda: f["fmi2SerializedFMUstateSize"](c, state, None)),
         ("fmi2DeSerializeFMUstate", lambda: f["fmi2DeSerializeFMUstate"](c, tiny, 1, None)),
+        ("fmi2SetString", lambda: f["fmi2SetString"](c, vr, n, (ctypes.c_char_p * 1)(b"\xff\xfe"))),
     ]
 
 
-@pytest.mark.parametrize("index", range(10))
+@pytest.mark.parametrize("index", range(11))
 def test_every_error_the_runtime_returns_enters_the_error_state_with_a_one_line_message(fmus, index):
     with _stepping(fmus, "plant") as h:
         h.step(0.0, 1e-3)

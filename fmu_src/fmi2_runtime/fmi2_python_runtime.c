@@ -205,7 +205,10 @@ static const char *status_category(fmi2Status status)
     }
 }
 
-/* The pending Python exception, logged; returns the FMI status it stands for. */
+static fmi2Status refuse(const Instance *in, const char *call, const char *why);
+
+/* The pending Python exception, logged; returns the FMI status it stands for.  An fmi2Error
+ * the slave did not log itself (an unexpected exception) enters the error state too. */
 static fmi2Status fail(const Instance *in, const char *call)
 {
     PyObject *type, *value, *tb;
@@ -221,7 +224,9 @@ static fmi2Status fail(const Instance *in, const char *call)
         long s = PyLong_AsLong(PyTuple_GET_ITEM(r, 0));
         const char *m = PyUnicode_AsUTF8(PyTuple_GET_ITEM(r, 1));
         status = (s >= fmi2Warning && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
-        if (m && *m) {
+        if (m && *m && status == ERROR && in->slave) {
+            refuse(in, call, m);
+        } else if (m && *m) {
             size_t len = strlen(call) + strlen(m) + 3;
             char *full = malloc(len);
             if (full) {
@@ -230,6 +235,9 @@ static fmi2Status fail(const Instance *in, const char *call)
                 free(full);
             }
         }
+    } else if (in->slave) {
+        PyErr_Clear();
+        refuse(in, call, "a Python error that could not be described");
     } else {
         snprintf(text, sizeof text, "%s: a Python error that could not be described", call);
         emit(in, ERROR, "logStatusError", text);
@@ -676,7 +684,8 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 SETTER(fmi2SetReal, fmi2Real, M_SET_REAL, PyFloat_FromDouble(value[i]))
 SETTER(fmi2SetInteger, fmi2Integer, M_SET_INTEGER, PyLong_FromLong(value[i]))
 SETTER(fmi2SetBoolean, fmi2Boolean, M_SET_BOOLEAN, PyBool_FromLong(value[i]))
-SETTER(fmi2SetString, fmi2String, M_SET_STRING, PyUnicode_FromString(value[i] ? value[i] : ""))
+SETTER(fmi2SetString, fmi2String, M_SET_STRING,   /* bytes that are not UTF-8: the slave judges the text */
+       PyUnicode_DecodeUTF8(value[i] ? value[i] : "", (Py_ssize_t)strlen(value[i] ? value[i] : ""), "replace"))
 
 /* ---- FMU state ----------------------------------------------------------------------- */
 
