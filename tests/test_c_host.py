@@ -66,7 +66,7 @@ def test_a_c_host_without_python_runs_the_controller_fmu_as_the_fmpy_master_does
                           timeout=120)
     lines = done.stdout.splitlines()
     assert done.returncode == 0 and lines[-1] == "done", done.stdout + done.stderr
-    values = [float(line) for line in lines if not line.startswith(("log", "done", "locale", "env"))]
+    values = [float(line) for line in lines if not line.startswith(("log", "done", "locale", "env", "python"))]
     assert values == expected                       # bit for bit
     assert "locale C" in lines and "env LC_CTYPE unset" in lines   # Python left the host's locale alone
     assert len(set(values)) > 5                     # the commands really move

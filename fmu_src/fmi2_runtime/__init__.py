@@ -4,13 +4,17 @@ pythonfmu packages the FMU (modelDescription, resources, its own binaries); this
 module then replaces the linux64 binary by ours, two libraries side by side:
 
 - ``<modelIdentifier>.so``, the loader (``fmi2_python_loader.c``): references no Python
-  symbol, so any host loads it; it finds Python in the process or loads the libpython
-  the FMU was built with, then forwards every FMI call to
-- ``fmi2_python_runtime.so`` (``fmi2_python_runtime.c``), which runs the Python slave and
-  answers refused values and illegal calls with fmi2Error instead of pythonfmu's fmi2Fatal.
+  symbol, so any host loads it; it takes the Python in the process, else the libpython
+  named by ``PNEUMATIC_FMU_LIBPYTHON``, else the build's, else the newest libpython3.N the
+  dynamic loader finds, then forwards every FMI call to
+- ``fmi2_python_runtime.so`` (``fmi2_python_runtime.c`` on the stable ABI of CPython 3.9,
+  and ``fmi2_python_start.c``, which starts the headers' version with PyConfig), which
+  runs the Python slave and answers refused values and illegal calls with fmi2Error
+  instead of pythonfmu's fmi2Fatal.
 
-It needs a C compiler and the Python headers at build time, nothing at run time but
-that Python.  The FMI headers are the ones fmpy ships (``fmpy/c-code``).
+It needs a C compiler and the Python headers at build time, and at run time any CPython
+3.9 or newer and glibc 2.17 or newer (``fmi2_glibc_floor.h``).  The FMI headers are the
+ones fmpy ships (``fmpy/c-code``).
 """
 from __future__ import annotations
 
@@ -27,6 +31,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fmi2_python_runtime.c"
+START = HERE / "fmi2_python_start.c"
 LOADER = HERE / "fmi2_python_loader.c"
 RUNTIME_FILE = "fmi2_python_runtime.so"
 """File name of the runtime beside the loader in binaries/linux64."""
@@ -43,12 +48,12 @@ def platform_folder() -> str:
     raise RuntimeBuildError(f"the runtime is built for linux64 only, not {sys.platform}/{platform.machine()}")
 
 
-def _compile(cc: list, source: Path, out: Path, extra: list, libs: tuple = ()) -> None:
+def _compile(cc: list, sources: list, out: Path, extra: list, libs: tuple = ()) -> None:
     import fmpy
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
     cmd = [*cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden",
            "-Wall", "-Wextra", "-Wno-unused-parameter", f"-I{headers}", *extra,
-           str(source), "-o", str(out), "-pthread", *libs]
+           *map(str, sources), "-o", str(out), "-pthread", *libs]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as e:
@@ -75,11 +80,11 @@ def compile_runtime(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     library = _c_string(str(Path(sysconfig.get_config_var("LIBDIR") or "") / soname))
-    _compile(cc, SOURCE, folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
-                                                 f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-ldl",))
-    _compile(cc, LOADER, folder / "loader.so", [
+    _compile(cc, [SOURCE, START], folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
+                                                 f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
+    _compile(cc, [LOADER], folder / "loader.so", [
         "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={library}", f"-DPYTHON_SONAME={_c_string(soname)}",
-        f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-ldl",))
+        f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
     return folder
 
 

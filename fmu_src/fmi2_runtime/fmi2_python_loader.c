@@ -4,11 +4,17 @@
  * into a process that has Python in it.  A Python host (fmpy, a Python master) has;
  * a C or C++ host (Simulink, a Modelica tool, OMSimulator, a plain C master) has not.
  * This library references no Python symbol, so any host can load it.  At the first
- * fmi2Instantiate it looks for Python in the process; if there is none it loads the
- * libpython the FMU was built with (RTLD_GLOBAL), which the runtime then starts with that
- * Python's home.  Then it loads the
- * runtime, which sits beside it (PYTHON_RUNTIME_FILE, exporting the same FMI functions,
- * bound to its own definitions with -Bsymbolic), and forwards each call to it.
+ * fmi2Instantiate it takes the first CPython of:
+ *   1. the one already in the process (a Python host, or a preloaded libpython);
+ *   2. the libpython named by the environment variable PNEUMATIC_FMU_LIBPYTHON (a path or
+ *      a file name the dynamic loader finds), if set: then only that one;
+ *   3. the libpython the FMU was built with, by its path;
+ *   4. libpython3.N.so.1.0 as the dynamic loader finds it (ld.so.conf, LD_LIBRARY_PATH),
+ *      newest first, N from PYTHON_MINOR_NEWEST down to 9 (the runtime uses the stable
+ *      ABI of CPython 3.9).
+ * It is loaded with its symbols global (RTLD_GLOBAL); the runtime then starts it.  Then it
+ * loads the runtime, which sits beside it (PYTHON_RUNTIME_FILE, exporting the same FMI
+ * functions, bound to its own definitions with -Bsymbolic), and forwards each call to it.
  *
  * Build-time string constants (-D): PYTHON_LIBRARY (path of libpython), PYTHON_SONAME,
  * PYTHON_RUNTIME_FILE (file name of the runtime).
@@ -19,6 +25,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fmi2_glibc_floor.h"
 #include "fmi2Functions.h"
 
 
@@ -38,17 +45,39 @@ static char load_error[1024];
 #define POINTER(name) static fmi2##name##TYPE *p_##name;
 FMI_FUNCTIONS(POINTER)
 
-/* Python in this process, or else the build's libpython (by path, then by name) loaded
- * with its symbols global, for the runtime; the runtime starts it (fmi2_python_runtime.c). */
+#define LIBPYTHON_VARIABLE "PNEUMATIC_FMU_LIBPYTHON"
+#define PYTHON_MINOR_OLDEST 9
+#ifndef PYTHON_MINOR_NEWEST
+#define PYTHON_MINOR_NEWEST 20
+#endif
+
+static int open_global(const char *library)
+{
+    return dlopen(library, RTLD_NOW | RTLD_GLOBAL) != NULL;
+}
+
+/* A CPython for the runtime (see the top of this file); the runtime starts it. */
 static int ensure_libpython(void)
 {
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) return 1;      /* a Python host, or preloaded */
-    if (dlopen(PYTHON_LIBRARY, RTLD_NOW | RTLD_GLOBAL) || dlopen(PYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL))
-        return 1;
+    const char *named = getenv(LIBPYTHON_VARIABLE);
+    if (named && *named) {
+        if (open_global(named)) return 1;
+        snprintf(load_error, sizeof load_error, "%s=%.300s could not be loaded: %.300s", LIBPYTHON_VARIABLE,
+                 named, dlerror());
+        return 0;
+    }
+    if (open_global(PYTHON_LIBRARY) || open_global(PYTHON_SONAME)) return 1;
+    for (int minor = PYTHON_MINOR_NEWEST; minor >= PYTHON_MINOR_OLDEST; minor--) {
+        char soname[32];
+        snprintf(soname, sizeof soname, "libpython3.%d.so.1.0", minor);
+        if (open_global(soname)) return 1;
+    }
     snprintf(load_error, sizeof load_error,
-             "this FMU runs its model in Python: the host has no Python loaded and neither "
-             "%s nor %s could be loaded (%s); install that Python, or preload its libpython",
-             PYTHON_LIBRARY, PYTHON_SONAME, dlerror());
+             "this FMU runs its model in CPython 3.%d or newer: the host has no Python loaded, the build's "
+             "%.300s cannot be loaded, and the dynamic loader finds no libpython3.N.so.1.0 (N = %d..%d); "
+             "install one (e.g. the package libpython3.11), or name its library in %s",
+             PYTHON_MINOR_OLDEST, PYTHON_LIBRARY, PYTHON_MINOR_OLDEST, PYTHON_MINOR_NEWEST, LIBPYTHON_VARIABLE);
     return 0;
 }
 

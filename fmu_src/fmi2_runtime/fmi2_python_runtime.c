@@ -20,12 +20,17 @@
  * pythonfmu bundles in resources/.
  */
 #define PY_SSIZE_T_CLEAN
+#define Py_LIMITED_API 0x03090000    /* the stable ABI: one binary for CPython 3.9 or newer */
 #include <Python.h>
 #include <dlfcn.h>
 #include <limits.h>
+#include <locale.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
+#include "fmi2_glibc_floor.h"
 #include "fmi2Functions.h"
 
 #define OK fmi2OK
@@ -127,9 +132,13 @@ static PyObject *names[N_NAMES];
 /* slave.<method>(a, b): a and b may be NULL (fewer arguments); returns a new reference. */
 static PyObject *call(const Instance *in, int method, PyObject *a, PyObject *b)
 {
-    PyObject *args[4] = {NULL, in->slave, a, b};   /* args[0]: scratch for the offset flag */
-    size_t n = 1 + (a != NULL) + (a != NULL && b != NULL);
-    return PyObject_VectorcallMethod(names[method], args + 1, n | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
+    return PyObject_CallMethodObjArgs(in->slave, names[method], a, b, NULL);   /* a NULL ends the list */
+}
+
+/* The UTF-8 of a str as a new bytes object (its buffer lives as long as it), else NULL. */
+static PyObject *utf8(PyObject *text)
+{
+    return (text && PyUnicode_Check(text)) ? PyUnicode_AsUTF8String(text) : NULL;
 }
 
 /* ---- logging ------------------------------------------------------------------------ */
@@ -171,21 +180,22 @@ static void drain(const Instance *in)
         PyErr_Clear();
         return;
     }
-    Py_ssize_t n = PyList_GET_SIZE(queue);
-    PyObject *items = n ? PyList_GetSlice(queue, 0, n) : NULL;   /* the logger may log again */
+    Py_ssize_t n = PyList_Size(queue);
+    PyObject *items = n > 0 ? PyList_GetSlice(queue, 0, n) : NULL;   /* the logger may log again */
     if (items) PyList_SetSlice(queue, 0, n, NULL);
-    n = items ? PyList_GET_SIZE(items) : 0;
+    n = items ? PyList_Size(items) : 0;
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *item = PyList_GET_ITEM(items, i);
+        PyObject *item = PyList_GetItem(items, i);
         PyObject *st = PyObject_GetAttrString(item, "status");
         PyObject *cat = PyObject_GetAttrString(item, "category");
         PyObject *msg = PyObject_GetAttrString(item, "msg");
         long status = st ? PyLong_AsLong(st) : ERROR;
-        const char *c = (cat && PyUnicode_Check(cat)) ? PyUnicode_AsUTF8(cat) : NULL;
-        const char *m = (msg && PyUnicode_Check(msg)) ? PyUnicode_AsUTF8(msg) : NULL;
+        PyObject *c = utf8(cat), *m = utf8(msg);
         PyErr_Clear();
         if (status < OK || status > fmi2Fatal) status = ERROR;
-        emit(in, (fmi2Status)status, c, m);
+        emit(in, (fmi2Status)status, c ? PyBytes_AsString(c) : NULL, m ? PyBytes_AsString(m) : NULL);
+        Py_XDECREF(c);
+        Py_XDECREF(m);
         Py_XDECREF(st);
         Py_XDECREF(cat);
         Py_XDECREF(msg);
@@ -219,10 +229,12 @@ static fmi2Status fail(const Instance *in, const char *call)
     char text[160];
     drain(in);
     PyObject *describe = helpers ? PyDict_GetItemString(helpers, "describe") : NULL;
-    PyObject *r = (describe && value) ? PyObject_CallOneArg(describe, value) : NULL;
-    if (r && PyTuple_Check(r) && PyTuple_GET_SIZE(r) == 2) {
-        long s = PyLong_AsLong(PyTuple_GET_ITEM(r, 0));
-        const char *m = PyUnicode_AsUTF8(PyTuple_GET_ITEM(r, 1));
+    PyObject *r = (describe && value) ? PyObject_CallFunctionObjArgs(describe, value, NULL) : NULL;
+    PyObject *described = NULL;
+    if (r && PyTuple_Check(r) && PyTuple_Size(r) == 2) {
+        long s = PyLong_AsLong(PyTuple_GetItem(r, 0));
+        described = utf8(PyTuple_GetItem(r, 1));
+        const char *m = described ? PyBytes_AsString(described) : NULL;
         status = (s >= fmi2Warning && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
         if (m && *m && status == ERROR && in->slave) {
             refuse(in, call, m);
@@ -242,6 +254,7 @@ static fmi2Status fail(const Instance *in, const char *call)
         snprintf(text, sizeof text, "%s: a Python error that could not be described", call);
         emit(in, ERROR, "logStatusError", text);
     }
+    Py_XDECREF(described);
     Py_XDECREF(r);
     Py_XDECREF(type);
     Py_XDECREF(value);
@@ -287,58 +300,86 @@ static fmi2Status refuse(const Instance *in, const char *call, const char *why)
 /* ---- Python ----------------------------------------------------------------------- */
 
 /* The running interpreter is the major.minor version the runtime was compiled for. */
-static int same_python(void)
+#define MIN_MINOR 9               /* the stable ABI's floor (Py_LIMITED_API above) */
+
+/* The minor version of the running Python 3 (Py_GetVersion: "3.12.1 (main, ..."), or -1. */
+static int running_minor(void)
 {
-    char want[16];
-    snprintf(want, sizeof want, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
-    return strncmp(Py_GetVersion(), want, strlen(want)) == 0;
+    int major = 0, minor = -1;
+    return sscanf(Py_GetVersion(), "%d.%d", &major, &minor) == 2 && major == 3 ? minor : -1;
 }
 
-static char start_error[600];    /* why Python could not be started, if it could not */
+static char start_error[700];    /* why Python could not be started, if it could not */
+
+int fmi2rt_start_with_config(char *error, size_t size);   /* fmi2_python_start.c */
+
+/* Before Py_InitializeEx, which ends the process where it finds no standard library: is
+ * there one where that Python will look (PYTHONHOME, or beside its libpython)? */
+static int stdlib_found(int minor)
+{
+    char path[PATH_MAX], where[PATH_MAX + 64];
+    const char *home = getenv("PYTHONHOME");
+    Dl_info info;
+    if (home && *home) {
+        int len = (int)strcspn(home, ":");           /* PREFIX[:EXEC_PREFIX] */
+        snprintf(where, sizeof where, "%.*s/lib/python3.%d/os.py", len, home, minor);
+        if (access(where, R_OK) == 0) return 1;
+        snprintf(start_error, sizeof start_error, "Python 3.%d could not start: PYTHONHOME=%.200s has no "
+                 "standard library (no %.300s)", minor, home, where);
+        return 0;
+    }
+    if (dladdr((void *)&Py_IsInitialized, &info) && info.dli_fname && realpath(info.dli_fname, path)) {
+        char *slash = strrchr(path, '/');
+        if (slash) *slash = '\0';                    /* the libpython's folder, e.g. <prefix>/lib */
+        static const char *const BESIDE[] = {"%s/python3.%d/os.py", "%s/../python3.%d/os.py"};  /* Debian */
+        for (int i = 0; i < 2; i++) {
+            snprintf(where, sizeof where, BESIDE[i], path, minor);
+            if (access(where, R_OK) == 0) return 1;
+        }
+        snprintf(start_error, sizeof start_error, "Python 3.%d could not start: no standard library beside "
+                 "%.300s (no python3.%d/os.py in its folder or the one above); set PYTHONHOME to its prefix",
+                 minor, info.dli_fname, minor);
+        return 0;
+    }
+    return 1;                                        /* no way to tell: let Python look */
+}
 
 /* Where no interpreter runs yet (a C/C++ host: the loader has loaded libpython), start
  * one.  In a constructor: the dynamic linker runs constructors under its own lock, so two
  * FMUs (two copies of this runtime) that a host loads at once cannot both start it.  The
- * build's Python gets its home (PYTHON_HOME) when it is the libpython in use and the host
- * set no PYTHONHOME; another Python finds its own.  A failure is kept, not fatal: the
- * host gets NULL from fmi2Instantiate and the reason in its log. */
+ * headers' version starts with PyConfig (fmi2_python_start.c: a failure is a status, the
+ * host's locale is left alone); any other 3.x >= 3.9 with Py_InitializeEx once its standard
+ * library is found, the host's LC_CTYPE put back after it (Python's compat start sets it
+ * from the environment; it neither coerces the locale nor sets environment variables).  A
+ * failure is kept, not fatal: the host gets NULL from fmi2Instantiate and the reason. */
 __attribute__((constructor)) static void start_python(void)
 {
     if (Py_IsInitialized()) return;      /* a Python host, or another FMU started it */
-    if (!same_python()) {                /* PyConfig's layout is this version's: touch no other */
-        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %.20s; this FMU's "
-                 "binary was built for Python %d.%d", Py_GetVersion(), PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    int minor = running_minor();
+    if (minor < MIN_MINOR) {
+        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %.20s; this FMU needs "
+                 "CPython 3.%d or newer", Py_GetVersion(), MIN_MINOR);
         return;
     }
-    if (PyInterpreterState_Main()) {     /* a start failed before: CPython cannot start again */
+    void *(*main_state)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyInterpreterState_Main");
+    if (main_state && main_state()) {    /* a start failed before: CPython cannot start again */
         snprintf(start_error, sizeof start_error, "an earlier start of Python in this process failed "
                  "(see the first FMU's message)");
         return;
     }
-    PyPreConfig pre;                     /* leave the host's locale and environment alone */
-    PyPreConfig_InitPythonConfig(&pre);
-    pre.configure_locale = 0;
-    PyStatus st = Py_PreInitialize(&pre);
-    if (PyStatus_Exception(st)) {
-        snprintf(start_error, sizeof start_error, "Python could not start: %s", st.err_msg ? st.err_msg : "?");
-        return;
-    }
-    PyConfig config;
-    PyConfig_InitPythonConfig(&config);
-    config.install_signal_handlers = 0;  /* the host owns the signals */
-#if defined(PYTHON_HOME) && defined(PYTHON_LIBRARY)
-    Dl_info info;
-    char in_use[PATH_MAX], built[PATH_MAX];
-    if (!getenv("PYTHONHOME") && dladdr((void *)&Py_IsInitialized, &info) && info.dli_fname
-        && realpath(info.dli_fname, in_use) && realpath(PYTHON_LIBRARY, built) && strcmp(in_use, built) == 0)
-        st = PyConfig_SetBytesString(&config, &config.home, PYTHON_HOME);
-#endif
-    if (!PyStatus_Exception(st)) st = Py_InitializeFromConfig(&config);
-    PyConfig_Clear(&config);
-    if (PyStatus_Exception(st)) {
-        snprintf(start_error, sizeof start_error, "Python could not start: %s%s%s",
-                 st.func ? st.func : "", st.func ? ": " : "", st.err_msg ? st.err_msg : "?");
-        return;
+    if (minor == PY_MINOR_VERSION && PY_MAJOR_VERSION == 3) {
+        if (!fmi2rt_start_with_config(start_error, sizeof start_error)) return;
+    } else {
+        if (!stdlib_found(minor)) return;
+        const char *now = setlocale(LC_CTYPE, NULL);
+        char *saved = now ? strdup(now) : NULL;
+        Py_InitializeEx(0);              /* 0: the host owns the signals */
+        if (saved) setlocale(LC_CTYPE, saved);
+        free(saved);
+        if (!Py_IsInitialized()) {
+            snprintf(start_error, sizeof start_error, "Python %.20s could not start", Py_GetVersion());
+            return;
+        }
     }
     PyEval_SaveThread();                 /* every call takes the GIL with PyGILState_Ensure */
 }
@@ -351,7 +392,9 @@ static int ensure_python(void)
     if (!ok) {
         PyObject *d = PyDict_New();
         ok = d && PyDict_SetItemString(d, "__builtins__", PyEval_GetBuiltins()) == 0;  /* 3.9 */
-        PyObject *r = ok ? PyRun_String(HELPERS, Py_file_input, d, d) : NULL;
+        PyObject *code = ok ? Py_CompileString(HELPERS, "<fmi2_python_runtime>", Py_file_input) : NULL;
+        PyObject *r = code ? PyEval_EvalCode(code, d, d) : NULL;
+        Py_XDECREF(code);
         for (int i = 0; r && i < N_NAMES; i++)
             if (!names[i] && !(names[i] = PyUnicode_InternFromString(NAMES[i]))) Py_CLEAR(r);
         ok = r != NULL;
@@ -385,7 +428,7 @@ static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)
             Py_DECREF(t);
             return NULL;
         }
-        PyTuple_SET_ITEM(t, (Py_ssize_t)i, o);
+        PyTuple_SetItem(t, (Py_ssize_t)i, o);   /* steals o */
     }
     VrCache *e = &in->cache[in->next_cache];
     in->next_cache = (in->next_cache + 1) % N_CACHE;
@@ -453,11 +496,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(in);
         return NULL;
     }
-    if (!same_python()) {                /* compiled against one Python's headers: only that one */
+    if (running_minor() < MIN_MINOR) {    /* a Python host older than the stable ABI's floor */
         char msg[200];
-        snprintf(msg, sizeof msg, "fmi2Instantiate: this FMU's binary was built for Python %d.%d, "
-                 "the host runs Python %.20s; rebuild the FMU with the host's Python",
-                 PY_MAJOR_VERSION, PY_MINOR_VERSION, Py_GetVersion());
+        snprintf(msg, sizeof msg, "fmi2Instantiate: this FMU needs CPython 3.%d or newer; the host runs "
+                 "Python %.20s", MIN_MINOR, Py_GetVersion());
         emit(in, ERROR, "logStatusError", msg);
         free(in->name);
         free(in);
@@ -468,10 +510,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     PyObject *slave = NULL;
     if (found) {
         PyObject *kwargs = Py_BuildValue("{s:s,s:O,s:O}", "instance_name", in->name,
-                                         "resources", PyTuple_GET_ITEM(found, 1),
+                                         "resources", PyTuple_GetItem(found, 1),
                                          "visible", visible ? Py_True : Py_False);
         PyObject *args = PyTuple_New(0);
-        slave = (kwargs && args) ? PyObject_Call(PyTuple_GET_ITEM(found, 0), args, kwargs) : NULL;
+        slave = (kwargs && args) ? PyObject_Call(PyTuple_GetItem(found, 0), args, kwargs) : NULL;
         Py_XDECREF(kwargs);
         Py_XDECREF(args);
         Py_DECREF(found);
@@ -481,7 +523,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (ok && fmuGUID) {                 /* the modelDescription must be this code's */
         PyObject *guid = PyObject_GetAttrString(slave, "guid");
         PyObject *text = guid ? PyObject_Str(guid) : NULL;
-        const char *s = text ? PyUnicode_AsUTF8(text) : NULL;
+        PyObject *bytes = utf8(text);
+        const char *s = bytes ? PyBytes_AsString(bytes) : NULL;
         const char *want = fmuGUID[0] == '{' ? fmuGUID + 1 : fmuGUID;
         size_t len = strlen(want) - (fmuGUID[0] == '{' && strlen(want) && want[strlen(want) - 1] == '}');
         if (!s || !*s || strlen(s) != len || strncmp(s, want, len) != 0) {
@@ -491,6 +534,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             emit(in, ERROR, "logStatusError", msg);
             ok = 0;
         }
+        Py_XDECREF(bytes);
         Py_XDECREF(text);
         Py_XDECREF(guid);
         PyErr_Clear();
@@ -602,7 +646,7 @@ static PyObject *get_values(Instance *in, int method, const fmi2ValueReference v
     if (!r) return NULL;
     PyObject *seq = PySequence_Tuple(r);            /* a snapshot the slave cannot change */
     Py_DECREF(r);
-    if (seq && (size_t)PyTuple_GET_SIZE(seq) != nvr) {
+    if (seq && (size_t)PyTuple_Size(seq) != nvr) {
         Py_DECREF(seq);
         PyErr_Format(PyExc_ValueError, "%s returned the wrong number of values", NAMES[method]);
         return NULL;
@@ -628,7 +672,7 @@ static fmi2Integer as_integer(PyObject *item)
                 st_ = fail(in, call_);                                                        \
             } else {                                                                          \
                 for (size_t i = 0; i < nvr && !PyErr_Occurred(); i++) {                       \
-                    PyObject *item = PyTuple_GET_ITEM(seq, (Py_ssize_t)i);                    \
+                    PyObject *item = PyTuple_GetItem(seq, (Py_ssize_t)i);                     \
                     value[i] = CONVERT;                                                       \
                 }                                                                             \
                 Py_DECREF(seq);                                                               \
@@ -650,10 +694,16 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         if (!seq) {
             st_ = fail(in, call_);
         } else {
-            for (size_t i = 0; i < nvr && !PyErr_Occurred(); i++)
-                value[i] = PyUnicode_AsUTF8(PyTuple_GET_ITEM(seq, (Py_ssize_t)i));
-            Py_XSETREF(in->strings, seq);      /* the strings stay valid until the next call */
-            st_ = PyErr_Occurred() ? fail(in, call_) : (drain(in), OK);
+            PyObject *texts = PyTuple_New((Py_ssize_t)nvr);   /* their UTF-8, kept until the next call */
+            for (size_t i = 0; texts && i < nvr && !PyErr_Occurred(); i++) {
+                PyObject *b = PyUnicode_AsUTF8String(PyTuple_GetItem(seq, (Py_ssize_t)i));
+                value[i] = b ? PyBytes_AsString(b) : NULL;
+                if (b) PyTuple_SetItem(texts, (Py_ssize_t)i, b);
+            }
+            Py_DECREF(seq);
+            Py_XDECREF(in->strings);
+            in->strings = texts;
+            st_ = PyErr_Occurred() || !texts ? fail(in, call_) : (drain(in), OK);
         }
     }
     LEAVE()
@@ -673,7 +723,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
                     Py_CLEAR(vals);                                                           \
                     break;                                                                    \
                 }                                                                             \
-                PyTuple_SET_ITEM(vals, (Py_ssize_t)i, o);                                     \
+                PyTuple_SetItem(vals, (Py_ssize_t)i, o);                                      \
             }                                                                                 \
             st_ = status_of(in, vals ? call(in, METHOD, vrs, vals) : NULL, call_);            \
             Py_XDECREF(vals);                                                                 \
@@ -729,7 +779,8 @@ static fmi2Status keep_state(Instance *in, const char *call, PyObject *s, fmi2FM
         return refuse(in, call, *FMUstate ? "*FMUstate is neither NULL nor a live state of this FMU"
                                           : "out of memory for an FMU state");
     }
-    Py_XSETREF(state->state, s);
+    Py_XDECREF(state->state);
+    state->state = s;
     Py_CLEAR(state->bytes);
     *FMUstate = state;
     drain(in);
@@ -805,7 +856,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     if (!b) {
         st_ = why ? refuse(in, call_, why) : fail(in, call_);
     } else {
-        *size = (size_t)PyBytes_GET_SIZE(b);
+        *size = (size_t)PyBytes_Size(b);
         drain(in);
     }
     LEAVE()
@@ -818,13 +869,13 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     PyObject *b = serializedState ? serialized(in, FMUstate, &why) : NULL;
     if (!b) {
         st_ = why ? refuse(in, call_, why) : fail(in, call_);
-    } else if ((size_t)PyBytes_GET_SIZE(b) > size) {
+    } else if ((size_t)PyBytes_Size(b) > size) {
         char msg[200];
         snprintf(msg, sizeof msg, "the buffer of %zu bytes is smaller than the state's %zu bytes "
-                 "(fmi2SerializedFMUstateSize)", size, (size_t)PyBytes_GET_SIZE(b));
+                 "(fmi2SerializedFMUstateSize)", size, (size_t)PyBytes_Size(b));
         st_ = refuse(in, call_, msg);
     } else {
-        memcpy(serializedState, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
+        memcpy(serializedState, PyBytes_AsString(b), (size_t)PyBytes_Size(b));
         drain(in);
     }
     LEAVE()

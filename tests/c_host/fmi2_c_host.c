@@ -5,8 +5,9 @@
  *
  * Sets the Real inputs VR=VALUE before every step, reads the Real OUT_VR after setting
  * them (the value at that instant), prints it with 17 digits, one line per step, then
- * "done"; status failures, the FMU's log, and the host's locale after fmi2Instantiate go
- * to stdout too. */
+ * "done"; status failures, the FMU's log, the host's locale after fmi2Instantiate and the
+ * version of the CPython the FMU loaded go to stdout too. */
+#define _GNU_SOURCE                  /* RTLD_DEFAULT */
 #include <dlfcn.h>
 #include <locale.h>
 #include <stdarg.h>
@@ -49,6 +50,8 @@ int main(int argc, char **argv)
     if (!c) { printf("fmi2Instantiate returned NULL\n"); return 4; }
     printf("locale %s\n", setlocale(LC_CTYPE, NULL));           /* the FMU must leave them alone */
     printf("env LC_CTYPE %s\n", getenv("LC_CTYPE") ? getenv("LC_CTYPE") : "unset");
+    const char *(*version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT, "Py_GetVersion");
+    if (version) printf("python %.20s\n", version());        /* the CPython the FMU took */
     int steps = atoi(argv[4]);
     double h = atof(argv[5]);
     fmi2ValueReference out = (fmi2ValueReference)strtoul(argv[6], NULL, 10);
