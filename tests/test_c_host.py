@@ -1,10 +1,13 @@
 """The FMUs in a host that is not Python (as Simulink or a Modelica tool load them): a C
 program with an empty environment (no PYTHONHOME, PYTHONPATH or LD_PRELOAD) runs the
 controller FMU and reads the same valve commands as the fmpy master does."""
+import glob
 import os
+import re
 import shutil
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -72,6 +75,28 @@ def test_a_c_host_without_python_runs_the_controller_fmu_as_the_fmpy_master_does
     assert len(set(values)) > 5                     # the commands really move
 
 
+def _build_library() -> str:
+    return os.path.realpath(Path(sysconfig.get_config_var("LIBDIR") or "")
+                            / (sysconfig.get_config_var("INSTSONAME") or ""))
+
+
+def _other_pythons() -> list:
+    """Shared libpython3.N of this machine other than the build's (system packages, pyenv):
+    each must run the FMU as the build's does."""
+    roots = ["/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/usr/local/lib"]
+    pyenv = os.environ.get("PYENV_ROOT", os.path.expanduser("~/.pyenv"))
+    roots += sorted(glob.glob(os.path.join(pyenv, "versions", "*", "lib")))
+    found, seen = [], {_build_library()}
+    for root in roots:
+        for lib in sorted(glob.glob(os.path.join(root, "libpython3.*.so.1.0"))):
+            real = os.path.realpath(lib)
+            minor = int(re.search(r"libpython3\.(\d+)", lib).group(1))
+            if real not in seen and minor >= 9:
+                seen.add(real)
+                found.append(lib)
+    return found
+
+
 def python_without_pythonfmu(folder: Path) -> dict:
     """Environment for a C host whose Python cannot import pythonfmu: a sitecustomize swaps
     site-packages for a copy of it (symbolic links) without pythonfmu, so the FMUs must use
@@ -95,7 +120,8 @@ def test_fmus_instantiated_cold_at_once_from_many_threads_of_a_c_host_under_load
     """Seven threads call fmi2Instantiate at the same moment in a fresh process: four on one
     FMU, three on other FMUs (the plant, the reference, the controller unpacked again: three
     more copies of the runtime), with and without pythonfmu importable by the host's Python,
-    while a child process keeps a core busy.  Every round must give seven running FMUs (the
+    (and, where there is one, in another CPython version), while a child process keeps a core
+    busy.  Every round must give seven running FMUs (the
     runtime once put modules into sys.modules before they had run: a thread then saw a
     half-executed pythonfmu or slave script)."""
     program = _compile(HOST.with_name("fmi2_c_parallel.c"), tmp_path)
@@ -105,10 +131,13 @@ def test_fmus_instantiated_cold_at_once_from_many_threads_of_a_c_host_under_load
         args += [str(a) for a in unpacked(fmus[role], tmp_path / folder)]
     envs = {"bundled pythonfmu": python_without_pythonfmu(tmp_path / "no_pythonfmu"),
             "installed pythonfmu": {"PATH": os.environ.get("PATH", "")}}
+    other = [p for p in _other_pythons() if f"libpython3.{sys.version_info.minor}." not in p]
+    if other:                             # started by Py_InitializeEx, with the bundled pythonfmu
+        envs["another CPython"] = {"PATH": os.environ.get("PATH", ""), "PNEUMATIC_FMU_LIBPYTHON": other[-1]}
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         for k in range(50):
-            which = list(envs)[k % 2]
+            which = list(envs)[k % len(envs)]
             done = subprocess.run(args, capture_output=True, text=True, env=envs[which], timeout=120)
             assert done.returncode == 0 and done.stdout.splitlines()[-8:] == [*(f"{i} ok" for i in range(7)), "done"], \
                 (k, which, done.returncode, done.stdout[-3000:], done.stderr[-2000:])

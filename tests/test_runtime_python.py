@@ -6,43 +6,19 @@ the dynamic loader finds (N = 20 .. 9); the runtime uses the stable ABI of CPyth
 one binary serves every 3.x from 3.9 on.  The dl* functions are bound to their glibc 2.2.5
 versions: no symbol needs a glibc newer than 2.17."""
 import ctypes
-import glob
 import os
 import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 from pathlib import Path
 
 import pytest
 
-from tests.test_c_host import HOST, INPUTS, _compile, fmpy_run, unpacked, STEPS
+from tests.test_c_host import HOST, INPUTS, STEPS, _compile, _other_pythons, fmpy_run, unpacked
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 GLIBC_FLOOR = (2, 17)
-
-
-def _build_library() -> str:
-    return os.path.realpath(Path(sysconfig.get_config_var("LIBDIR") or "")
-                            / (sysconfig.get_config_var("INSTSONAME") or ""))
-
-
-def _other_pythons() -> list:
-    """Shared libpython3.N of this machine other than the build's (system packages, pyenv):
-    each must run the FMU as the build's does."""
-    roots = ["/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/usr/local/lib"]
-    pyenv = os.environ.get("PYENV_ROOT", os.path.expanduser("~/.pyenv"))
-    roots += sorted(glob.glob(os.path.join(pyenv, "versions", "*", "lib")))
-    found, seen = [], {_build_library()}
-    for root in roots:
-        for lib in sorted(glob.glob(os.path.join(root, "libpython3.*.so.1.0"))):
-            real = os.path.realpath(lib)
-            minor = int(re.search(r"libpython3\.(\d+)", lib).group(1))
-            if real not in seen and minor >= 9:
-                seen.add(real)
-                found.append(lib)
-    return found
 
 
 OTHERS = _other_pythons()
