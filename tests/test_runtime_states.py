@@ -148,10 +148,12 @@ def _calls(h):
         ("fmi2SerializedFMUstateSize", lambda: f["fmi2SerializedFMUstateSize"](c, state, None)),
         ("fmi2DeSerializeFMUstate", lambda: f["fmi2DeSerializeFMUstate"](c, tiny, 1, None)),
         ("fmi2SetString", lambda: f["fmi2SetString"](c, vr, n, (ctypes.c_char_p * 1)(b"\xff\xfe"))),
+        ("fmi2GetRealStatus", lambda: f["fmi2GetRealStatus"](c, 2, None)),
+        ("fmi2GetBooleanStatus", lambda: f["fmi2GetBooleanStatus"](c, 3, None)),
     ]
 
 
-@pytest.mark.parametrize("index", range(11))
+@pytest.mark.parametrize("index", range(13))
 def test_every_error_the_runtime_returns_enters_the_error_state_with_a_one_line_message(fmus, index):
     with _stepping(fmus, "plant") as h:
         h.step(0.0, 1e-3)

@@ -951,8 +951,12 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    if (s != fmi2LastSuccessfulTime || !value) return no_status(c, "fmi2GetRealStatus", s);
+    if (s != fmi2LastSuccessfulTime) return no_status(c, "fmi2GetRealStatus", s);
     ENTER("fmi2GetRealStatus")
+    if (!value) {
+        st_ = refuse(in, call_, "no place for the value (NULL)");
+        LEAVE()
+    }
     PyObject *t = PyObject_GetAttr(in->slave, names[M_TIME]);   /* the slave's own clock */
     double v = t ? PyFloat_AsDouble(t) : 0.0;
     Py_XDECREF(t);
@@ -969,8 +973,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (s != fmi2Terminated || !value) return no_status(c, "fmi2GetBooleanStatus", s);
+    if (s != fmi2Terminated) return no_status(c, "fmi2GetBooleanStatus", s);
     ENTER("fmi2GetBooleanStatus")
+    if (!value) {
+        st_ = refuse(in, call_, "no place for the value (NULL)");
+        LEAVE()
+    }
     PyObject *t = PyObject_GetAttr(in->slave, names[M_TERMINATED]);
     int v = t ? PyObject_IsTrue(t) : -1;
     Py_XDECREF(t);
