@@ -125,3 +125,60 @@ def test_another_cpython_that_finds_no_standard_library_gives_null_and_the_reaso
                    {"PNEUMATIC_FMU_LIBPYTHON": others[0], "PYTHONHOME": str(tmp_path)})
     assert done.returncode == 4, done.stdout + done.stderr
     assert "could not start" in done.stdout and "has no standard library" in done.stdout
+
+
+HOST_SCRIPT = r"""
+import ctypes, sys
+lib = ctypes.CDLL(sys.argv[1])
+LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
+class Callbacks(ctypes.Structure):
+    _fields_ = [("logger", LOGGER), ("allocate", ctypes.c_void_p), ("free", ctypes.c_void_p),
+                ("step_finished", ctypes.c_void_p), ("env", ctypes.c_void_p)]
+log = LOGGER(lambda env, name, status, cat, msg: print("log", msg.decode()))
+libc = ctypes.CDLL(None)
+cb = Callbacks(log, ctypes.cast(libc.calloc, ctypes.c_void_p), ctypes.cast(libc.free, ctypes.c_void_p), None, None)
+lib.fmi2Instantiate.restype = ctypes.c_void_p
+lib.fmi2Instantiate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p, ctypes.c_void_p,
+                                ctypes.c_int, ctypes.c_int]
+c = lib.fmi2Instantiate(b"py", 1, sys.argv[2].encode(), sys.argv[3].encode(), ctypes.byref(cb), 0, 0)
+assert c, "fmi2Instantiate returned NULL"
+c = ctypes.c_void_p(c)
+lib.fmi2SetupExperiment.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int,
+                                    ctypes.c_double]
+lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+assert lib.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == 0
+assert lib.fmi2EnterInitializationMode(c) == 0 and lib.fmi2ExitInitializationMode(c) == 0
+pairs = [a.split("=") for a in sys.argv[6:]]
+vrs = (ctypes.c_uint * len(pairs))(*[int(v) for v, _ in pairs])
+values = (ctypes.c_double * len(pairs))(*[float(x) for _, x in pairs])
+out, y = (ctypes.c_uint * 1)(int(sys.argv[5])), (ctypes.c_double * 1)()
+for k in range(int(sys.argv[4])):
+    assert lib.fmi2SetReal(c, vrs, len(pairs), values) == 0
+    assert lib.fmi2GetReal(c, out, 1, y) == 0
+    print(repr(y[0]))
+    assert lib.fmi2DoStep(c, k * 1e-3, 1e-3, 1) == 0
+lib.fmi2FreeInstance(c)
+print("done", sys.version.split()[0])
+"""
+
+
+def test_a_python_host_of_another_version_runs_the_fmu_as_the_build_s_python_does(fmus, expected, tmp_path):
+    """The FMU loaded by a Python program (ctypes, as fmpy does) running another CPython 3.9+:
+    the runtime uses the interpreter of the process, whatever its version."""
+    others = [p for p in OTHERS if f"libpython3.{sys.version_info.minor}." not in p]
+    executables = [Path(p).parent.parent / "bin" / re.search(r"(python3\.\d+)", p).group(1) for p in others]
+    executables = [e for e in executables if e.is_file()]
+    if not executables:
+        pytest.skip("no python executable of another minor version with a shared libpython on this machine")
+    values_expected, vrs = expected
+    library, guid, resources = unpacked(fmus["controller"], tmp_path / "unpacked")
+    script = tmp_path / "host.py"
+    script.write_text(HOST_SCRIPT)
+    for python in executables:
+        done = subprocess.run([str(python), str(script), str(library), guid, resources, str(STEPS),
+                               str(vrs["u_valve_a"]), *[f"{vrs[n]}={v!r}" for n, v in INPUTS.items()]],
+                              capture_output=True, text=True, timeout=120,
+                              env={"PATH": os.environ.get("PATH", "")})
+        lines = done.stdout.splitlines()
+        assert done.returncode == 0 and lines[-1].startswith("done 3."), (python, done.stdout[-2000:], done.stderr)
+        assert [float(x) for x in lines if not x.startswith(("log", "done"))] == values_expected, python
