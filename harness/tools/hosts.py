@@ -1,5 +1,7 @@
-"""Running the SSP under Ecos's command-line simulator: a host process that is not
-Python, as Simulink, Dymola or OpenModelica are.
+"""Foreign co-simulation hosts run on the project's FMUs: Ecos's command-line simulator
+(a host process that is not Python, as Simulink, Dymola or OpenModelica are), OSP
+libcosim (PyPI ``libcosimpy``) and fmu-manipulation-toolbox containers (PyPI
+``fmu-manipulation-toolbox``), so that tests and users can compare them with our master.
 
 The FMUs' own linux64 library (``fmu_src/fmi2_runtime``) finds or loads Python by
 itself: such a host needs nothing.  pythonfmu's library (the fallback where the runtime
@@ -80,3 +82,123 @@ def read_ecos_csv(path: Path) -> dict:
         header = [h.strip().split("[")[0] for h in f.readline().split(",")]
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _fmi_name(fmus: dict) -> dict:
+    """Instance -> FMU file name (the container tool names embedded FMUs by file)."""
+    return {inst: Path(f).name for inst, f in fmus.items()}
+
+
+# --- OSP libcosim (PyPI libcosimpy): a C++ fixed-step Jacobi master ---------------------
+
+def run_libcosim(fmus: dict, connections, parameters: dict, step: float, stop_time: float,
+                 record: dict) -> dict:
+    """Run the system in libcosim, built with ``add_local_slave`` / ``connect_real_variables``
+    (the SSP route applies only a component's first ParameterBinding); returns
+    {"time": ..., "instance.variable": ...} after each step (libcosim observes no row at t0).
+
+    libcosim counts time in integer nanoseconds and passes each FMU the step
+    t[k+1] - t[k] of that clock in seconds, which differs from ``step`` in the last bit
+    wherever k*step is not exact in binary."""
+    import numpy as np
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+    step_ns = int(round(step * 1e9))
+    n_steps = int(round(stop_time / step))
+    ex = CosimExecution.from_step_size(step_ns)
+    index = {inst: ex.add_local_slave(CosimLocalSlave(fmu_path=str(Path(f).resolve()), instance_name=inst))
+             for inst, f in fmus.items()}
+    refs = {inst: {v.name.decode(): (v.reference, v.type) for v in ex.slave_variables(i)}
+            for inst, i in index.items()}
+    for c in connections:
+        if ex.connect_real_variables(index[c.src], refs[c.src][c.src_var][0],
+                                     index[c.dst], refs[c.dst][c.dst_var][0]) != 0:
+            raise RuntimeError(f"libcosim refused the connection {c.src}.{c.src_var} -> {c.dst}.{c.dst_var}")
+    setters = {CosimVariableType.REAL.value: (ex.real_initial_value, float),
+               CosimVariableType.INTEGER.value: (ex.integer_initial_value, int),
+               CosimVariableType.BOOLEAN.value: (ex.boolean_initial_value, bool)}
+    for inst, values in parameters.items():
+        for name, value in values.items():
+            vr, kind = refs[inst][name]
+            setter, cast = setters[kind]
+            if not setter(index[inst], vr, cast(value)):
+                raise RuntimeError(f"libcosim refused {inst}.{name} = {value!r}")
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    names = [(inst, n) for inst, ns in record.items() for n in ns]
+    rows = []
+    for _ in range(n_steps):
+        ex.step(1)
+        rows.append([observer.last_real_values(index[inst], [refs[inst][n][0]])[0] for inst, n in names])
+    table = np.array(rows)
+    out = {"time": np.arange(1, n_steps + 1) * step_ns / 1e9}
+    out.update({f"{inst}.{n}": table[:, j] for j, (inst, n) in enumerate(names)})
+    return out
+
+
+# --- fmu-manipulation-toolbox containers: several FMUs packed into one ------------------
+
+def fmucontainer_executable() -> str:
+    """The toolbox's ``fmucontainer`` command, next to this interpreter or on PATH."""
+    import shutil
+    exe = Path(sys.executable).parent / "fmucontainer"
+    found = str(exe) if exe.exists() else shutil.which("fmucontainer")
+    if not found:
+        raise FileNotFoundError("fmucontainer not found: pip install fmu-manipulation-toolbox")
+    return found
+
+
+def container_description(fmus: dict, connections, parameters: dict, outputs: dict, step: float,
+                          sequential: bool, name: str = "loop.fmu") -> dict:
+    """The ``fmucontainer -container X.json`` description of the system.
+
+    ``fmus`` is in stepping order (sequential mode steps the FMUs one after the other in
+    the order of the "fmu" list, each with the outputs the previous ones just computed);
+    parameters become start values; ``outputs`` {instance: [variables]} are exposed."""
+    files = _fmi_name(fmus)
+
+    def text(value):
+        return ("true" if value else "false") if isinstance(value, bool) else repr(value)
+    return {"name": name, "step_size": step, "sequential": sequential, "mt": False,
+            "auto_link": False, "auto_input": False, "auto_output": False, "auto_parameter": False,
+            "fmu": [files[inst] for inst in fmus],
+            "link": [[files[c.src], c.src_var, files[c.dst], c.dst_var] for c in connections],
+            "output": [[files[inst], v, v] for inst, vs in outputs.items() for v in vs],
+            "start": [[files[inst], n, text(v)] for inst, vals in parameters.items() for n, v in vals.items()]}
+
+
+def build_container(fmus: dict, connections, parameters: dict, outputs: dict, step: float,
+                    sequential: bool, folder: Path, name: str = "loop") -> Path:
+    """Build a container FMU with ``fmucontainer -container <name>.json -fmu-directory <folder>``."""
+    import json
+    import shutil
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for f in fmus.values():
+        if not (folder / Path(f).name).exists():
+            shutil.copy(f, folder)
+    description = container_description(fmus, connections, parameters, outputs, step, sequential, f"{name}.fmu")
+    (folder / f"{name}.json").write_text(json.dumps(description, indent=1), encoding="utf-8")
+    cmd = [fmucontainer_executable(), "-container", f"{name}.json", "-fmu-directory", str(folder)]
+    proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=300)
+    fmu = folder / f"{name}.fmu"
+    if proc.returncode != 0 or not fmu.exists():
+        raise RuntimeError(f"fmucontainer failed ({proc.returncode}): {(proc.stdout + proc.stderr)[-2000:]}")
+    return fmu
+
+
+# --- the case every host runs ----------------------------------------------------------
+
+def fig7_parameters(computational_delay: bool | None = True) -> dict:
+    """{instance: {variable: value}} of the Fig. 7 contact experiment with the reference
+    trajectory FMU; ``computational_delay`` set explicitly, or None for the controller's default."""
+    from .ssp import paper_parameter_sets
+    params = {inst: dict(values) for inst, values in paper_parameter_sets()["fig7_contact"].items()}
+    if computational_delay is not None:
+        params["controller"]["computational_delay"] = bool(computational_delay)
+    return params
