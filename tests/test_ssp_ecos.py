@@ -1,24 +1,21 @@
-"""The SSP archive, the fmpy master run from it, and the same archive under Ecos (an
-independent C++ master) through its Python API and its command-line executable.
+"""The SSP archive under Ecos (an independent C++ master) through its Python API and its
+command-line executable, which open the archive's default SSD (the Fig. 7 contact
+experiment).
 
 Ecos steps all FMUs in parallel (Jacobi): it reads every output before setting any
 input, so the controller's direct feedthrough would see the previous instant's
 measurements.  For the comparison the controller runs with ``computational_delay``
-(outputs depend on no input), where Jacobi and Gauss-Seidel coupling coincide and the two
-masters must agree to the last bit.  The command-line run is compared through its CSV,
-which has 6 decimals.
+set (outputs depend on no input), where Jacobi and Gauss-Seidel coupling coincide and the
+two masters must agree to the last bit.  The command-line run is compared through its
+CSV, which has 6 decimals.
 """
 import os
-import zipfile
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from harness.paper.wiring import CLOSED_LOOP
-from harness.paper.experiment import setup_for
 from harness.cosim.master import run
-from harness.paper.scenarios import CONTACT, PAPER_SETS
 from harness.tools.ssp import paper_parameter_sets, read_ssp, write_ssp
 
 pytestmark = pytest.mark.fmu
@@ -36,31 +33,10 @@ def _ecospy():
 
 @pytest.fixture(scope="module")
 def ssp(fmus, tmp_path_factory):
+    """The archive with the controller's computational_delay set in its default SSD."""
     sets = paper_parameter_sets()
-    delayed = {k: dict(v) for k, v in sets["fig6_contact"].items()}
-    delayed["controller"] = {**delayed["controller"], "computational_delay": True}
-    sets["fig6_contact_delayed"] = delayed
+    sets["fig7_contact"]["controller"] = {**sets["fig7_contact"]["controller"], "computational_delay": True}
     return write_ssp(tmp_path_factory.mktemp("ssp") / "loop.ssp", fmus, parameter_sets=sets)
-
-
-def test_the_archive_holds_fmus_connections_and_the_papers_parameter_sets(ssp):
-    with zipfile.ZipFile(ssp) as z:
-        names = set(z.namelist())
-        ssd = z.read("SystemStructure.ssd").decode()
-    assert {"resources/PneumaticPlant.fmu", "resources/ImpedanceController.fmu",
-            "resources/ReferenceTrajectory.fmu"} <= names
-    for s in ("fig4_pressure", "fig5_freespace", "fig6_contact", "fig7_contact", "fig8_contact"):
-        assert f"resources/{s}.ssv" in names and f'name="{s}"' in ssd
-    assert "<ssd:System" in ssd and "<ssc:Real" in ssd and "<ssv:ParameterSet" in ssd
-    assert ssd.count("<ssd:Connection ") == len(CLOSED_LOOP)
-
-
-def test_the_fmpy_master_runs_from_the_ssp_like_from_its_own_source(ssp, fmus):
-    from_ssp = run(read_ssp(ssp, "fig7_contact"))
-    direct = run(setup_for(CONTACT.with_impedance(**PAPER_SETS["fig7"]), fmus))
-    assert from_ssp.error is None and direct.error is None
-    assert np.max(np.abs(from_ssp["x"] - direct["x"])) < 1e-5
-    assert from_ssp["f_contact"].max() == pytest.approx(direct["f_contact"].max(), rel=0.05)
 
 
 def _ecos_api_run(ssp, parameter_set, n_steps):
@@ -77,10 +53,9 @@ def _ecos_api_run(ssp, parameter_set, n_steps):
 
 
 def test_ecos_python_api_agrees_with_the_fmpy_master_to_the_bit(ssp):
-    ours = run(replace(read_ssp(ssp, "fig6_contact_delayed", stop_time=2.5),
-                       record={"plant": ["x", "pa", "f_contact"]}))
+    ours = run(replace(read_ssp(ssp, stop_time=2.5), record={"plant": ["x", "pa", "f_contact"]}))
     assert ours.error is None
-    ecos = _ecos_api_run(ssp, "fig6_contact_delayed", 2500)
+    ecos = _ecos_api_run(ssp, "fig7_contact", 2500)
     assert ecos[:, 2].max() > 5.0              # the run reaches the wall
     assert np.array_equal(ecos[:, 0], ours["x"])
     assert np.array_equal(ecos[:, 1], ours["pa"])
@@ -89,9 +64,9 @@ def test_ecos_python_api_agrees_with_the_fmpy_master_to_the_bit(ssp):
 def test_the_ecos_executable_a_non_python_host_runs_the_ssp(ssp, tmp_path):
     _ecospy()
     from harness.tools.hosts import read_ecos_csv, run_ecos_cli
-    csv = run_ecos_cli(ssp, "fig6_contact_delayed", 1e-3, 2.5, tmp_path)
+    csv = run_ecos_cli(ssp, "fig7_contact", 1e-3, 2.5, tmp_path)
     cols = read_ecos_csv(csv)
-    ours = run(replace(read_ssp(ssp, "fig6_contact_delayed", stop_time=2.5), record={"plant": ["x", "pa"]}))
+    ours = run(replace(read_ssp(ssp, stop_time=2.5), record={"plant": ["x", "pa"]}))
     n = min(len(cols["time"]), len(ours.time))
     assert n >= 2500
     assert np.max(np.abs(cols["plant::x"][:n] - ours["x"][:n])) <= 1e-6      # CSV: 6 decimals

@@ -1,0 +1,112 @@
+"""The SSP archive: one parameter set per SSD (the default runs the Fig. 7 contact
+experiment as shipped, the other experiments are variant SSDs with their .ssv files),
+valid against the SSP 1.0 schemas, read back the same way by our reader and by libcosim."""
+import os
+import zipfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.cosim.master import run
+from harness.paper.experiment import setup_for
+from harness.paper.scenarios import CONTACT, PAPER_SETS
+from harness.paper.wiring import CLOSED_LOOP
+from harness.tools.ssp import DEFAULT_SSD, NS, paper_parameter_sets, read_ssp, ssp_variants, ssv_name, write_ssp
+
+pytestmark = pytest.mark.fmu
+
+SETS = ("fig4_pressure", "fig5_freespace", "fig6_contact", "fig7_contact", "fig8_contact")
+
+
+@pytest.fixture(scope="module")
+def ssp(fmus, tmp_path_factory):
+    return write_ssp(tmp_path_factory.mktemp("ssp") / "loop.ssp", fmus)
+
+
+def _q(tag):
+    prefix, name = tag.split(":")
+    return f"{{{NS[prefix]}}}{name}"
+
+
+def test_each_ssd_binds_one_parameter_set_the_default_being_fig7(ssp):
+    assert ssp_variants(ssp) == {s: DEFAULT_SSD if s == "fig7_contact" else f"{s}.ssd" for s in SETS}
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        assert {"resources/PneumaticPlant.fmu", "resources/ImpedanceController.fmu",
+                "resources/ReferenceTrajectory.fmu"} <= names
+        for set_name, ssd in ssp_variants(ssp).items():
+            root = ET.fromstring(z.read(ssd))
+            for comp in root.iter(_q("ssd:Component")):
+                bindings = list(comp.iter(_q("ssd:ParameterBinding")))
+                assert len(bindings) == 1, (ssd, comp.get("name"))     # no competing sets
+                source = bindings[0].get("source")
+                if ssd == DEFAULT_SSD:                                  # inline: every tool reads it
+                    assert source is None
+                    assert [ps.get("name") for ps in bindings[0].iter(_q("ssv:ParameterSet"))] == [set_name]
+                else:
+                    assert source == ssv_name(set_name, comp.get("name")) and source in names
+            assert len(list(root.iter(_q("ssd:Connection")))) == len(CLOSED_LOOP)
+            annotation = root.find(f"{_q('ssd:System')}/{_q('ssd:Annotations')}/{_q('ssc:Annotation')}")
+            assert annotation.get("type") == "org.openmodelica"          # OMSimulator refuses the SSD without
+            master = annotation.find(f"{_q('oms:Annotations')}/{_q('oms:SimulationInformation')}/"
+                                     f"{_q('oms:FixedStepMaster')}")
+            assert float(master.get("stepSize")) == 1e-3
+
+
+def test_every_ssd_and_ssv_is_valid_against_the_ssp_1_0_schemas(ssp):
+    from lxml import etree
+    import fmpy
+    schemas = Path(fmpy.__file__).parent / "ssp" / "schema"
+    ssd_schema = etree.XMLSchema(file=str(schemas / "SystemStructureDescription.xsd"))
+    ssv_schema = etree.XMLSchema(file=str(schemas / "SystemStructureParameterValues.xsd"))
+    checked = 0
+    with zipfile.ZipFile(ssp) as z:
+        for name in z.namelist():
+            if name.endswith((".ssd", ".ssv")):
+                schema = ssd_schema if name.endswith(".ssd") else ssv_schema
+                assert schema.validate(etree.fromstring(z.read(name))), (name, str(schema.error_log))
+                checked += 1
+    assert checked == len(SETS) + 3 * len(SETS)           # the SSDs, and an ssv per component and set
+
+
+@pytest.mark.parametrize("variant", [None, "fig4_pressure", "fig5_freespace.ssd", "fig7_contact", "fig8_contact"])
+def test_read_ssp_gives_each_variants_parameters_by_name_or_file(ssp, variant):
+    set_name = "fig7_contact" if variant is None else variant.removesuffix(".ssd")
+    setup = read_ssp(ssp, variant)
+    expected = paper_parameter_sets()[set_name]
+    assert setup.parameters == {inst: v for inst, v in expected.items() if v}
+    assert list(setup.connections) == list(CLOSED_LOOP)
+
+
+def test_an_unknown_variant_is_refused_naming_those_there_are(ssp):
+    with pytest.raises(KeyError, match="fig4_pressure"):
+        read_ssp(ssp, "fig9")
+
+
+def test_the_fmpy_master_runs_the_shipped_ssp_like_from_its_own_source(ssp, fmus):
+    from_ssp = run(read_ssp(ssp, stop_time=2.5))
+    direct = run(setup_for(CONTACT.with_impedance(**PAPER_SETS["fig7"]), fmus, duration=2.5))
+    assert from_ssp.error is None and direct.error is None
+    assert from_ssp["f_contact"].max() > 5.0
+    # the reference FMU (rounded to 1 ns) stands in for the master-side source
+    assert np.max(np.abs(from_ssp["x"] - direct["x"])) < 1e-5
+
+
+def test_libcosim_runs_the_shipped_ssp_as_our_reader_reads_it(ssp):
+    """libcosim applies a component's first ParameterBinding only: with one binding an SSD,
+    its run from the archive equals the system built by hand from our reader's Setup."""
+    try:
+        import libcosimpy  # noqa: F401
+    except ImportError:
+        if os.environ.get("CI"):
+            raise
+        pytest.skip("libcosimpy is not installed here (pip install .[test] installs it)")
+    from harness.tools.hosts import run_libcosim, run_libcosim_ssp
+    record = {"plant": ["x", "f_contact"]}
+    shipped = run_libcosim_ssp(ssp, 1e-3, 2.5, record)
+    setup = read_ssp(ssp)
+    by_hand = run_libcosim(setup.fmus, setup.connections, setup.parameters, 1e-3, 2.5, record)
+    assert shipped["plant.f_contact"].max() > 5.0
+    assert np.array_equal(shipped["plant.x"], by_hand["plant.x"])
