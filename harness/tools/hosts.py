@@ -91,26 +91,46 @@ def _fmi_name(fmus: dict) -> dict:
 
 # --- OSP libcosim (PyPI libcosimpy): a C++ fixed-step Jacobi master ---------------------
 
+def _libcosim():
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.WARNING)
+    from libcosimpy.CosimExecution import CosimExecution
+    return CosimExecution
+
+
+def _observe(ex, step_ns: int, n_steps: int, record: dict) -> dict:
+    """Step ``ex`` n_steps times; the recorded Real variables after each step."""
+    import numpy as np
+    from libcosimpy.CosimObserver import CosimObserver
+    index = {info.name.decode(): info.index for info in ex.slave_infos()}
+    refs = {inst: {v.name.decode(): v.reference for v in ex.slave_variables(index[inst])} for inst in record}
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    names = [(inst, n) for inst, ns in record.items() for n in ns]
+    rows = []
+    for _ in range(n_steps):
+        ex.step(1)
+        rows.append([observer.last_real_values(index[inst], [refs[inst][n]])[0] for inst, n in names])
+    table = np.array(rows)
+    out = {"time": np.arange(1, n_steps + 1) * step_ns / 1e9}
+    out.update({f"{inst}.{n}": table[:, j] for j, (inst, n) in enumerate(names)})
+    return out
+
+
 def run_libcosim(fmus: dict, connections, parameters: dict, step: float, stop_time: float,
                  record: dict) -> dict:
-    """Run the system in libcosim, built with ``add_local_slave`` / ``connect_real_variables``
-    (the SSP route applies only a component's first ParameterBinding); returns
-    {"time": ..., "instance.variable": ...} after each step (libcosim observes no row at t0).
+    """Run the system in libcosim, built with ``add_local_slave`` / ``connect_real_variables``;
+    returns {"time": ..., "instance.variable": ...} after each step (libcosim observes no
+    row at t0).
 
     libcosim counts time in integer nanoseconds and passes each FMU the step
     t[k+1] - t[k] of that clock in seconds, which differs from ``step`` in the last bit
     wherever k*step is not exact in binary."""
-    import numpy as np
     from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.WARNING)
     step_ns = int(round(step * 1e9))
-    n_steps = int(round(stop_time / step))
-    ex = CosimExecution.from_step_size(step_ns)
+    ex = _libcosim().from_step_size(step_ns)
     index = {inst: ex.add_local_slave(CosimLocalSlave(fmu_path=str(Path(f).resolve()), instance_name=inst))
              for inst, f in fmus.items()}
     refs = {inst: {v.name.decode(): (v.reference, v.type) for v in ex.slave_variables(i)}
@@ -128,17 +148,15 @@ def run_libcosim(fmus: dict, connections, parameters: dict, step: float, stop_ti
             setter, cast = setters[kind]
             if not setter(index[inst], vr, cast(value)):
                 raise RuntimeError(f"libcosim refused {inst}.{name} = {value!r}")
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer)
-    names = [(inst, n) for inst, ns in record.items() for n in ns]
-    rows = []
-    for _ in range(n_steps):
-        ex.step(1)
-        rows.append([observer.last_real_values(index[inst], [refs[inst][n][0]])[0] for inst, n in names])
-    table = np.array(rows)
-    out = {"time": np.arange(1, n_steps + 1) * step_ns / 1e9}
-    out.update({f"{inst}.{n}": table[:, j] for j, (inst, n) in enumerate(names)})
-    return out
+    return _observe(ex, step_ns, int(round(stop_time / step)), record)
+
+
+def run_libcosim_ssp(ssp: Path, step: float, stop_time: float, record: dict) -> dict:
+    """Run an SSP archive as shipped in libcosim (``CosimExecution.from_ssp_file``): its
+    SystemStructure.ssd, of which libcosim applies a component's first ParameterBinding."""
+    step_ns = int(round(step * 1e9))
+    ex = _libcosim().from_ssp_file(str(Path(ssp).resolve()), step_size=step_ns)
+    return _observe(ex, step_ns, int(round(stop_time / step)), record)
 
 
 # --- fmu-manipulation-toolbox containers: several FMUs packed into one ------------------
