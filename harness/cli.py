@@ -17,7 +17,7 @@ examples:
   python -m harness contact --m 2 --b 800 --k 3200 --wall-stiffness 1e6
   python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
   python -m harness build --fmu-dir build/fmus   only build the FMUs
-  python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
+  python -m harness ssp                          write results/loop.ssp and results/cross-check/
   python -m harness bench --reps 5 --profile     speed, overhead, memory and accuracy figures
   python -m harness faults                       the contact experiment with one physical fault each
   python -m harness sweep --grid controller.m=0.5,1,2 --grid controller.k=800,1600,3200
@@ -132,9 +132,13 @@ def main(argv=None) -> int:
     if args.what == "build":
         return 0
     if args.what == "ssp":
+        from .tools.crosscheck import write_cross_check
         from .tools.ssp import write_ssp
         path = write_ssp(args.out / "loop.ssp", fmus)
-        print(f"wrote {path} (parameter sets fig4_pressure, fig5_freespace, fig6/7/8_contact)")
+        print(f"wrote {path} (SystemStructure.ssd: the Fig. 7 contact experiment; variants "
+              "fig4_pressure.ssd, fig5_freespace.ssd, fig6_contact.ssd, fig8_contact.ssd)")
+        for folder in write_cross_check(fmus, args.out / "cross-check").values():
+            print(f"wrote {folder} (FMI cross-check files: _in.csv, _ref.csv, _ref.opt)")
         return 0
 
     if args.what == "all":
