@@ -18,7 +18,6 @@ What must be true:
     first row) must read what the plant then gets.
 """
 import os
-from dataclasses import replace
 
 import numpy as np
 import pytest

@@ -220,3 +220,85 @@ def fig7_parameters(computational_delay: bool | None = True) -> dict:
     if computational_delay is not None:
         params["controller"]["computational_delay"] = bool(computational_delay)
     return params
+
+
+def compare_masters(fmus: dict, workdir: Path, stop_time: float = 4.0, step: float = 1e-3) -> dict:
+    """The Fig. 7 contact experiment (computational_delay true) in every master tried:
+    {master: (x, f_contact)}; hosts whose package is missing are left out."""
+    import numpy as np
+    from fmpy import simulate_fmu
+    from ..cosim.master import Setup, run
+    from ..paper.wiring import CLOSED_LOOP
+    from .ssp import paper_parameter_sets, write_ssp
+
+    workdir = Path(workdir)
+    loop = {k: fmus[k] for k in ("plant", "controller", "reference")}
+    params = fig7_parameters(True)
+    record = {"plant": ["x", "f_contact"]}
+    out = {}
+
+    def ours(name, order, coupling, p=params):
+        res = run(Setup(fmus={k: loop[k] for k in order}, connections=CLOSED_LOOP, parameters=p, step=step,
+                        stop_time=stop_time, coupling=coupling, record=record))
+        out[name] = (res["x"], res["f_contact"])
+    ours("fmpy master, jacobi", ("plant", "controller", "reference"), "jacobi")
+    ours("fmpy master, gauss-seidel plant first", ("plant", "controller", "reference"), "gauss-seidel")
+    ours("fmpy master, gauss-seidel controller first", ("controller", "plant", "reference"), "gauss-seidel")
+    ours("fmpy master, gauss-seidel, computational_delay false", ("plant", "controller", "reference"),
+         "gauss-seidel", fig7_parameters(False))
+    try:
+        sets = paper_parameter_sets()
+        sets["fig7_contact"] = params
+        ssp = write_ssp(workdir / "loop.ssp", loop, parameter_sets=sets)
+        from ecospy import EcosSimulation
+        sim = EcosSimulation(ssp_path=str(ssp), step_size=step)
+        sim.init(parameter_set="fig7_contact")
+        rows = []
+        for k in range(int(round(stop_time / step)) + 1):
+            rows.append([sim.get_real("plant::x"), sim.get_real("plant::f_contact")])
+            if k < int(round(stop_time / step)):
+                sim.step(1)
+        sim.terminate()
+        rows = np.array(rows)
+        out["Ecos (SSP)"] = (rows[:, 0], rows[:, 1])
+    except (ImportError, OSError):
+        pass
+    try:
+        lc = run_libcosim(loop, CLOSED_LOOP, params, step, stop_time, record)
+        x0 = out["fmpy master, jacobi"][0][:1]           # libcosim observes no row at t0
+        out["libcosim"] = (np.concatenate([x0, lc["plant.x"]]), np.concatenate([[0.0], lc["plant.f_contact"]]))
+    except ImportError:
+        pass
+    try:
+        for name, order, sequential in [("container, parallel", ("plant", "controller", "reference"), False),
+                                        ("container, sequential plant first", ("reference", "plant", "controller"), True),
+                                        ("container, sequential controller first", ("controller", "reference", "plant"), True)]:
+            fmu = build_container({k: loop[k] for k in order}, CLOSED_LOOP, params, record, step, sequential,
+                                  workdir / "containers", "seq_" + "_".join(order) if sequential else "par")
+            res = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step, output_interval=step,
+                               output=record["plant"])
+            out[name] = (res["x"], res["f_contact"])
+    except FileNotFoundError:
+        pass
+    return out
+
+
+def main() -> None:
+    """Print the Fig. 7 peak contact force and the largest |x| difference from our Jacobi
+    master, master by master."""
+    import tempfile
+    import numpy as np
+    import build_fmu
+    with tempfile.TemporaryDirectory(prefix="hosts_") as tmp:
+        fmus = build_fmu.build(Path(tmp) / "fmus")
+        runs = compare_masters(fmus, Path(tmp))
+    x_ref = runs["fmpy master, jacobi"][0]
+    print(f"{'master':55s} {'peak force N':>12s} {'max |dx| m':>11s} {'bitwise':>8s}")
+    for name, (x, f) in runs.items():
+        n = min(len(x), len(x_ref))
+        print(f"{name:55s} {np.max(f):12.2f} {np.max(np.abs(x[:n] - x_ref[:n])):11.3g} "
+              f"{str(bool(np.array_equal(x[:n], x_ref[:n]))):>8s}")
+
+
+if __name__ == "__main__":
+    main()
