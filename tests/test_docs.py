@@ -1,15 +1,17 @@
-"""The README's generated sections match the declarations and the sign conventions."""
+"""The documentation says what the code does: the generated reference is current, the
+quick-start commands are the ones CI runs, and every relative link leads somewhere."""
+import re
 from pathlib import Path
 
 import build_fmu
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
 
 
-def test_readme_tables_are_current():
-    text = README.read_text(encoding="utf-8")
-    for key, body in build_fmu.readme_sections().items():
-        assert body in text, f"README section {key!r} is stale: run python build_fmu.py --readme"
+def test_variables_doc_is_current():
+    text = (ROOT / "docs" / "variables.md").read_text(encoding="utf-8")
+    assert text == build_fmu.variables_markdown(), "docs/variables.md is stale: run python build_fmu.py --docs"
 
 
 def test_readme_quick_start_names_the_main_job_and_the_tests():
