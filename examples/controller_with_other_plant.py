@@ -17,7 +17,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-CONTROLLER = {  # what a user sets to match their actuator (see README, "Using the controller FMU")
+CONTROLLER = {  # what a user sets to match their actuator (see docs/integration.md, section 3)
     "bore": 0.032, "rod_diameter": 0.012, "stroke": 0.200, "dead_volume_a": 8e-6, "dead_volume_b": 8e-6,
     "p_supply": 600e3, "mass_est": 2.0, "viscous_est": 80.0, "fc_pos_est": 0.0, "fc_neg_est": 0.0,
     "r_poly": 1.0, "valve_area_max": 8e-6, "valve_frequency_est": 80.0,

@@ -204,7 +204,7 @@ class Declarations:
 
 def markdown_table(decls: Iterable[Var],
                    causalities: Sequence[str] = ("parameter", "calculatedParameter", "input", "output")) -> str:
-    """A Markdown table of the variables, for the README and the FMU documentation."""
+    """A Markdown table of the variables, for docs/variables.md and the FMU documentation."""
     rows = ["| name | causality | unit | start | range | description |",
             "|---|---|---|---|---|---|"]
     for v in decls:

@@ -2,7 +2,7 @@
 
 Psi(Pu, Pd) is the mass flux per unit effective area (kg/(s m^2)).  The
 discharge coefficient Cf is folded into the *effective* area (Cf A), as the
-valve data of ``parameters.md`` give it, so Psi here has Cf = 1.
+valve data of ``docs/parameters.md`` give it, so Psi here has Cf = 1.
 
 Regularisation at zero pressure drop: the unchoked branch of (15) has an
 infinite slope at Pd/Pu = 1, which makes the chamber ODE infinitely stiff there.

@@ -1,4 +1,4 @@
-"""Physical faults, each a scenario (issue 5): the contact experiment of Fig. 7 with one
+"""Physical faults, each a scenario: the contact experiment of Fig. 7 with one
 fault injected, run through both FMUs, summarised in a short report."""
 from __future__ import annotations
 

@@ -154,7 +154,7 @@ def build_markdown(runs: dict, step: float) -> str:
             rows.append([fmu, k, shown, decls[k].unit, "set by the scenario" if k in fig7.get(fmu, {}) else "default"])
     md += ["## Parameters used (Fig. 7 run; the other runs differ as stated in their sections)", "",
            _table(["FMU", "parameter", "value", "unit", "origin"], rows), "",
-           "Sources of the defaults: README.md, section Variables, and ../shared/reference/parameters.md.", ""]
+           "Sources of the defaults: docs/parameters.md; every variable: docs/variables.md.", ""]
     return "\n".join(md)
 
 

@@ -1,4 +1,4 @@
-"""The paper's experiments as data: one definition each (section 6 of equations.md)."""
+"""The paper's experiments as data: one definition each (docs/equations.md, section 6)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace

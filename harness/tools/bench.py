@@ -1,4 +1,4 @@
-"""Benchmark of the closed loop (issue 6): prints figures, asserts nothing.
+"""Benchmark of the closed loop: prints figures, asserts nothing.
 
     python -m harness bench [--reps 5] [--profile]
 

@@ -1,4 +1,4 @@
-"""Declarations of every plant FMU variable (defaults and sources: parameters.md)."""
+"""Declarations of every plant FMU variable (defaults and sources: docs/parameters.md)."""
 from __future__ import annotations
 
 from ..declarations import Declarations, Var
@@ -71,7 +71,7 @@ PLANT_VARIABLES = Declarations((
     Var("rtol", P, "1", "Relative tolerance of the error-controlled integration inside doStep", 1e-6, 1e-12, 1e-2, group="numerics"),
     Var("max_internal_step", P, "s", "Largest internal integration step", 1e-3, 0.0, 1.0, strict_min=True, group="numerics"),
     Var("max_internal_steps", P, "1", "Internal steps (and events) allowed in one doStep; beyond that the step is rolled back and discarded (too stiff)", 100000, 1, 1e9, type="Integer", group="numerics"),
-    # --- derived from the parameters above (parameters.md lists them too) ---
+    # --- derived from the parameters above (docs/parameters.md lists them too) ---
     Var("area_a", C, "m2", "Cap-side piston area Aa (from bore)", group="derived"),
     Var("area_rod", C, "m2", "Rod area Ar (from rod_diameter)", group="derived"),
     Var("area_b", C, "m2", "Rod-side piston area Ab = Aa - Ar", group="derived"),
