@@ -172,7 +172,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.docs:
         changed = update_variables_doc()
-        print(f"{VARIABLES_DOC.relative_to(VARIABLES_DOC.parents[1])} " + ("updated" if changed else "already current"))
+        print("docs/variables.md " + ("updated" if changed else "already current"))
         return 0
     for role, path in build(args.dest, args.runtime).items():
         print(f"{role}: {path}")
