@@ -20,12 +20,17 @@
  * pythonfmu bundles in resources/.
  */
 #define PY_SSIZE_T_CLEAN
+#define Py_LIMITED_API 0x03090000    /* the stable ABI: one binary for CPython 3.9 or newer */
 #include <Python.h>
 #include <dlfcn.h>
 #include <limits.h>
+#include <locale.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
+#include "fmi2_glibc_floor.h"
 #include "fmi2Functions.h"
 
 #define OK fmi2OK
@@ -42,7 +47,6 @@ typedef struct State State;
 
 typedef struct {
     PyObject *slave;
-    State *states;               /* FMU states handed out, freed with the instance */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -53,40 +57,51 @@ typedef struct {
     PyObject *strings;           /* keeps the last fmi2GetString results alive */
 } Instance;
 
+/* FMU states belong to the FMU, not to the instance that made them: any instance of the
+ * same FMU (the same binary) can restore, serialize or free a state another one saved, also
+ * after that one was freed.  All live states are listed in ``states``; a pointer the host
+ * passes is used only if it is found there (another FMU's state, or one already freed, is
+ * refused without being read).  They are freed by fmi2FreeFMUstate or, at the latest, when
+ * the FMU's last instance is freed (then no call can reach them).  The GIL guards the list. */
 struct State {
     PyObject *state;             /* what the slave's fmi2_get_state returned */
     PyObject *bytes;             /* its serialization, cached between Size and Serialize */
     State *prev, *next;
 };
+static State *states;            /* every live state of this FMU, in all its instances */
+static size_t n_instances;       /* live instances of this FMU */
+static void free_state(State *state);
 
+/* load(): the slave class of the FMU unpacked at a resource URI.  Modules are loaded by the
+ * import system (importlib.import_module through a finder for the one name), never put into
+ * sys.modules by hand: the import system holds a module's own lock while it executes, so a
+ * thread that asks for a module another thread is still executing waits for it to finish
+ * (exec_module releases the GIL; modules put in place by hand were seen half-executed).  The
+ * bundled pythonfmu's finder sits last on sys.meta_path: an installed pythonfmu wins. */
 static const char *HELPERS =
-    "import hashlib, importlib.util, sys, traceback\n"
+    "import hashlib, importlib, importlib.util, sys, traceback\n"
     "from pathlib import Path\n"
     "from urllib.parse import unquote, urlparse\n"
+    "class Finder:\n"
+    "    def __init__(self, name, path, package=False):\n"
+    "        self.name, self.path, self.package = name, path, package\n"
+    "    def find_spec(self, fullname, path=None, target=None):\n"
+    "        if fullname != self.name:\n"
+    "            return None\n"
+    "        where = [str(self.path.parent)] if self.package else None\n"
+    "        return importlib.util.spec_from_file_location(fullname, self.path, submodule_search_locations=where)\n"
     "def load(uri):\n"
     "    res = Path(unquote(urlparse(uri).path) if uri.startswith('file:') else uri).resolve()\n"
     "    stem = (res / 'slavemodule.txt').read_text().strip()\n"
-    "    if 'pythonfmu' not in sys.modules and importlib.util.find_spec('pythonfmu') is None:\n"
-    "        init = res / 'pythonfmu' / '__init__.py'\n"   /* the copy pythonfmu bundles */
-    "        spec = importlib.util.spec_from_file_location('pythonfmu', init,\n"
-    "                                                      submodule_search_locations=[str(init.parent)])\n"
-    "        sys.modules['pythonfmu'] = importlib.util.module_from_spec(spec)\n"
-    "        try:\n"
-    "            spec.loader.exec_module(sys.modules['pythonfmu'])\n"
-    "        except BaseException:\n"
-    "            del sys.modules['pythonfmu']\n"
-    "            raise\n"
+    "    if importlib.util.find_spec('pythonfmu') is None:\n"   /* the copy pythonfmu bundles */
+    "        sys.meta_path.append(Finder('pythonfmu', res / 'pythonfmu' / '__init__.py', package=True))\n"
     "    name = f'_fmi2rt_{stem}_{hashlib.sha1(str(res).encode()).hexdigest()[:10]}'\n"
-    "    module = sys.modules.get(name)\n"
-    "    if module is None:\n"
-    "        spec = importlib.util.spec_from_file_location(name, res / (stem + '.py'))\n"
-    "        module = importlib.util.module_from_spec(spec)\n"
-    "        sys.modules[name] = module\n"
-    "        try:\n"
-    "            spec.loader.exec_module(module)\n"
-    "        except BaseException:\n"
-    "            del sys.modules[name]\n"
-    "            raise\n"
+    "    finder = Finder(name, res / (stem + '.py'))\n"
+    "    sys.meta_path.append(finder)\n"
+    "    try:\n"
+    "        module = importlib.import_module(name)\n"
+    "    finally:\n"
+    "        sys.meta_path.remove(finder)\n"
     "    found = [c for c in vars(module).values() if isinstance(c, type)\n"
     "             and c.__module__ == name and hasattr(c, 'fmi2_do_step')]\n"
     "    if len(found) != 1:\n"
@@ -100,26 +115,30 @@ static const char *HELPERS =
     "        traceback.format_exception(type(exc), exc, exc.__traceback__)).rstrip()\n";
 
 static PyObject *helpers;       /* dict of the functions above */
-static void free_state(Instance *in, State *state);
 
 /* The slave's methods, interned once: the hot calls then cost no string building. */
 enum { M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
        M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_SETUP, M_ENTER, M_EXIT, M_TERMINATE, M_RESET,
-       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, M_TIME, N_NAMES };
+       M_GET_STATE, M_SET_STATE, M_SERIALIZE, M_DESERIALIZE, M_LOG_QUEUE, M_TIME, M_ERROR_STATE,
+       M_TERMINATED, N_NAMES };
 static const char *NAMES[N_NAMES] = {
     "fmi2_get_real", "fmi2_get_integer", "fmi2_get_boolean", "fmi2_get_string", "fmi2_set_real",
     "fmi2_set_integer", "fmi2_set_boolean", "fmi2_set_string", "fmi2_do_step",
     "fmi2_setup_experiment", "fmi2_enter_initialization_mode", "fmi2_exit_initialization_mode",
     "fmi2_terminate", "fmi2_reset", "fmi2_get_state", "fmi2_set_state", "fmi2_serialize",
-    "fmi2_deserialize", "log_queue", "fmi2_time"};
+    "fmi2_deserialize", "log_queue", "fmi2_time", "fmi2_enter_error_state", "fmi2_terminated"};
 static PyObject *names[N_NAMES];
 
 /* slave.<method>(a, b): a and b may be NULL (fewer arguments); returns a new reference. */
 static PyObject *call(const Instance *in, int method, PyObject *a, PyObject *b)
 {
-    PyObject *args[4] = {NULL, in->slave, a, b};   /* args[0]: scratch for the offset flag */
-    size_t n = 1 + (a != NULL) + (a != NULL && b != NULL);
-    return PyObject_VectorcallMethod(names[method], args + 1, n | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
+    return PyObject_CallMethodObjArgs(in->slave, names[method], a, b, NULL);   /* a NULL ends the list */
+}
+
+/* The UTF-8 of a str as a new bytes object (its buffer lives as long as it), else NULL. */
+static PyObject *utf8(PyObject *text)
+{
+    return (text && PyUnicode_Check(text)) ? PyUnicode_AsUTF8String(text) : NULL;
 }
 
 /* ---- logging ------------------------------------------------------------------------ */
@@ -161,21 +180,22 @@ static void drain(const Instance *in)
         PyErr_Clear();
         return;
     }
-    Py_ssize_t n = PyList_GET_SIZE(queue);
-    PyObject *items = n ? PyList_GetSlice(queue, 0, n) : NULL;   /* the logger may log again */
+    Py_ssize_t n = PyList_Size(queue);
+    PyObject *items = n > 0 ? PyList_GetSlice(queue, 0, n) : NULL;   /* the logger may log again */
     if (items) PyList_SetSlice(queue, 0, n, NULL);
-    n = items ? PyList_GET_SIZE(items) : 0;
+    n = items ? PyList_Size(items) : 0;
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *item = PyList_GET_ITEM(items, i);
+        PyObject *item = PyList_GetItem(items, i);
         PyObject *st = PyObject_GetAttrString(item, "status");
         PyObject *cat = PyObject_GetAttrString(item, "category");
         PyObject *msg = PyObject_GetAttrString(item, "msg");
         long status = st ? PyLong_AsLong(st) : ERROR;
-        const char *c = (cat && PyUnicode_Check(cat)) ? PyUnicode_AsUTF8(cat) : NULL;
-        const char *m = (msg && PyUnicode_Check(msg)) ? PyUnicode_AsUTF8(msg) : NULL;
+        PyObject *c = utf8(cat), *m = utf8(msg);
         PyErr_Clear();
         if (status < OK || status > fmi2Fatal) status = ERROR;
-        emit(in, (fmi2Status)status, c, m);
+        emit(in, (fmi2Status)status, c ? PyBytes_AsString(c) : NULL, m ? PyBytes_AsString(m) : NULL);
+        Py_XDECREF(c);
+        Py_XDECREF(m);
         Py_XDECREF(st);
         Py_XDECREF(cat);
         Py_XDECREF(msg);
@@ -195,7 +215,10 @@ static const char *status_category(fmi2Status status)
     }
 }
 
-/* The pending Python exception, logged; returns the FMI status it stands for. */
+static fmi2Status refuse(const Instance *in, const char *call, const char *why);
+
+/* The pending Python exception, logged; returns the FMI status it stands for.  An fmi2Error
+ * the slave did not log itself (an unexpected exception) enters the error state too. */
 static fmi2Status fail(const Instance *in, const char *call)
 {
     PyObject *type, *value, *tb;
@@ -206,12 +229,16 @@ static fmi2Status fail(const Instance *in, const char *call)
     char text[160];
     drain(in);
     PyObject *describe = helpers ? PyDict_GetItemString(helpers, "describe") : NULL;
-    PyObject *r = (describe && value) ? PyObject_CallOneArg(describe, value) : NULL;
-    if (r && PyTuple_Check(r) && PyTuple_GET_SIZE(r) == 2) {
-        long s = PyLong_AsLong(PyTuple_GET_ITEM(r, 0));
-        const char *m = PyUnicode_AsUTF8(PyTuple_GET_ITEM(r, 1));
+    PyObject *r = (describe && value) ? PyObject_CallFunctionObjArgs(describe, value, NULL) : NULL;
+    PyObject *described = NULL;
+    if (r && PyTuple_Check(r) && PyTuple_Size(r) == 2) {
+        long s = PyLong_AsLong(PyTuple_GetItem(r, 0));
+        described = utf8(PyTuple_GetItem(r, 1));
+        const char *m = described ? PyBytes_AsString(described) : NULL;
         status = (s >= fmi2Warning && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
-        if (m && *m) {
+        if (m && *m && status == ERROR && in->slave) {
+            refuse(in, call, m);
+        } else if (m && *m) {
             size_t len = strlen(call) + strlen(m) + 3;
             char *full = malloc(len);
             if (full) {
@@ -220,10 +247,14 @@ static fmi2Status fail(const Instance *in, const char *call)
                 free(full);
             }
         }
+    } else if (in->slave) {
+        PyErr_Clear();
+        refuse(in, call, "a Python error that could not be described");
     } else {
         snprintf(text, sizeof text, "%s: a Python error that could not be described", call);
         emit(in, ERROR, "logStatusError", text);
     }
+    Py_XDECREF(described);
     Py_XDECREF(r);
     Py_XDECREF(type);
     Py_XDECREF(value);
@@ -243,61 +274,112 @@ static fmi2Status status_of(const Instance *in, PyObject *r, const char *call)
     return (s >= OK && s <= fmi2Fatal) ? (fmi2Status)s : ERROR;
 }
 
+/* A call the runtime itself refuses (GIL held): the slave logs ``call: why`` and enters its
+ * error state (FMI 2.0: after fmi2Error the instance goes on only after fmi2SetFMUstate of
+ * a state saved before, or fmi2Reset), as for the refusals the slave makes itself. */
+static fmi2Status refuse(const Instance *in, const char *call, const char *why)
+{
+    size_t len = strlen(call) + strlen(why) + 3;
+    char *msg = malloc(len);
+    if (!msg) return ERROR;
+    snprintf(msg, len, "%s: %s", call, why);
+    PyObject *m = PyUnicode_FromString(msg);
+    PyObject *r = m ? PyObject_CallMethodObjArgs(in->slave, names[M_ERROR_STATE], m, NULL) : NULL;
+    Py_XDECREF(m);
+    if (r) {
+        Py_DECREF(r);
+        drain(in);
+    } else {                             /* a slave without the method: log it at least */
+        PyErr_Clear();
+        emit(in, ERROR, "logStatusError", msg);
+    }
+    free(msg);
+    return ERROR;
+}
+
 /* ---- Python ----------------------------------------------------------------------- */
 
 /* The running interpreter is the major.minor version the runtime was compiled for. */
-static int same_python(void)
+#define MIN_MINOR 9               /* the stable ABI's floor (Py_LIMITED_API above) */
+
+/* The minor version of the running Python 3 (Py_GetVersion: "3.12.1 (main, ..."), or -1. */
+static int running_minor(void)
 {
-    char want[16];
-    snprintf(want, sizeof want, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
-    return strncmp(Py_GetVersion(), want, strlen(want)) == 0;
+    int major = 0, minor = -1;
+    return sscanf(Py_GetVersion(), "%d.%d", &major, &minor) == 2 && major == 3 ? minor : -1;
 }
 
-static char start_error[600];    /* why Python could not be started, if it could not */
+static char start_error[700];    /* why Python could not be started, if it could not */
+
+int fmi2rt_start_with_config(char *error, size_t size);   /* fmi2_python_start.c */
+
+/* Before Py_InitializeEx, which ends the process where it finds no standard library: is
+ * there one where that Python will look (PYTHONHOME, or beside its libpython)? */
+static int stdlib_found(int minor)
+{
+    char path[PATH_MAX], where[PATH_MAX + 64];
+    const char *home = getenv("PYTHONHOME");
+    Dl_info info;
+    if (home && *home) {
+        int len = (int)strcspn(home, ":");           /* PREFIX[:EXEC_PREFIX] */
+        snprintf(where, sizeof where, "%.*s/lib/python3.%d/os.py", len, home, minor);
+        if (access(where, R_OK) == 0) return 1;
+        snprintf(start_error, sizeof start_error, "Python 3.%d could not start: PYTHONHOME=%.200s has no "
+                 "standard library (no %.300s)", minor, home, where);
+        return 0;
+    }
+    if (dladdr((void *)&Py_IsInitialized, &info) && info.dli_fname && realpath(info.dli_fname, path)) {
+        char *slash = strrchr(path, '/');
+        if (slash) *slash = '\0';                    /* the libpython's folder, e.g. <prefix>/lib */
+        static const char *const BESIDE[] = {"%s/python3.%d/os.py", "%s/../python3.%d/os.py"};  /* Debian */
+        for (int i = 0; i < 2; i++) {
+            snprintf(where, sizeof where, BESIDE[i], path, minor);
+            if (access(where, R_OK) == 0) return 1;
+        }
+        snprintf(start_error, sizeof start_error, "Python 3.%d could not start: no standard library beside "
+                 "%.300s (no python3.%d/os.py in its folder or the one above); set PYTHONHOME to its prefix",
+                 minor, info.dli_fname, minor);
+        return 0;
+    }
+    return 1;                                        /* no way to tell: let Python look */
+}
 
 /* Where no interpreter runs yet (a C/C++ host: the loader has loaded libpython), start
  * one.  In a constructor: the dynamic linker runs constructors under its own lock, so two
  * FMUs (two copies of this runtime) that a host loads at once cannot both start it.  The
- * build's Python gets its home (PYTHON_HOME) when it is the libpython in use and the host
- * set no PYTHONHOME; another Python finds its own.  A failure is kept, not fatal: the
- * host gets NULL from fmi2Instantiate and the reason in its log. */
+ * headers' version starts with PyConfig (fmi2_python_start.c: a failure is a status, the
+ * host's locale is left alone); any other 3.x >= 3.9 with Py_InitializeEx once its standard
+ * library is found, the host's LC_CTYPE put back after it (Python's compat start sets it
+ * from the environment; it neither coerces the locale nor sets environment variables).  A
+ * failure is kept, not fatal: the host gets NULL from fmi2Instantiate and the reason. */
 __attribute__((constructor)) static void start_python(void)
 {
     if (Py_IsInitialized()) return;      /* a Python host, or another FMU started it */
-    if (!same_python()) {                /* PyConfig's layout is this version's: touch no other */
-        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %.20s; this FMU's "
-                 "binary was built for Python %d.%d", Py_GetVersion(), PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    int minor = running_minor();
+    if (minor < MIN_MINOR) {
+        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %.20s; this FMU needs "
+                 "CPython 3.%d or newer", Py_GetVersion(), MIN_MINOR);
         return;
     }
-    if (PyInterpreterState_Main()) {     /* a start failed before: CPython cannot start again */
+    void *(*main_state)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyInterpreterState_Main");
+    if (main_state && main_state()) {    /* a start failed before: CPython cannot start again */
         snprintf(start_error, sizeof start_error, "an earlier start of Python in this process failed "
                  "(see the first FMU's message)");
         return;
     }
-    PyPreConfig pre;                     /* leave the host's locale and environment alone */
-    PyPreConfig_InitPythonConfig(&pre);
-    pre.configure_locale = 0;
-    PyStatus st = Py_PreInitialize(&pre);
-    if (PyStatus_Exception(st)) {
-        snprintf(start_error, sizeof start_error, "Python could not start: %s", st.err_msg ? st.err_msg : "?");
-        return;
-    }
-    PyConfig config;
-    PyConfig_InitPythonConfig(&config);
-    config.install_signal_handlers = 0;  /* the host owns the signals */
-#if defined(PYTHON_HOME) && defined(PYTHON_LIBRARY)
-    Dl_info info;
-    char in_use[PATH_MAX], built[PATH_MAX];
-    if (!getenv("PYTHONHOME") && dladdr((void *)&Py_IsInitialized, &info) && info.dli_fname
-        && realpath(info.dli_fname, in_use) && realpath(PYTHON_LIBRARY, built) && strcmp(in_use, built) == 0)
-        st = PyConfig_SetBytesString(&config, &config.home, PYTHON_HOME);
-#endif
-    if (!PyStatus_Exception(st)) st = Py_InitializeFromConfig(&config);
-    PyConfig_Clear(&config);
-    if (PyStatus_Exception(st)) {
-        snprintf(start_error, sizeof start_error, "Python could not start: %s%s%s",
-                 st.func ? st.func : "", st.func ? ": " : "", st.err_msg ? st.err_msg : "?");
-        return;
+    if (minor == PY_MINOR_VERSION && PY_MAJOR_VERSION == 3) {
+        if (!fmi2rt_start_with_config(start_error, sizeof start_error)) return;
+    } else {
+        if (!stdlib_found(minor)) return;
+        const char *now = setlocale(LC_CTYPE, NULL);
+        char *saved = now ? strdup(now) : NULL;
+        Py_InitializeEx(0);              /* 0: the host owns the signals */
+        if (saved) setlocale(LC_CTYPE, saved);
+        free(saved);
+        if (!Py_IsInitialized()) {
+            snprintf(start_error, sizeof start_error, "Python %.20s could not start", Py_GetVersion());
+            return;
+        }
     }
     PyEval_SaveThread();                 /* every call takes the GIL with PyGILState_Ensure */
 }
@@ -310,12 +392,16 @@ static int ensure_python(void)
     if (!ok) {
         PyObject *d = PyDict_New();
         ok = d && PyDict_SetItemString(d, "__builtins__", PyEval_GetBuiltins()) == 0;  /* 3.9 */
-        PyObject *r = ok ? PyRun_String(HELPERS, Py_file_input, d, d) : NULL;
+        PyObject *code = ok ? Py_CompileString(HELPERS, "<fmi2_python_runtime>", Py_file_input) : NULL;
+        PyObject *r = code ? PyEval_EvalCode(code, d, d) : NULL;
+        Py_XDECREF(code);
         for (int i = 0; r && i < N_NAMES; i++)
             if (!names[i] && !(names[i] = PyUnicode_InternFromString(NAMES[i]))) Py_CLEAR(r);
         ok = r != NULL;
-        if (ok) {
+        if (ok && !helpers) {            /* the imports above may have let another thread in */
             helpers = d;
+        } else if (ok) {
+            Py_DECREF(d);
         } else {
             PyErr_Print();
             Py_XDECREF(d);
@@ -342,7 +428,7 @@ static PyObject *vr_tuple(Instance *in, const fmi2ValueReference vr[], size_t n)
             Py_DECREF(t);
             return NULL;
         }
-        PyTuple_SET_ITEM(t, (Py_ssize_t)i, o);
+        PyTuple_SetItem(t, (Py_ssize_t)i, o);   /* steals o */
     }
     VrCache *e = &in->cache[in->next_cache];
     in->next_cache = (in->next_cache + 1) % N_CACHE;
@@ -410,11 +496,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(in);
         return NULL;
     }
-    if (!same_python()) {                /* compiled against one Python's headers: only that one */
+    if (running_minor() < MIN_MINOR) {    /* a Python host older than the stable ABI's floor */
         char msg[200];
-        snprintf(msg, sizeof msg, "fmi2Instantiate: this FMU's binary was built for Python %d.%d, "
-                 "the host runs Python %.20s; rebuild the FMU with the host's Python",
-                 PY_MAJOR_VERSION, PY_MINOR_VERSION, Py_GetVersion());
+        snprintf(msg, sizeof msg, "fmi2Instantiate: this FMU needs CPython 3.%d or newer; the host runs "
+                 "Python %.20s", MIN_MINOR, Py_GetVersion());
         emit(in, ERROR, "logStatusError", msg);
         free(in->name);
         free(in);
@@ -425,10 +510,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     PyObject *slave = NULL;
     if (found) {
         PyObject *kwargs = Py_BuildValue("{s:s,s:O,s:O}", "instance_name", in->name,
-                                         "resources", PyTuple_GET_ITEM(found, 1),
+                                         "resources", PyTuple_GetItem(found, 1),
                                          "visible", visible ? Py_True : Py_False);
         PyObject *args = PyTuple_New(0);
-        slave = (kwargs && args) ? PyObject_Call(PyTuple_GET_ITEM(found, 0), args, kwargs) : NULL;
+        slave = (kwargs && args) ? PyObject_Call(PyTuple_GetItem(found, 0), args, kwargs) : NULL;
         Py_XDECREF(kwargs);
         Py_XDECREF(args);
         Py_DECREF(found);
@@ -438,7 +523,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (ok && fmuGUID) {                 /* the modelDescription must be this code's */
         PyObject *guid = PyObject_GetAttrString(slave, "guid");
         PyObject *text = guid ? PyObject_Str(guid) : NULL;
-        const char *s = text ? PyUnicode_AsUTF8(text) : NULL;
+        PyObject *bytes = utf8(text);
+        const char *s = bytes ? PyBytes_AsString(bytes) : NULL;
         const char *want = fmuGUID[0] == '{' ? fmuGUID + 1 : fmuGUID;
         size_t len = strlen(want) - (fmuGUID[0] == '{' && strlen(want) && want[strlen(want) - 1] == '}');
         if (!s || !*s || strlen(s) != len || strncmp(s, want, len) != 0) {
@@ -448,12 +534,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             emit(in, ERROR, "logStatusError", msg);
             ok = 0;
         }
+        Py_XDECREF(bytes);
         Py_XDECREF(text);
         Py_XDECREF(guid);
         PyErr_Clear();
     }
     if (ok) {
         in->slave = slave;
+        n_instances++;
         drain(in);
     } else {
         Py_XDECREF(slave);
@@ -479,7 +567,8 @@ void fmi2FreeInstance(fmi2Component c)
             free(in->cache[i].vr);
         }
         Py_XDECREF(in->strings);
-        while (in->states) free_state(in, in->states);
+        if (--n_instances == 0)
+            while (states) free_state(states);   /* no instance is left to reach them */
         Py_CLEAR(in->slave);
         PyGILState_Release(g);
     }
@@ -557,7 +646,7 @@ static PyObject *get_values(Instance *in, int method, const fmi2ValueReference v
     if (!r) return NULL;
     PyObject *seq = PySequence_Tuple(r);            /* a snapshot the slave cannot change */
     Py_DECREF(r);
-    if (seq && (size_t)PyTuple_GET_SIZE(seq) != nvr) {
+    if (seq && (size_t)PyTuple_Size(seq) != nvr) {
         Py_DECREF(seq);
         PyErr_Format(PyExc_ValueError, "%s returned the wrong number of values", NAMES[method]);
         return NULL;
@@ -583,7 +672,7 @@ static fmi2Integer as_integer(PyObject *item)
                 st_ = fail(in, call_);                                                        \
             } else {                                                                          \
                 for (size_t i = 0; i < nvr && !PyErr_Occurred(); i++) {                       \
-                    PyObject *item = PyTuple_GET_ITEM(seq, (Py_ssize_t)i);                    \
+                    PyObject *item = PyTuple_GetItem(seq, (Py_ssize_t)i);                     \
                     value[i] = CONVERT;                                                       \
                 }                                                                             \
                 Py_DECREF(seq);                                                               \
@@ -605,10 +694,16 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         if (!seq) {
             st_ = fail(in, call_);
         } else {
-            for (size_t i = 0; i < nvr && !PyErr_Occurred(); i++)
-                value[i] = PyUnicode_AsUTF8(PyTuple_GET_ITEM(seq, (Py_ssize_t)i));
-            Py_XSETREF(in->strings, seq);      /* the strings stay valid until the next call */
-            st_ = PyErr_Occurred() ? fail(in, call_) : (drain(in), OK);
+            PyObject *texts = PyTuple_New((Py_ssize_t)nvr);   /* their UTF-8, kept until the next call */
+            for (size_t i = 0; texts && i < nvr && !PyErr_Occurred(); i++) {
+                PyObject *b = PyUnicode_AsUTF8String(PyTuple_GetItem(seq, (Py_ssize_t)i));
+                value[i] = b ? PyBytes_AsString(b) : NULL;
+                if (b) PyTuple_SetItem(texts, (Py_ssize_t)i, b);
+            }
+            Py_DECREF(seq);
+            Py_XDECREF(in->strings);
+            in->strings = texts;
+            st_ = PyErr_Occurred() || !texts ? fail(in, call_) : (drain(in), OK);
         }
     }
     LEAVE()
@@ -628,7 +723,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
                     Py_CLEAR(vals);                                                           \
                     break;                                                                    \
                 }                                                                             \
-                PyTuple_SET_ITEM(vals, (Py_ssize_t)i, o);                                     \
+                PyTuple_SetItem(vals, (Py_ssize_t)i, o);                                      \
             }                                                                                 \
             st_ = status_of(in, vals ? call(in, METHOD, vrs, vals) : NULL, call_);            \
             Py_XDECREF(vals);                                                                 \
@@ -639,41 +734,53 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 SETTER(fmi2SetReal, fmi2Real, M_SET_REAL, PyFloat_FromDouble(value[i]))
 SETTER(fmi2SetInteger, fmi2Integer, M_SET_INTEGER, PyLong_FromLong(value[i]))
 SETTER(fmi2SetBoolean, fmi2Boolean, M_SET_BOOLEAN, PyBool_FromLong(value[i]))
-SETTER(fmi2SetString, fmi2String, M_SET_STRING, PyUnicode_FromString(value[i] ? value[i] : ""))
+SETTER(fmi2SetString, fmi2String, M_SET_STRING,   /* bytes that are not UTF-8: the slave judges the text */
+       PyUnicode_DecodeUTF8(value[i] ? value[i] : "", (Py_ssize_t)strlen(value[i] ? value[i] : ""), "replace"))
 
 /* ---- FMU state ----------------------------------------------------------------------- */
 
-static State *new_state(Instance *in)
+static State *new_state(void)
 {
     State *state = calloc(1, sizeof(State));
-    if (state) {                         /* listed with its instance, freed with it at the latest */
-        state->next = in->states;
-        if (in->states) in->states->prev = state;
-        in->states = state;
+    if (state) {
+        state->next = states;
+        if (states) states->prev = state;
+        states = state;
     }
     return state;
 }
 
-static void free_state(Instance *in, State *state)
+static void free_state(State *state)
 {
     if (state->prev) state->prev->next = state->next;
-    else in->states = state->next;
+    else states = state->next;
     if (state->next) state->next->prev = state->prev;
     Py_XDECREF(state->state);
     Py_XDECREF(state->bytes);
     free(state);
 }
 
-/* Put ``s`` (a new reference) into *FMUstate, reusing the host's state if it passed one. */
-static fmi2Status keep_state(Instance *in, PyObject *s, fmi2FMUstate *FMUstate)
+/* The host's fmi2FMUstate if it is a live state of this FMU, else NULL (not dereferenced). */
+static State *live_state(fmi2FMUstate FMUstate)
 {
-    State *state = *FMUstate ? (State *)*FMUstate : new_state(in);
+    for (State *s = states; s; s = s->next)
+        if ((void *)s == FMUstate) return s;
+    return NULL;
+}
+
+#define NOT_A_STATE "the FMU state given is not a live state of this FMU (another FMU's, or freed)"
+
+/* Put ``s`` (a new reference) into *FMUstate, reusing the host's state if it passed one. */
+static fmi2Status keep_state(Instance *in, const char *call, PyObject *s, fmi2FMUstate *FMUstate)
+{
+    State *state = *FMUstate ? live_state(*FMUstate) : new_state();
     if (!state) {
         Py_DECREF(s);
-        emit(in, ERROR, "logStatusError", "out of memory for an FMU state");
-        return ERROR;
+        return refuse(in, call, *FMUstate ? "*FMUstate is neither NULL nor a live state of this FMU"
+                                          : "out of memory for an FMU state");
     }
-    Py_XSETREF(state->state, s);
+    Py_XDECREF(state->state);
+    state->state = s;
     Py_CLEAR(state->bytes);
     *FMUstate = state;
     drain(in);
@@ -683,12 +790,11 @@ static fmi2Status keep_state(Instance *in, PyObject *s, fmi2FMUstate *FMUstate)
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2GetFMUstate")
-    PyObject *s = FMUstate ? call(in, M_GET_STATE, NULL, NULL) : NULL;
     if (!FMUstate) {
-        emit(in, ERROR, "logStatusError", "fmi2GetFMUstate: no place for the state (NULL)");
-        st_ = ERROR;
+        st_ = refuse(in, call_, "no place for the state (NULL)");
     } else {
-        st_ = s ? keep_state(in, s, FMUstate) : fail(in, call_);
+        PyObject *s = call(in, M_GET_STATE, NULL, NULL);
+        st_ = s ? keep_state(in, call_, s, FMUstate) : fail(in, call_);
     }
     LEAVE()
 }
@@ -696,10 +802,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     ENTER("fmi2SetFMUstate")
-    State *state = (State *)FMUstate;
+    State *state = live_state(FMUstate);
     if (!state || !state->state) {
-        emit(in, ERROR, "logStatusError", "fmi2SetFMUstate: no state given");
-        st_ = ERROR;
+        st_ = refuse(in, call_, FMUstate ? NOT_A_STATE : "no FMU state given (NULL)");
     } else {
         st_ = status_of(in, call(in, M_SET_STATE, state->state, NULL), call_);
     }
@@ -710,19 +815,25 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2FreeFMUstate")
     if (FMUstate && *FMUstate) {
-        free_state(in, (State *)*FMUstate);
-        *FMUstate = NULL;
+        State *state = live_state(*FMUstate);
+        if (state) {
+            free_state(state);
+            *FMUstate = NULL;
+        } else {
+            st_ = refuse(in, call_, NOT_A_STATE);
+        }
     }
-    (void)call_;
     LEAVE()
 }
 
-/* The state's serialization (borrowed, cached in the state). */
-static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
+/* The state's serialization (borrowed, cached in the state); NULL with the reason in *why
+ * (a refusal), or NULL with a Python exception set. */
+static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate, const char **why)
 {
-    State *state = (State *)FMUstate;
+    State *state = live_state(FMUstate);
+    *why = NULL;
     if (!state || !state->state) {
-        PyErr_SetString(PyExc_ValueError, "no FMU state given");
+        *why = FMUstate ? NOT_A_STATE : "no FMU state given (NULL)";
         return NULL;
     }
     if (!state->bytes) {
@@ -740,11 +851,12 @@ static PyObject *serialized(Instance *in, fmi2FMUstate FMUstate)
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     ENTER("fmi2SerializedFMUstateSize")
-    PyObject *b = serialized(in, FMUstate);
+    const char *why = "no place for the size (NULL)";
+    PyObject *b = size ? serialized(in, FMUstate, &why) : NULL;
     if (!b) {
-        st_ = fail(in, call_);
+        st_ = why ? refuse(in, call_, why) : fail(in, call_);
     } else {
-        *size = (size_t)PyBytes_GET_SIZE(b);
+        *size = (size_t)PyBytes_Size(b);
         drain(in);
     }
     LEAVE()
@@ -753,14 +865,17 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
     ENTER("fmi2SerializeFMUstate")
-    PyObject *b = serialized(in, FMUstate);
+    const char *why = "no buffer given (NULL)";
+    PyObject *b = serializedState ? serialized(in, FMUstate, &why) : NULL;
     if (!b) {
-        st_ = fail(in, call_);
-    } else if ((size_t)PyBytes_GET_SIZE(b) > size) {
-        emit(in, ERROR, "logStatusError", "fmi2SerializeFMUstate: the buffer is smaller than fmi2SerializedFMUstateSize");
-        st_ = ERROR;
+        st_ = why ? refuse(in, call_, why) : fail(in, call_);
+    } else if ((size_t)PyBytes_Size(b) > size) {
+        char msg[200];
+        snprintf(msg, sizeof msg, "the buffer of %zu bytes is smaller than the state's %zu bytes "
+                 "(fmi2SerializedFMUstateSize)", size, (size_t)PyBytes_Size(b));
+        st_ = refuse(in, call_, msg);
     } else {
-        memcpy(serializedState, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
+        memcpy(serializedState, PyBytes_AsString(b), (size_t)PyBytes_Size(b));
         drain(in);
     }
     LEAVE()
@@ -770,16 +885,13 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2DeSerializeFMUstate")
-    PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
-    PyObject *s = b ? call(in, M_DESERIALIZE, b, NULL) : NULL;
-    Py_XDECREF(b);
-    if (!FMUstate) {
-        Py_XDECREF(s);
-        PyErr_Clear();
-        emit(in, ERROR, "logStatusError", "fmi2DeSerializeFMUstate: no place for the state (NULL)");
-        st_ = ERROR;
+    if (!FMUstate || (!serializedState && size)) {
+        st_ = refuse(in, call_, !FMUstate ? "no place for the state (NULL)" : "no serialized state given (NULL)");
     } else {
-        st_ = s ? keep_state(in, s, FMUstate) : fail(in, call_);
+        PyObject *b = PyBytes_FromStringAndSize(serializedState ? serializedState : "", (Py_ssize_t)size);
+        PyObject *s = b ? call(in, M_DESERIALIZE, b, NULL) : NULL;
+        Py_XDECREF(b);
+        st_ = s ? keep_state(in, call_, s, FMUstate) : fail(in, call_);
     }
     LEAVE()
 }
@@ -799,53 +911,86 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     LEAVE()
 }
 
+/* A function the FMU does not offer (its modelDescription says so): fmi2Error, and like every
+ * fmi2Error the instance enters its error state. */
 static fmi2Status unsupported(fmi2Component c, const char *what)
 {
-    Instance *in = (Instance *)c;
-    if (in) {
-        char msg[200];
-        snprintf(msg, sizeof msg, "%s is not supported by this FMU (see its modelDescription)", what);
-        emit(in, ERROR, "logStatusError", msg);
-    }
-    return ERROR;
+    ENTER(what)
+    st_ = refuse(in, call_, "not supported by this FMU (see its modelDescription)");
+    LEAVE()
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep (doStep is synchronous)"); }
 
+/* Status queries (FMI 2.0, 4.2.3).  A status this FMU does not provide is answered with
+ * fmi2Discard and a message, without the error state (as the Modelica Reference-FMUs do):
+ * fmi2DoStepStatus and fmi2PendingStatus exist for an asynchronous doStep that returned
+ * fmi2Pending, which this FMU never does; it has no Integer status.  fmi2LastSuccessfulTime
+ * is the end of the last step that was taken (after fmi2Discard: the start of the refused
+ * step, which was rolled back); fmi2Terminated is true when the FMU cannot go on (its
+ * error state, e.g. after a discarded step was requested again unchanged). */
+static fmi2Status no_status(fmi2Component c, const char *call, fmi2StatusKind s)
+{
+    static const char *const KIND[] = {"fmi2DoStepStatus", "fmi2PendingStatus", "fmi2LastSuccessfulTime",
+                                       "fmi2Terminated"};
+    const char *kind = (s >= 0 && s <= 3) ? KIND[s] : "this status kind";
+    ENTER(call)
+    char msg[300];
+    snprintf(msg, sizeof msg, "%s: %s is not provided by this FMU (its fmi2DoStep is synchronous and never "
+             "returns fmi2Pending)", call_, kind);
+    emit(in, fmi2Discard, "logStatusDiscard", msg);
+    st_ = fmi2Discard;
+    LEAVE()
+}
+
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    (void)c; (void)s; (void)value;
-    return fmi2Discard;                  /* only meaningful for asynchronous doStep */
+    (void)value;
+    return no_status(c, "fmi2GetStatus", s);
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    if (s != fmi2LastSuccessfulTime) return no_status(c, "fmi2GetRealStatus", s);
     ENTER("fmi2GetRealStatus")
+    if (!value) {
+        st_ = refuse(in, call_, "no place for the value (NULL)");
+        LEAVE()
+    }
     PyObject *t = PyObject_GetAttr(in->slave, names[M_TIME]);   /* the slave's own clock */
-    *value = t ? PyFloat_AsDouble(t) : 0.0;
+    double v = t ? PyFloat_AsDouble(t) : 0.0;
     Py_XDECREF(t);
-    st_ = PyErr_Occurred() ? fail(in, call_) : OK;
+    if (PyErr_Occurred()) st_ = fail(in, call_);
+    else *value = v;
     LEAVE()
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
-    (void)c; (void)s; (void)value;
-    return fmi2Discard;
+    (void)value;
+    return no_status(c, "fmi2GetIntegerStatus", s);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (!c || s != fmi2Terminated) return fmi2Discard;
-    *value = fmi2False;                  /* the FMU never asks to end the simulation */
-    return OK;
+    if (s != fmi2Terminated) return no_status(c, "fmi2GetBooleanStatus", s);
+    ENTER("fmi2GetBooleanStatus")
+    if (!value) {
+        st_ = refuse(in, call_, "no place for the value (NULL)");
+        LEAVE()
+    }
+    PyObject *t = PyObject_GetAttr(in->slave, names[M_TERMINATED]);
+    int v = t ? PyObject_IsTrue(t) : -1;
+    Py_XDECREF(t);
+    if (v < 0) st_ = fail(in, call_);
+    else *value = v ? fmi2True : fmi2False;
+    LEAVE()
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
-    (void)c; (void)s; (void)value;
-    return fmi2Discard;
+    (void)value;
+    return no_status(c, "fmi2GetStringStatus", s);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
