@@ -178,8 +178,8 @@ def test_the_controller_fmu_logs_a_warning_when_it_goes_to_its_safe_state(fmus):
     h = _initialised(fmus, "controller")
     try:
         h.set({"x_meas": 0.5})                          # 0.5 m on a 150 mm stroke
-        assert h.get(["fault", "u_valve_a", "u_valve_b"]) == [2, 5.0, 5.0]
-        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)
+        h.call("fmi2DoStep", h.fmu.doStep, 0.0, 1e-3)   # its sample appears one period later
+        assert h.get(["fault", "u_valve_a", "u_valve_b"]) == [2, 0.0, 0.0]
         assert any(status == "warning" and "x_meas = 0.5" in msg for status, _, msg in h.log)
     finally:
         h.close()

@@ -325,8 +325,9 @@ def test_without_a_c_compiler_the_build_falls_back_to_pythonfmus_binary_with_a_w
                                                ("pb_meas", -float("inf"), 1), ("x_meas", 20.0, 2)])
 def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_error(fmus, name, value, code):
     """Measurements the monitor watches are taken whatever their value, with fmi2Warning and
-    the variable in the log; the next sample closes both valves and reports the fault: a rig
-    keeps a controller that commands the closed centre instead of one that stopped."""
+    the variable in the log; the sample that reads it vents both chambers and reports the
+    fault, one sample period later (computational delay): a rig keeps a controller that
+    commands its safe state instead of one that stopped."""
     inputs = dict(x_meas=0.05, pa_meas=2.5e5, pb_meas=2.2e5, xd=0.05, pa_demand=2.5e5, pb_demand=2.2e5)
     with _handle(fmus, "controller") as h:
         set_real = h.fmu._functions["fmi2SetReal"]
@@ -336,15 +337,16 @@ def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_erro
         vr = (ctypes.c_uint * 1)(h.vr(name))
         assert set_real(h.fmu.component, vr, 1, (ctypes.c_double * 1)(value)) == 1   # fmi2Warning
         assert name in h.log[-1][2] and h.log[-1][0] == "warning"
-        assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [5.0, 5.0, code]
+        assert h.get(["fault"]) == [0]                   # the reading's sample is still to come
         n_warnings = sum(s == "warning" for s, _, _ in h.log)
         assert h.fmu._functions["fmi2DoStep"](h.fmu.component, 5e-3, 1e-3, 1) == 0   # goes on ...
         assert sum(s == "warning" for s, _, _ in h.log) > n_warnings                # ... and says why
+        assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [0.0, 0.0, code]
         outputs = [v.name for v in h.md.modelVariables if v.causality == "output" and v.type == "Real"]
         assert all(np.isfinite(h.get(outputs)))
         h.set(inputs)                                     # latched: good values do not undo it
         h.call("fmi2DoStep", h.fmu.doStep, 6e-3, 1e-3)
-        assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [5.0, 5.0, code]
+        assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [0.0, 0.0, code]
 
 
 def test_with_the_monitor_off_a_non_finite_measurement_is_refused(fmus):

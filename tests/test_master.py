@@ -115,8 +115,10 @@ def test_a_feedthrough_output_is_recorded_after_the_exchange_that_changes_it(fmu
     from harness.paper.experiment import setup_for
     from harness.paper.scenarios import CONTACT
     record = {"plant": ["u_valve_a"], "controller": ["u_valve_a"]}
-    gs = run(replace(setup_for(CONTACT, fmus, duration=0.3), record=record))
-    jac = run(replace(setup_for(CONTACT, fmus, duration=0.3), record=record, coupling="jacobi"))
+    direct = {"computational_delay": False}
+    gs = run(replace(setup_for(CONTACT, fmus, duration=0.3, controller=direct), record=record))
+    jac = run(replace(setup_for(CONTACT, fmus, duration=0.3, controller=direct), record=record,
+                      coupling="jacobi"))
     assert gs.error is None and jac.error is None
     assert np.array_equal(gs["plant.u_valve_a"], gs["controller.u_valve_a"])
     assert not np.array_equal(jac["plant.u_valve_a"], jac["controller.u_valve_a"])
