@@ -1,16 +1,17 @@
 """Error-controlled Dormand-Prince 5(4) integration with event location.
 
-Plain Python over short lists of floats: for the plant's 8 states this is
-faster than numpy and keeps the FMU free of anything but the standard library.
-The integrator stops at the first event (a sign change of one of the event
-functions), located to ``event_tol`` seconds by the Illinois method on re-taken
-partial steps, and returns the state just past it, so the caller can switch a
-discrete mode and go on with a right-hand side that is smooth again.
+Plain Python over short lists of floats: for a handful of states (the plant
+integrates four) this is faster than numpy and keeps the FMU free of anything but
+the standard library.  The integrator stops at the first event (a sign change of
+one of the named event functions), located to ``event_tol`` seconds by the Illinois
+method on re-taken partial steps, and returns the state just past it, so the caller
+can switch a discrete mode and go on with a right-hand side that is smooth again.
 """
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Optional, Sequence, Tuple
+from dataclasses import dataclass
+from typing import Callable, List, Mapping, Optional, Sequence
 
 # Dormand-Prince coefficients (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2)
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -33,6 +34,43 @@ class StepSizeUnderflow(FloatingPointError):
 class TooManySteps(FloatingPointError):
     """The step budget ran out: the problem is too stiff for this explicit method (a
     host must get an answer, a discarded step, rather than wait without end)."""
+
+
+class StepBudget:
+    """Internal steps (tried, accepted or not) left to several ``integrate`` calls together,
+    e.g. all the pieces between the events of one communication step."""
+
+    __slots__ = ("left", "subject")
+
+    def __init__(self, steps: int, subject: str = "the problem"):
+        self.left, self.subject = steps, subject
+
+    def spend(self, t: float, h: float) -> None:
+        """Take one step from the budget; TooManySteps once it is used up."""
+        self.left -= 1
+        if self.left < 0:
+            raise TooManySteps(f"the internal step budget ran out at t = {t:.9g} s "
+                               f"(step size {h:.3g} s): {self.subject} is too stiff for these parameters")
+
+
+@dataclass
+class OdeResult:
+    """Where ``integrate`` stopped.
+
+    ``event`` names the event function that fired (``event_index`` its position), or is
+    None when ``t_end`` was reached; then ``dydt`` is f(t_end, y), Dormand-Prince's last
+    stage (free), else None.  ``h_next``: the step size to go on with."""
+
+    t: float
+    y: List[float]
+    h_next: float
+    event: Optional[str] = None
+    event_index: Optional[int] = None
+    dydt: Optional[List[float]] = None
+
+    @property
+    def reached_end(self) -> bool:
+        return self.event is None
 
 
 def dopri_step(f: Rhs, t: float, y: List[float], k1: List[float], h: float,
@@ -65,28 +103,25 @@ def error_norm(err: Sequence[float], y0: Sequence[float], y1: Sequence[float],
 
 
 def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol: float,
-              atol: Sequence[float], h_max: float, events: Sequence[Event] = (),
-              event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[List[int]] = None,
-              dydt: Optional[List[float]] = None
-              ) -> Tuple[float, List[float], float, Optional[int], Optional[List[float]]]:
+              atol: Sequence[float], h_max: float, events: Mapping[str, Event] = None,
+              event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[StepBudget] = None,
+              dydt: Optional[List[float]] = None) -> OdeResult:
     """Integrate dy/dt = f(t, y) from ``t`` to ``t_end`` or to the first event.
 
-    Returns ``(t, y, h_next, event_index, dydt)``; ``event_index`` is None when
-    ``t_end`` was reached, and then ``dydt`` is f(t_end, y) at the end (Dormand-Prince's last
-    stage, free), else None.  Raises FloatingPointError for a non-finite state,
-    StepSizeUnderflow when the error control cannot make progress, and TooManySteps
-    when ``budget`` (a one-element list: steps left, shared by the caller's calls)
-    runs out.  ``dydt``: f(t, y), where the caller has it already.
+    ``events``: name -> g(y); an event is a sign change of g (or g reaching zero from a
+    nonzero value) over an accepted step; the first in the mapping's order wins.
+    ``h``: the first step size to try.  ``dydt``: f(t, y), where the caller has it already.
+    Raises FloatingPointError for a non-finite state, StepSizeUnderflow when the error
+    control cannot make progress, and TooManySteps when ``budget`` runs out.
     """
+    names = list(events) if events else []
+    funcs = [events[n] for n in names]
     k1 = f(t, y) if dydt is None else dydt
-    g_old = [g(y) for g in events]
+    g_old = [g(y) for g in funcs]
     h = min(max(h, h_min), h_max)
     while t < t_end:
         if budget is not None:
-            budget[0] -= 1
-            if budget[0] < 0:
-                raise TooManySteps(f"the internal step budget ran out at t = {t:.9g} s "
-                                   f"(step size {h:.3g} s): the plant is too stiff for these parameters")
+            budget.spend(t, h)
         remaining = t_end - t
         last = h >= remaining * (1.0 - 1e-12)
         h_try = remaining if last else h
@@ -103,19 +138,19 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
             if h < h_min:
                 raise StepSizeUnderflow(f"step size {h:.3g} s below {h_min:g} s at t = {t:.9g} s")
             continue
-        for i, g in enumerate(events):
+        for i, g in enumerate(funcs):
             g_new = g(y_new)
             if g_old[i] != 0.0 and (g_new == 0.0 or (g_new > 0.0) != (g_old[i] > 0.0)):
                 tau, y_ev = _locate(f, t, y, k1, h_try, g, g_old[i], g_new, y_new, event_tol)
-                return t + tau, y_ev, max(h_try, h_min), i, None
+                return OdeResult(t + tau, y_ev, max(h_try, h_min), names[i], i)
         factor = 5.0 if en == 0.0 else min(5.0, max(0.2, 0.9 * en ** -0.2))
         t = t_new
         y, k1 = y_new, k7
         if not all(map(math.isfinite, y)):
             raise FloatingPointError(f"non-finite state at t = {t:.9g} s")
-        g_old = [g(y) for g in events]
+        g_old = [g(y) for g in funcs]
         h = min(h_try * factor, h_max)
-    return t, y, h, None, k1
+    return OdeResult(t, y, h, dydt=k1)
 
 
 def _locate(f, t0, y0, k1, h, g, g0, g1, y1, tol):

@@ -9,10 +9,13 @@ their closed-form response (``spool``), evaluated at every stage.
 from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
-from ..ode import integrate
+from ..ode import StepBudget, integrate
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
 from .variables import PLANT_VARIABLES
+
+FRICTION_EVENTS = ("break_away_pos", "break_away_neg", "velocity_zero")
+"""Events after which the friction mode is decided anew."""
 
 
 def play(previous: float, command: float, width: float) -> float:
@@ -98,16 +101,15 @@ class PlantSimulator:
         t_end = self.t + h
         spool, (za, zda, zb, zdb) = self.model.spool, self.spools
         self._held = (self.t, spool.held(za, zda, self.z_cmd[0]), spool.held(zb, zdb, self.z_cmd[1]))
-        budget = [self.max_steps]            # internal steps and events of this doStep together
+        budget = StepBudget(self.max_steps, "the plant")   # internal steps and events of this doStep
         while True:
-            t, y, self.h, event, end_rates = integrate(
-                self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
-                h_max=self.h_max, events=self._events(), budget=budget, dydt=dydt)
-            self.t, self.y, dydt = t, y, None
-            if event is None:
+            r = integrate(self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
+                          h_max=self.h_max, events=self._events(), budget=budget, dydt=dydt)
+            self.t, self.y, self.h, dydt = r.t, r.y, r.h_next, None
+            if r.reached_end:
                 break
             self.n_events += 1
-            self._after_event(event)
+            self._after_event(r.event)
         self.t = t_end
         tau = t_end - self._held[0]
         self.spools = [*spool.response(za, zda, self.z_cmd[0], tau), *spool.response(zb, zdb, self.z_cmd[1], tau)]
@@ -115,7 +117,7 @@ class PlantSimulator:
         if not (model.patm * 1e-3 < self.y[PA] < 10 * model.ps and model.patm * 1e-3 < self.y[PB] < 10 * model.ps):
             raise FloatingPointError(f"chamber pressures pa = {self.y[PA]:.6g} Pa, pb = {self.y[PB]:.6g} Pa "
                                      "left the physical range")
-        self._last_rates = (end_rates, self.mode, self.f_ext, self.model.ps)
+        self._last_rates = (r.dydt, self.mode, self.f_ext, self.model.ps)
 
     def advance(self, h: float, inputs: dict) -> None:
         """Host interface: one communication step with the inputs held."""
@@ -150,20 +152,22 @@ class PlantSimulator:
         return self.model.piston_chamber_rates(self.y, self.mode, self.spools[0], self.spools[2], self.f_ext)
 
     def _events(self):
-        """Event functions of the current mode; index 0 always changes the friction mode."""
+        """Event functions of the current mode: a friction-mode change (``FRICTION_EVENTS``),
+        or contact with an end stop or the wall made or lost."""
         m, f_ext = self.model, self.f_ext
         if self.mode == STUCK:
-            ev = [lambda y: m.applied_force(y, f_ext) - m.fs_pos,
-                  lambda y: m.applied_force(y, f_ext) + m.fs_neg]
+            ev = {"break_away_pos": lambda y: m.applied_force(y, f_ext) - m.fs_pos,
+                  "break_away_neg": lambda y: m.applied_force(y, f_ext) + m.fs_neg}
         else:
-            ev = [lambda y: y[V], lambda y: y[V]]  # velocity through zero (twice: same index layout)
-        ev += [lambda y: y[X], lambda y: y[X] - m.stroke]
+            ev = {"velocity_zero": lambda y: y[V]}
+        ev["stop_low"] = lambda y: y[X]
+        ev["stop_high"] = lambda y: y[X] - m.stroke
         if m.wall_on:
-            ev.append(lambda y: y[X] - m.x_wall)
+            ev["wall"] = lambda y: y[X] - m.x_wall
         return ev
 
-    def _after_event(self, event: int) -> None:
-        if event > 1:
+    def _after_event(self, event: str) -> None:
+        if event not in FRICTION_EVENTS:
             return  # contact made or lost: only the step boundary was needed
         y = self.y
         if self.mode != STUCK:
