@@ -166,3 +166,38 @@ def test_the_acceleration_output_is_the_right_hand_side_at_the_end_of_each_step(
         sim.step(1e-3, 5 + 3 * math.sin(i * 0.02), 5 - 3 * math.sin(i * 0.02))
         assert sim.outputs["a"] == sim.rates_now()[1], i
     assert sim.n_events > 0                        # events happened on the way
+
+
+def test_a_failed_step_leaves_the_state_object_it_started_from():
+    from fmu_src.pneumatic_impedance.ode import TooManySteps
+    sim = PlantSimulator(dict(moving_mass=1e-9, end_stop_stiffness=1e10, max_internal_steps=2000))
+    with pytest.raises(TooManySteps):
+        for _ in range(10):
+            before, saved = sim.state, sim.get_state()
+            sim.step(1e-3, 10.0, 0.0)
+    assert sim.state is before and sim.get_state() == saved
+    assert sim.model.ps == before.ps
+
+
+def test_the_state_through_json_holds_every_field_and_continues_bit_for_bit():
+    import dataclasses
+    import json
+    from fmu_src.pneumatic_impedance.plant.state import PlantState
+    p = dict(noise_on=True, quantization_on=True, wall_on=True, x0=0.05, fault_supply_time=0.03)
+    sim = PlantSimulator(p)
+    run(sim, 0.04, ua=7.0, ub=3.0)
+    saved = json.dumps(sim.get_state())
+    assert json.loads(saved).keys() == {f.name for f in dataclasses.fields(PlantState)}
+    a = run(sim, 0.03, ua=7.0, ub=3.0)
+    fresh = PlantSimulator(p)
+    fresh.set_state(json.loads(saved))
+    assert fresh.model.ps == DEFAULTS["p_atm"]            # the supply fault is part of the state
+    assert run(fresh, 0.03, ua=7.0, ub=3.0) == a
+
+
+def test_the_plant_and_the_trajectory_source_are_models_the_adapter_can_drive():
+    from fmu_src.pneumatic_impedance.model_protocol import Model
+    from fmu_src.pneumatic_impedance.trajectory import TrajectorySource
+    for model in (PlantSimulator(), TrajectorySource()):
+        assert isinstance(model, Model)
+    assert PlantSimulator().messages == () and TrajectorySource().uses_host_time

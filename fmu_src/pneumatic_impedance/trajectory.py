@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .model_protocol import ModelDefaults
+
 
 @dataclass(frozen=True)
 class RampHold:
@@ -59,8 +61,9 @@ class SinePressure:
         return self.mean + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t), self.p_b
 
 
-class TrajectorySource:
-    """Host model of the ReferenceTrajectory FMU: outputs the reference at the master's time."""
+class TrajectorySource(ModelDefaults):
+    """Host model of the ReferenceTrajectory FMU: outputs the reference at the master's time
+    (a ``model_protocol.Model``; its whole state is the time)."""
 
     uses_host_time = True
 

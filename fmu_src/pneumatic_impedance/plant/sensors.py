@@ -17,14 +17,18 @@ class Sensors:
                        (p["p_atm"], p["p_atm"] + p["p_sensor_max"]),
                        (p["p_atm"], p["p_atm"] + p["p_sensor_max"]),
                        (0.0, float("inf")))
-        self.rng = random.Random(p["noise_seed"])
+        self.seed = p["noise_seed"]
 
-    def read(self, x: float, pa: float, pb: float, f_contact: float):
-        """Measured (x, pa, pb, f_loadcell) from the true values."""
+    def new_generator(self) -> random.Random:
+        """The noise generator at its seed (it is part of the plant's state)."""
+        return random.Random(self.seed)
+
+    def read(self, rng: random.Random, x: float, pa: float, pb: float, f_contact: float):
+        """Measured (x, pa, pb, f_loadcell) from the true values, the noise drawn from ``rng``."""
         out = []
         for i, value in enumerate((x, pa, pb, f_contact)):
             if self.noise_on and self.std[i] > 0.0:
-                value += self.rng.gauss(0.0, self.std[i])
+                value += rng.gauss(0.0, self.std[i])
             q = self.quantum[i]
             if self.quantization_on and q > 0.0:
                 offset = self.p_atm if i in (1, 2) else 0.0   # gauge sensors: quantise gauge value
@@ -32,13 +36,3 @@ class Sensors:
             lo, hi = self.ranges[i]
             out.append(lo if value < lo else (hi if value > hi else value))
         return out
-
-    def get_state(self):
-        # the generator's state tuple is immutable: kept as it is, not copied (saved every step
-        # by a master that can retry); JSON writes it as a list, set_state takes either
-        version, internal, gauss_next = self.rng.getstate()
-        return [version, internal, gauss_next]
-
-    def set_state(self, state):
-        version, internal, gauss_next = state
-        self.rng.setstate((version, tuple(internal), gauss_next))

@@ -1,17 +1,19 @@
 """The plant advanced over one communication step with its inputs held.
 
-Holds all of the plant's state in one place (continuous state, spools, friction mode,
-spool hysteresis, last step size, sensor noise generator), so that saving and
-restoring it is one copy (``get_state``/``set_state``).  The integrator carries the
-piston and the chambers; the spools, whose commands are held over a step, follow
-their closed-form response (``spool``), evaluated at every stage.
+All of the plant's state is one ``PlantState`` object: a step works on a copy and
+keeps the one it started from for a rollback; ``get_state``/``set_state`` convert it
+whole.  The integrator carries the piston and the chambers; the spools, whose
+commands are held over a step, follow their closed-form response (``spool``),
+evaluated at every stage.
 """
 from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
+from ..model_protocol import ModelDefaults
 from ..ode import StepBudget, integrate
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
+from .state import PlantState
 from .variables import PLANT_VARIABLES
 
 FRICTION_EVENTS = ("break_away_pos", "break_away_neg", "velocity_zero")
@@ -28,7 +30,7 @@ def play(previous: float, command: float, width: float) -> float:
     return previous
 
 
-class PlantSimulator:
+class PlantSimulator(ModelDefaults):
     """Plant state and its advance over communication steps.
 
     ``params`` overrides the declared defaults (``PLANT_VARIABLES``); every value
@@ -44,80 +46,85 @@ class PlantSimulator:
         self.h_max = p["max_internal_step"]
         self.max_steps = int(p["max_internal_steps"])
         self.atol = [self.rtol * n for n in STATE_NOMINALS]
-        self.t = 0.0
-        self.y = [p["x0"], p["v0"], p["pa0"], p["pb0"]]
-        self.spools = [0.0, 0.0, 0.0, 0.0]   # openings and rates at t: za, za', zb, zb'
-        self.z_cmd = [0.0, 0.0]          # spool commands after the hysteresis
         self._held = None                # the spools' response over the current step (t0, a, b)
-        self.h = 1e-5                    # internal step carried from step to step
-        self.n_events = 0
-        self.mode = (SLIDE_POS if p["v0"] > 0 else SLIDE_NEG if p["v0"] < 0
-                     else self.model.mode_from_rest(self.model.applied_force(self.y, 0.0)))
-        if self.mode == STUCK:
-            self.y[V] = 0.0
-        self.f_ext = 0.0
-        self._x_frozen = None
-        self._h_last = 0.0
-        self._last_rates = None          # (f at the end of the last step, mode, f_ext, p_supply)
         self.calculated = self.model.calculated_parameters()
+        y = [p["x0"], p["v0"], p["pa0"], p["pb0"]]
+        mode = (SLIDE_POS if p["v0"] > 0 else SLIDE_NEG if p["v0"] < 0
+                else self.model.mode_from_rest(self.model.applied_force(y, 0.0)))
+        if mode == STUCK:
+            y[V] = 0.0
+        self._use(PlantState(t=0.0, y=y, spools=[0.0, 0.0, 0.0, 0.0], mode=mode, z_cmd=[0.0, 0.0],
+                             h=1e-5, f_ext=0.0, n_events=0, ps=p["p_supply"], x_frozen=None, h_last=0.0,
+                             last_rates=None, rng=self.sensors.new_generator(), outputs={}))
         self._measure()
+
+    def _use(self, state: PlantState) -> None:
+        """Make ``state`` the current one (the model reads the supply pressure it carries)."""
+        self.state = state
+        self.model.ps = state.ps
+
+    @property
+    def outputs(self) -> dict:
+        return self.state.outputs
+
+    @property
+    def n_events(self) -> int:
+        return self.state.n_events
 
     # --- advancing ---------------------------------------------------------------------
     def step(self, h: float, u_valve_a: float, u_valve_b: float, f_ext: float = 0.0) -> None:
         """Advance by ``h`` seconds with the valve commands (V) and external force held.
 
         All or nothing: if the integration fails (FloatingPointError), the state is
-        left as it was before the call, so a host can retry with smaller steps."""
+        the one before the call, so a host can retry with smaller steps."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
-        saved = (self.t, list(self.y), list(self.spools), self.mode, list(self.z_cmd), self.h, self.f_ext,
-                 self.n_events, self.model.ps, self._last_rates)
+        before = self.state
+        self.state = before.copy()
         try:
             self._integrate(h, u_valve_a, u_valve_b, f_ext)
         except FloatingPointError:
-            (self.t, self.y, self.spools, self.mode, self.z_cmd, self.h, self.f_ext, self.n_events,
-             self.model.ps, self._last_rates) = saved
+            self._use(before)
             raise
-        self._h_last = h
+        self.state.h_last = h
         self._measure()
 
     def _integrate(self, h, u_valve_a, u_valve_b, f_ext):
-        p = self.params
+        p, s, model = self.params, self.state, self.model
         width = p["valve_hysteresis"] * 2.0   # fraction of the spool stroke -1..1
-        z_a = play(self.z_cmd[0], volts_to_opening(u_valve_a), width)
-        if self.t >= p["fault_valve_a_stuck_time"]:
-            z_a = self.z_cmd[0]                           # fault: spool a stuck
-        self.z_cmd = [z_a, play(self.z_cmd[1], volts_to_opening(u_valve_b), width)]
-        if self.t >= p["fault_supply_time"]:
-            self.model.ps = self.model.patm               # fault: supply lost
-        self.f_ext = f_ext
-        if self.mode == STUCK or self.y[V] == 0.0:
+        z_a = play(s.z_cmd[0], volts_to_opening(u_valve_a), width)
+        if s.t >= p["fault_valve_a_stuck_time"]:
+            z_a = s.z_cmd[0]                              # fault: spool a stuck
+        s.z_cmd = [z_a, play(s.z_cmd[1], volts_to_opening(u_valve_b), width)]
+        if s.t >= p["fault_supply_time"]:
+            s.ps = model.ps = model.patm                  # fault: supply lost
+        s.f_ext = f_ext
+        if s.mode == STUCK or s.y[V] == 0.0:
             # inputs jump at communication points: a piston at rest may break away now
-            self.mode = self.model.mode_from_rest(self.model.applied_force(self.y, f_ext))
+            s.mode = model.mode_from_rest(model.applied_force(s.y, f_ext))
         # f at the start: the last step's final stage, where nothing it depends on has
         # changed (the spools are continuous, so a new command does not change it)
-        last = self._last_rates
-        dydt = last[0] if last is not None and last[1:] == (self.mode, f_ext, self.model.ps) else None
-        t_end = self.t + h
-        spool, (za, zda, zb, zdb) = self.model.spool, self.spools
-        self._held = (self.t, spool.held(za, zda, self.z_cmd[0]), spool.held(zb, zdb, self.z_cmd[1]))
+        last = s.last_rates
+        dydt = last[0] if last is not None and last[1:] == [s.mode, f_ext, s.ps] else None
+        t_end = s.t + h
+        spool, (za, zda, zb, zdb) = model.spool, s.spools
+        self._held = (s.t, spool.held(za, zda, s.z_cmd[0]), spool.held(zb, zdb, s.z_cmd[1]))
         budget = StepBudget(self.max_steps, "the plant")   # internal steps and events of this doStep
         while True:
-            r = integrate(self._rhs, self.t, self.y, t_end, self.h, rtol=self.rtol, atol=self.atol,
+            r = integrate(self._rhs, s.t, s.y, t_end, s.h, rtol=self.rtol, atol=self.atol,
                           h_max=self.h_max, events=self._events(), budget=budget, dydt=dydt)
-            self.t, self.y, self.h, dydt = r.t, r.y, r.h_next, None
+            s.t, s.y, s.h, dydt = r.t, r.y, r.h_next, None
             if r.reached_end:
                 break
-            self.n_events += 1
+            s.n_events += 1
             self._after_event(r.event)
-        self.t = t_end
+        s.t = t_end
         tau = t_end - self._held[0]
-        self.spools = [*spool.response(za, zda, self.z_cmd[0], tau), *spool.response(zb, zdb, self.z_cmd[1], tau)]
-        model = self.model
-        if not (model.patm * 1e-3 < self.y[PA] < 10 * model.ps and model.patm * 1e-3 < self.y[PB] < 10 * model.ps):
-            raise FloatingPointError(f"chamber pressures pa = {self.y[PA]:.6g} Pa, pb = {self.y[PB]:.6g} Pa "
+        s.spools = [*spool.response(za, zda, s.z_cmd[0], tau), *spool.response(zb, zdb, s.z_cmd[1], tau)]
+        if not (model.patm * 1e-3 < s.y[PA] < 10 * model.ps and model.patm * 1e-3 < s.y[PB] < 10 * model.ps):
+            raise FloatingPointError(f"chamber pressures pa = {s.y[PA]:.6g} Pa, pb = {s.y[PB]:.6g} Pa "
                                      "left the physical range")
-        self._last_rates = (r.dydt, self.mode, self.f_ext, self.model.ps)
+        s.last_rates = [r.dydt, s.mode, s.f_ext, s.ps]
 
     def advance(self, h: float, inputs: dict) -> None:
         """Host interface: one communication step with the inputs held."""
@@ -126,16 +133,17 @@ class PlantSimulator:
     def feedthrough(self, inputs: dict) -> dict:
         """Outputs at the current instant for a new ``f_ext`` (only a and f_friction
         depend on it directly); the held valve commands act through the spools only."""
-        if inputs["f_ext"] == self.f_ext:
+        s = self.state
+        if inputs["f_ext"] == s.f_ext:
             # every path that changes the state (__init__, step via _measure, set_state, and
             # this method) leaves ``outputs`` computed for the current f_ext: nothing to redo
-            return self.outputs
-        self.f_ext = inputs["f_ext"]
-        y, m = self.y, self.model
-        v = 0.0 if self.mode == STUCK else y[V]
-        self.outputs["a"] = self.rates_now()[1]
-        self.outputs["f_friction"] = m.friction(self.mode, v, m.applied_force(y, self.f_ext))
-        return self.outputs
+            return s.outputs
+        s.f_ext = inputs["f_ext"]
+        y, m = s.y, self.model
+        v = 0.0 if s.mode == STUCK else y[V]
+        s.outputs["a"] = self.rates_now()[1]
+        s.outputs["f_friction"] = m.friction(s.mode, v, m.applied_force(y, s.f_ext))
+        return s.outputs
 
     def retune(self, name: str, value) -> None:
         raise KeyError(f"{name}: the plant has no tunable parameters")
@@ -143,19 +151,21 @@ class PlantSimulator:
     def _rhs(self, t, y):
         """(x', v', pa', pb') at ``t`` inside the step, the spools from their held response."""
         t0, (za_cmd, ea, ga), (zb_cmd, eb, gb) = self._held
-        c, s = self.model.spool.basis(t - t0)
-        return self.model.piston_chamber_rates(y, self.mode, za_cmd + c * ea + s * ga,
-                                               zb_cmd + c * eb + s * gb, self.f_ext)
+        s = self.state
+        c, sn = self.model.spool.basis(t - t0)
+        return self.model.piston_chamber_rates(y, s.mode, za_cmd + c * ea + sn * ga,
+                                               zb_cmd + c * eb + sn * gb, s.f_ext)
 
     def rates_now(self):
         """(x', v', pa', pb') at the current instant, from the stored spool openings."""
-        return self.model.piston_chamber_rates(self.y, self.mode, self.spools[0], self.spools[2], self.f_ext)
+        s = self.state
+        return self.model.piston_chamber_rates(s.y, s.mode, s.spools[0], s.spools[2], s.f_ext)
 
     def _events(self):
         """Event functions of the current mode: a friction-mode change (``FRICTION_EVENTS``),
         or contact with an end stop or the wall made or lost."""
-        m, f_ext = self.model, self.f_ext
-        if self.mode == STUCK:
+        m, f_ext = self.model, self.state.f_ext
+        if self.state.mode == STUCK:
             ev = {"break_away_pos": lambda y: m.applied_force(y, f_ext) - m.fs_pos,
                   "break_away_neg": lambda y: m.applied_force(y, f_ext) + m.fs_neg}
         else:
@@ -169,57 +179,44 @@ class PlantSimulator:
     def _after_event(self, event: str) -> None:
         if event not in FRICTION_EVENTS:
             return  # contact made or lost: only the step boundary was needed
-        y = self.y
-        if self.mode != STUCK:
-            y[V] = 0.0
-        self.mode = self.model.mode_from_rest(self.model.applied_force(y, self.f_ext))
+        s = self.state
+        if s.mode != STUCK:
+            s.y[V] = 0.0
+        s.mode = self.model.mode_from_rest(self.model.applied_force(s.y, s.f_ext))
 
     # --- outputs -----------------------------------------------------------------------
     def _measure(self) -> None:
-        m, y = self.model, self.y
+        m, s = self.model, self.state
+        y = s.y
         va, vb = m.cyl.volumes(y[X])
-        v = 0.0 if self.mode == STUCK else y[V]
-        z_a, z_b = self.spools[0], self.spools[2]
+        v = 0.0 if s.mode == STUCK else y[V]
+        z_a, z_b = s.spools[0], s.spools[2]
         _, mdot_a = m.chamber_rate(z_a, y[PA], va, m.aa * v)
         _, mdot_b = m.chamber_rate(z_b, y[PB], vb, -m.ab * v)
-        f_app = m.applied_force(y, self.f_ext)
+        f_app = m.applied_force(y, s.f_ext)
         f_contact = contact_force_magnitude(m.wall_force(y[X], v))
         # the integrator's last stage is f(y) at the end of the step, for this mode and these
         # inputs: the acceleration needs no extra evaluation (before the first step it does)
-        acc = (self._last_rates[0] if self._last_rates is not None else self.rates_now())[1]
-        x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(y[X], y[PA], y[PB], f_contact)
+        acc = (s.last_rates[0] if s.last_rates is not None else self.rates_now())[1]
+        x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(s.rng, y[X], y[PA], y[PB], f_contact)
         p = self.params
-        if self.t >= p["fault_x_freeze_time"]:            # fault: position reading frozen
-            x_meas = self._x_frozen if self._x_frozen is not None else x_meas
-            self._x_frozen = x_meas
-        if p["fault_x_spike_time"] <= self.t < p["fault_x_spike_time"] + self._h_last:
+        if s.t >= p["fault_x_freeze_time"]:               # fault: position reading frozen
+            x_meas = s.x_frozen if s.x_frozen is not None else x_meas
+            s.x_frozen = x_meas
+        if p["fault_x_spike_time"] <= s.t < p["fault_x_spike_time"] + s.h_last:
             x_meas += p["fault_x_spike"]                  # fault: one-step spike
-        self.outputs = {
+        s.outputs = {
             "x_meas": x_meas, "pa_meas": pa_meas, "pb_meas": pb_meas, "f_loadcell": f_cell,
             "x": y[X], "v": v, "a": acc, "pa": y[PA], "pb": y[PB],
             "mdot_a": mdot_a, "mdot_b": mdot_b, "f_act": m.cyl.force(y[PA], y[PB], m.patm),
-            "f_contact": f_contact, "f_friction": m.friction(self.mode, v, f_app),
-            "spool_a": z_a, "spool_b": z_b, "stuck": int(self.mode == STUCK),
+            "f_contact": f_contact, "f_friction": m.friction(s.mode, v, f_app),
+            "spool_a": z_a, "spool_b": z_b, "stuck": int(s.mode == STUCK),
         }
 
     # --- state -------------------------------------------------------------------------
     def get_state(self) -> dict:
         """All internal state as plain JSON-able values."""
-        return {"t": self.t, "y": list(self.y), "spools": list(self.spools), "mode": self.mode,
-                "z_cmd": list(self.z_cmd),
-                "h": self.h, "f_ext": self.f_ext, "n_events": self.n_events, "ps": self.model.ps,
-                "x_frozen": self._x_frozen, "h_last": self._h_last,
-                "last_rates": None if self._last_rates is None else [list(self._last_rates[0]), *self._last_rates[1:]],
-                "rng": self.sensors.get_state(), "outputs": dict(self.outputs)}
+        return self.state.to_dict()
 
     def set_state(self, s: dict) -> None:
-        self.t, self.y, self.spools, self.mode = s["t"], list(s["y"]), list(s["spools"]), s["mode"]
-        self.z_cmd, self.h, self.f_ext = list(s["z_cmd"]), s["h"], s["f_ext"]
-        self.n_events = s["n_events"]
-        self.model.ps, self._x_frozen, self._h_last = s["ps"], s["x_frozen"], s["h_last"]
-        last = s.get("last_rates")
-        self._last_rates = None if last is None else (list(last[0]), *last[1:])
-        self.sensors.set_state(s["rng"])
-        self.outputs = dict(s["outputs"])
-
-
+        self._use(PlantState.from_dict(s))
