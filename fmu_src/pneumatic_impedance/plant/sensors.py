@@ -25,6 +25,9 @@ class Sensors:
 
     def read(self, rng: random.Random, x: float, pa: float, pb: float, f_contact: float):
         """Measured (x, pa, pb, f_loadcell) from the true values, the noise drawn from ``rng``."""
+        if not (self.noise_on or self.quantization_on):     # only the clipping to the ranges
+            return [lo if value < lo else (hi if value > hi else value)
+                    for value, (lo, hi) in zip((x, pa, pb, f_contact), self.ranges)]
         out = []
         for i, value in enumerate((x, pa, pb, f_contact)):
             if self.noise_on and self.std[i] > 0.0:

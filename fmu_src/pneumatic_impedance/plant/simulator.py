@@ -4,12 +4,14 @@ All of the plant's state is one ``PlantState`` object: a step works on a copy an
 keeps the one it started from for a rollback; ``get_state``/``set_state`` convert it
 whole.  The integrator carries the piston and the chambers; the spools, whose
 commands are held over a step, follow their closed-form response (``spool``),
-evaluated at every stage.
+evaluated at every stage.  The integration of a step runs in C where the compiled
+step is at hand (``compiled``: same results bit for bit), else in Python.
 """
 from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
 from ..model_protocol import ModelDefaults
+from . import compiled
 from ..ode import StepBudget, integrate
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
@@ -34,10 +36,12 @@ class PlantSimulator(ModelDefaults):
     """Plant state and its advance over communication steps.
 
     ``params`` overrides the declared defaults (``PLANT_VARIABLES``); every value
-    is range-checked.
+    is range-checked.  ``library``: the compiled step to use (a path), None for the
+    Python step; by default the one in the FMU's binaries folder, if there is one.
+    ``step_path`` says which runs: "compiled" or "python".
     """
 
-    def __init__(self, params: dict | None = None):
+    def __init__(self, params: dict | None = None, library=compiled.library_in_fmu):
         self.params = PLANT_VARIABLES.checked(params or {}, "parameter")
         p = self.params
         self.model = PlantModel(p)
@@ -48,6 +52,9 @@ class PlantSimulator(ModelDefaults):
         self.atol = [self.rtol * n for n in STATE_NOMINALS]
         self._held = None                # the spools' response over the current step (t0, a, b)
         self.calculated = self.model.calculated_parameters()
+        self.messages = []
+        self._compiled = self._load_compiled(library() if callable(library) else library)
+        self.step_path = "python" if self._compiled is None else "compiled"
         y = [p["x0"], p["v0"], p["pa0"], p["pb0"]]
         mode = (SLIDE_POS if p["v0"] > 0 else SLIDE_NEG if p["v0"] < 0
                 else self.model.mode_from_rest(self.model.applied_force(y, 0.0)))
@@ -57,6 +64,16 @@ class PlantSimulator(ModelDefaults):
                              h=1e-5, f_ext=0.0, n_events=0, ps=p["p_supply"], x_frozen=None, h_last=0.0,
                              last_rates=None, rng=self.sensors.new_generator(), outputs={}))
         self._measure()
+
+    def _load_compiled(self, path):
+        if path is None:
+            return None
+        try:
+            lib = compiled.load(path)
+        except OSError as e:
+            self.messages.append(f"the compiled plant step could not be loaded, the Python step runs: {e}")
+            return None
+        return compiled.CompiledStep(lib, self.model, self.rtol, self.h_max, self.max_steps, self.atol)
 
     def _use(self, state: PlantState) -> None:
         """Make ``state`` the current one (the model reads the supply pressure it carries)."""
@@ -75,21 +92,27 @@ class PlantSimulator(ModelDefaults):
     def step(self, h: float, u_valve_a: float, u_valve_b: float, f_ext: float = 0.0) -> None:
         """Advance by ``h`` seconds with the valve commands (V) and external force held.
 
-        All or nothing: if the integration fails (FloatingPointError), the state is
-        the one before the call, so a host can retry with smaller steps."""
+        All or nothing: if the integration fails (FloatingPointError: the host may retry
+        with smaller steps; or anything else), the state is the one before the call."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
         before = self.state
         self.state = before.copy()
         try:
-            self._integrate(h, u_valve_a, u_valve_b, f_ext)
-        except FloatingPointError:
+            self._hold_inputs(u_valve_a, u_valve_b, f_ext)
+            if self._compiled is None:
+                self._integrate(h)
+                true = None
+            else:
+                true = self._compiled.advance(self.state, h)
+        except Exception:
             self._use(before)
             raise
         self.state.h_last = h
-        self._measure()
+        self._measure(true)
 
-    def _integrate(self, h, u_valve_a, u_valve_b, f_ext):
+    def _hold_inputs(self, u_valve_a, u_valve_b, f_ext):
+        """The inputs of a step: spool commands through the hysteresis, faults, f_ext."""
         p, s, model = self.params, self.state, self.model
         width = p["valve_hysteresis"] * 2.0   # fraction of the spool stroke -1..1
         z_a = play(s.z_cmd[0], volts_to_opening(u_valve_a), width)
@@ -99,6 +122,11 @@ class PlantSimulator(ModelDefaults):
         if s.t >= p["fault_supply_time"]:
             s.ps = model.ps = model.patm                  # fault: supply lost
         s.f_ext = f_ext
+
+    def _integrate(self, h):
+        """The step in Python (``native/simulator.c`` mirrors it)."""
+        s, model = self.state, self.model
+        f_ext = s.f_ext
         if s.mode == STUCK or s.y[V] == 0.0:
             # inputs jump at communication points: a piston at rest may break away now
             s.mode = model.mode_from_rest(model.applied_force(s.y, f_ext))
@@ -185,7 +213,9 @@ class PlantSimulator(ModelDefaults):
         s.mode = self.model.mode_from_rest(self.model.applied_force(s.y, s.f_ext))
 
     # --- outputs -----------------------------------------------------------------------
-    def _measure(self) -> None:
+    def _true_values(self) -> list:
+        """True outputs x, v, a, pa, pb, mdot_a, mdot_b, f_act, f_contact, f_friction,
+        spool_a, spool_b, stuck (``native/simulator.c`` mirrors it)."""
         m, s = self.model, self.state
         y = s.y
         va, vb = m.cyl.volumes(y[X])
@@ -198,8 +228,17 @@ class PlantSimulator(ModelDefaults):
         # the integrator's last stage is f(y) at the end of the step, for this mode and these
         # inputs: the acceleration needs no extra evaluation (before the first step it does)
         acc = (s.last_rates[0] if s.last_rates is not None else self.rates_now())[1]
-        x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(s.rng, y[X], y[PA], y[PB], f_contact)
-        p = self.params
+        return [y[X], v, acc, y[PA], y[PB], mdot_a, mdot_b, m.cyl.force(y[PA], y[PB], m.patm),
+                f_contact, m.friction(s.mode, v, f_app), z_a, z_b, int(s.mode == STUCK)]
+
+    def _measure(self, true=None) -> None:
+        """Outputs: the sensors (noise, quantisation, faults) read the true values, given
+        where the compiled step computed them."""
+        s, p = self.state, self.params
+        if true is None:
+            true = self._true_values()
+        x, v, acc, pa, pb, mdot_a, mdot_b, f_act, f_contact, f_friction, z_a, z_b, stuck = true
+        x_meas, pa_meas, pb_meas, f_cell = self.sensors.read(s.rng, x, pa, pb, f_contact)
         if s.t >= p["fault_x_freeze_time"]:               # fault: position reading frozen
             x_meas = s.x_frozen if s.x_frozen is not None else x_meas
             s.x_frozen = x_meas
@@ -207,10 +246,10 @@ class PlantSimulator(ModelDefaults):
             x_meas += p["fault_x_spike"]                  # fault: one-step spike
         s.outputs = {
             "x_meas": x_meas, "pa_meas": pa_meas, "pb_meas": pb_meas, "f_loadcell": f_cell,
-            "x": y[X], "v": v, "a": acc, "pa": y[PA], "pb": y[PB],
-            "mdot_a": mdot_a, "mdot_b": mdot_b, "f_act": m.cyl.force(y[PA], y[PB], m.patm),
-            "f_contact": f_contact, "f_friction": m.friction(s.mode, v, f_app),
-            "spool_a": z_a, "spool_b": z_b, "stuck": int(s.mode == STUCK),
+            "x": x, "v": v, "a": acc, "pa": pa, "pb": pb,
+            "mdot_a": mdot_a, "mdot_b": mdot_b, "f_act": f_act,
+            "f_contact": f_contact, "f_friction": f_friction,
+            "spool_a": z_a, "spool_b": z_b, "stuck": stuck,
         }
 
     # --- state -------------------------------------------------------------------------

@@ -2,7 +2,6 @@
 each take it whole and no field can be forgotten by one of them."""
 from __future__ import annotations
 
-import copy
 import random
 from dataclasses import dataclass, fields
 from typing import Dict, List, Optional
@@ -47,9 +46,9 @@ class PlantState:
         a value or is replaced whole by a step, except ``y`` (an event zeroes ``v`` in
         place).  The noise generator is shared: a step draws from it only once it has
         succeeded, so a rolled-back step leaves it untouched."""
-        new = copy.copy(self)
-        new.y = list(self.y)
-        return new
+        return PlantState(self.t, list(self.y), self.spools, self.mode, self.z_cmd, self.h, self.f_ext,
+                          self.n_events, self.ps, self.x_frozen, self.h_last, self.last_rates, self.rng,
+                          self.outputs)
 
     def to_dict(self) -> dict:
         """Plain JSON-able values (the generator as its state, the lists copied)."""
