@@ -75,12 +75,33 @@ def _native_runtime(tmp: Path, runtime: str) -> Path | None:
         return None
 
 
+def _compiled_plant_step(tmp: Path) -> Path | None:
+    """The plant's doStep compiled for the plant FMU's binaries/linux64, or None with a
+    warning: the FMU then runs the Python step (same results, about five times slower)."""
+    from fmu_src.fmi2_runtime import RuntimeBuildError, platform_folder
+    from fmu_src.pneumatic_impedance.plant import compiled
+    try:
+        platform_folder()
+        return compiled.compile_library(tmp / "plant_step")
+    except (RuntimeBuildError, compiled.CompileError) as e:
+        warnings.warn(f"the plant FMU runs its Python step (the compiled one could not be built): {e}")
+        return None
+
+
+def _add_plant_step(fmu: Path, library: Path) -> None:
+    """Put the compiled plant step beside the FMU's linux64 binary, where the plant finds it."""
+    import zipfile
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+        z.write(library, "binaries/linux64/" + library.name)
+
+
 def _build_into(dest: Path, out: dict, runtime: str) -> None:
     from pythonfmu.builder import FmuBuilder
     from fmu_src.fmi2_runtime import install
 
     with tempfile.TemporaryDirectory(prefix="zb_fmu_") as tmp:
         library = _native_runtime(Path(tmp), runtime)
+        plant_step = _compiled_plant_step(Path(tmp))
         # copy the package without caches, so the FMU holds sources only
         pkg = Path(tmp) / PACKAGE.name
         shutil.copytree(PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
@@ -91,6 +112,8 @@ def _build_into(dest: Path, out: dict, runtime: str) -> None:
                                                   documentation_folder=docs, **OPTIONS))
             if library is not None:
                 install(out[role], library)
+            if role == "plant" and plant_step is not None:
+                _add_plant_step(out[role], plant_step)
 
 
 def _declarations() -> dict:

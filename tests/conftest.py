@@ -5,6 +5,13 @@ import build_fmu
 from fmu_src.fmi2_runtime import has_native_runtime
 
 
+def pytest_report_header(config):
+    from fmu_src.pneumatic_impedance.plant import compiled
+    return ("plant doStep: " + ("compiled C (the FMUs' build compiles it; tests/test_plant_native.py "
+                                "checks it against the Python step)" if compiled.find_compiler()
+                                else "the Python step (no C compiler: the compiled one is not built)"))
+
+
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     return build_fmu.build(tmp_path_factory.mktemp("fmus"))

@@ -47,10 +47,16 @@ class CompileError(RuntimeError):
     """The compiled step could not be built here (no compiler, or it failed)."""
 
 
+def find_compiler() -> list:
+    """The machine's C compiler: ``CC``, else cc or gcc on PATH; [] if there is none."""
+    return shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
+
+
 def compile_library(folder: Path) -> Path:
-    """Compile the step into ``folder``/LIBRARY with the machine's C compiler (``CC`` or
-    cc/gcc) and the pinned flags; returns the library's path.  CompileError if it cannot."""
-    cc = shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
+    """Compile the step into ``folder``/LIBRARY with the machine's C compiler
+    (``find_compiler``) and the pinned flags; returns the library's path.  CompileError
+    if it cannot."""
+    cc = find_compiler()
     if not cc:
         raise CompileError("no C compiler (cc or gcc) on PATH")
     folder = Path(folder)

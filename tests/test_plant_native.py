@@ -1,0 +1,213 @@
+"""The compiled plant step gives the Python plant's results bit for bit.
+
+Both run side by side on the paper's scenarios in closed loop with the controller
+(contact, pressure, free space), on the step-size test's input, and on seeded random
+cases (end stops, wall, under-, critically and over-damped spools, 0.1-2 ms steps,
+faults, state saved and restored across the two kinds, a failing step and its
+rollback).  Every output and the whole state must be equal after every step: a change
+to the C (``plant/native/``) or to the Python without the other fails here.
+"""
+import importlib
+import importlib.util
+import json
+import math
+import random
+import sys
+import zipfile
+
+import pytest
+
+from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+from fmu_src.pneumatic_impedance.plant import compiled
+from fmu_src.pneumatic_impedance.plant.dynamics import STUCK
+from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+from harness.paper.scenarios import CONTACT, FREESPACE, PRESSURE
+
+NO_COMPILER = "no C compiler here: only the Python plant step runs (the FMU falls back to it)"
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory):
+    if not compiled.find_compiler():
+        pytest.skip(NO_COMPILER)
+    return compiled.compile_library(tmp_path_factory.mktemp("plant_step"))
+
+
+class Twins:
+    """The Python plant and the compiled one, stepped alike; each step compared."""
+
+    def __init__(self, library, params):
+        self.py = PlantSimulator(params, library=None)
+        self.c = PlantSimulator(params, library=library)
+        assert (self.py.step_path, self.c.step_path) == ("python", "compiled")
+        self.steps = 0
+        self.same()
+
+    def same(self):
+        assert self.c.outputs == self.py.outputs, self.steps
+        assert json.dumps(self.c.get_state()) == json.dumps(self.py.get_state()), self.steps
+
+    def step(self, h, ua, ub, f_ext=0.0):
+        """Step both; returns the exception both raised (same type and message), or None."""
+        errors = []
+        for sim in (self.py, self.c):
+            try:
+                sim.step(h, ua, ub, f_ext)
+                errors.append(None)
+            except ArithmeticError as e:
+                errors.append((type(e), str(e)))
+        assert errors[0] == errors[1], self.steps
+        self.steps += 1
+        self.same()
+        return errors[0]
+
+    def feedthrough(self, f_ext):
+        inputs = dict(u_valve_a=5.0, u_valve_b=5.0, f_ext=f_ext)
+        assert self.c.feedthrough(inputs) == self.py.feedthrough(inputs)
+
+
+def closed_loop(twins, scenario, h=1e-3):
+    """The scenario's loop as the master runs it, the controller fed by the Python plant
+    (both plants get the same commands; they must stay equal anyway)."""
+    ctrl = ImpedanceController(scenario.controller_parameters())
+    source = scenario.source()
+    inputs = CONTROLLER_VARIABLES.defaults("input")
+    seen = {"stuck": 0, "contact": 0.0, "events": 0}
+    for i in range(int(round(scenario.duration / h))):
+        o = twins.py.outputs
+        inputs.update(source(i * h), x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"],
+                      f_loadcell=o["f_loadcell"])
+        c = ctrl.feedthrough(dict(inputs))
+        assert twins.step(h, c["u_valve_a"], c["u_valve_b"]) is None
+        ctrl.advance(h, dict(inputs))
+        seen["stuck"] += o["stuck"]
+        seen["contact"] = max(seen["contact"], o["f_contact"])
+    seen["events"] = twins.c.n_events
+    return seen
+
+
+@pytest.mark.parametrize("scenario", [CONTACT, PRESSURE, FREESPACE], ids=lambda s: s.name)
+def test_the_paper_scenarios_in_closed_loop_are_bit_identical(library, scenario):
+    seen = closed_loop(Twins(library, {**scenario.plant_parameters(), "noise_on": True}), scenario)
+    assert seen["events"] > 0
+    if scenario is CONTACT:
+        assert seen["contact"] > 10.0 and seen["stuck"] > 0     # impact and stick phases covered
+
+
+def test_the_step_size_tests_input_is_bit_identical_at_every_step_size(library):
+    from test_step_size import DURATION, PLANT, commands
+    for h in (1e-4, 1e-3, 5e-3):
+        twins = Twins(library, PLANT)
+        for i in range(int(round(DURATION / h))):
+            assert twins.step(h, *commands(i * h)) is None
+        assert twins.c.n_events > 10
+
+
+def random_case(seed):
+    r = random.Random(seed)
+    x0 = r.uniform(0.01, 0.12)
+    damping = (0.3, 0.7, 1.0, 1.5, 3.0)[seed % 5]              # under-, critically, over-damped
+    params = dict(x0=x0, pa0=r.uniform(1.2e5, 5e5), pb0=r.uniform(1.2e5, 5e5),
+                  wall_on=r.random() < 0.5, wall_position=x0 + r.uniform(0.002, 0.03),
+                  valve_damping=damping, valve_frequency=r.choice((40.0, 95.0, 200.0)),
+                  noise_on=r.random() < 0.5, quantization_on=r.random() < 0.5, noise_seed=seed,
+                  v0=r.choice((0.0, 0.0, 0.05, -0.05)), valve_hysteresis=r.choice((0.0, 0.004)))
+    if r.random() < 0.3:
+        params["fault_supply_time"] = 0.05
+    if r.random() < 0.3:
+        params["fault_valve_a_stuck_time"] = 0.03
+    return r, params
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_seeded_random_cases_are_bit_identical_through_save_and_restore(library, seed):
+    r, params = random_case(seed)
+    h = (1e-4, 5e-4, 1e-3, 2e-3)[seed % 4]
+    twins = Twins(library, params)
+    saved = None
+    x_min, x_max = math.inf, -math.inf
+    n = int(0.15 / h)
+    for k in range(n):
+        if k < n // 3:                          # drive hard toward an end stop, then anything
+            ua, ub = (10.0, 0.0) if seed % 2 else (0.0, 10.0)
+        else:
+            ua, ub = r.uniform(0.0, 10.0), r.uniform(0.0, 10.0)
+        f_ext = r.choice((0.0, 0.0, r.uniform(-80.0, 80.0)))
+        if k == n // 2:
+            saved = json.loads(json.dumps(twins.c.get_state()))
+        twins.step(h, ua, ub, f_ext)
+        if k % 7 == 0:
+            twins.feedthrough(f_ext + 1.0)
+        x_min, x_max = min(x_min, twins.c.outputs["x"]), max(x_max, twins.c.outputs["x"])
+    assert x_min < 0.0 or x_max > params["x0"] + 0.01 or params["wall_on"]   # the case went somewhere
+    # the state of the compiled plant continues in a fresh Python one and vice versa
+    ref = PlantSimulator(params, library=None)
+    ref.set_state(saved)
+    other = PlantSimulator(params, library=library)
+    other.set_state(saved)
+    for k in range(20):
+        for sim in (ref, other):
+            sim.step(h, 7.0, 3.0, 0.0)
+        assert other.outputs == ref.outputs and other.get_state() == ref.get_state()
+
+
+def test_the_random_cases_cover_end_stops_wall_and_every_spool_regime(library):
+    kinds, stops, wall, stuck = set(), 0, 0, 0
+    for seed in range(20):
+        _, params = random_case(seed)
+        sim = PlantSimulator(params, library=library)
+        kinds.add(sim.model.spool.kind)
+        h = (1e-4, 5e-4, 1e-3, 2e-3)[seed % 4]
+        for k in range(int(0.05 / h)):
+            sim.step(h, *((10.0, 0.0) if seed % 2 else (0.0, 10.0)))
+            x = sim.outputs["x"]
+            stops += x < 0.0 or x > params.get("stroke", 0.15)
+            wall += sim.outputs["f_contact"] > 0.0
+            stuck += sim.state.mode == STUCK
+    assert kinds == {"under", "critical", "over"}
+    assert stops > 0 and wall > 0 and stuck > 0
+
+
+def test_a_failing_step_fails_alike_and_both_roll_back(library):
+    twins = Twins(library, dict(moving_mass=1e-9, end_stop_stiffness=1e10, max_internal_steps=2000))
+    failed = None
+    for _ in range(10):
+        before = twins.c.get_state()
+        failed = twins.step(1e-3, 10.0, 0.0)
+        if failed:
+            break
+    assert failed is not None and "budget ran out" in failed[1]
+    assert twins.c.get_state() == before                      # rolled back, like the Python
+    assert twins.step(1e-5, 5.0, 5.0) is None                 # and goes on from there alike
+
+
+def test_a_pressure_leaving_the_physical_range_fails_alike(library):
+    """The supply fails with chamber a at 15 bar: beyond ten times the (now atmospheric) supply."""
+    twins = Twins(library, dict(pa0=1.5e6, fault_supply_time=0.0))
+    error = twins.step(1e-3, 5.0, 5.0)
+    assert error is not None and "left the physical range" in error[1]
+    assert twins.c.state.t == 0.0 and twins.c.model.ps == twins.c.params["p_supply"]   # rolled back
+
+
+def test_the_plant_fmu_carries_the_compiled_step_and_its_plant_runs_it(library, fmus, tmp_path):
+    """Unpacked like a host unpacks it, the FMU's own copy of the plant finds the library in
+    its binaries folder."""
+    with zipfile.ZipFile(fmus["plant"]) as z:
+        assert "binaries/linux64/" + compiled.LIBRARY in z.namelist()
+        z.extractall(tmp_path)
+    init = tmp_path / "resources" / "pneumatic_impedance" / "__init__.py"
+    name = "_unpacked_plant_fmu_copy"
+    spec = importlib.util.spec_from_file_location(name, init, submodule_search_locations=[str(init.parent)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+        simulator = importlib.import_module(name + ".plant.simulator")
+        assert simulator.PlantSimulator().step_path == "compiled"
+    finally:
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
+
+
+
