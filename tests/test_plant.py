@@ -200,4 +200,4 @@ def test_the_plant_and_the_trajectory_source_are_models_the_adapter_can_drive():
     from fmu_src.pneumatic_impedance.trajectory import TrajectorySource
     for model in (PlantSimulator(), TrajectorySource()):
         assert isinstance(model, Model)
-    assert PlantSimulator().messages == () and TrajectorySource().uses_host_time
+    assert PlantSimulator().messages == [] and TrajectorySource().messages == () and TrajectorySource().uses_host_time
