@@ -11,9 +11,11 @@ from fmu_src.pneumatic_impedance.plant.simulator import play
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
 
-def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-10, method="Radau"):
-    """Plant response to valve commands ``commands(t) -> (ua, ub)`` held for ``hold`` seconds.
-    Returns (times, states) at every multiple of ``hold``."""
+def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-10, method="Radau",
+                  feedback=None):
+    """Plant response to valve commands ``commands(t) -> (ua, ub)`` held for ``hold`` seconds,
+    or, with ``feedback``, to ``feedback(t, state) -> (ua, ub)`` (a controller in the loop;
+    ``commands`` is then unused).  Returns (times, states) at every multiple of ``hold``."""
     p = PLANT_VARIABLES.checked(params, "parameter")
     m = PlantModel(p)
     y = np.array([p["x0"], p["v0"], p["pa0"], p["pb0"], 0, 0, 0, 0], dtype=float)
@@ -25,7 +27,7 @@ def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-
     times, states = [0.0], [y.copy()]
     for k in range(n):
         t, t_end = k * hold, (k + 1) * hold
-        ua, ub = commands(t)
+        ua, ub = commands(t) if feedback is None else feedback(t, y)
         z = [play(z[0], volts_to_opening(ua), width), play(z[1], volts_to_opening(ub), width)]
         if mode == STUCK or y[V] == 0.0:
             mode = m.mode_from_rest(m.applied_force(list(y), 0.0))

@@ -3,9 +3,11 @@ asserts nothing.
 
     python -m harness.tools.bench_plant [--reps 3]
 
-One run measures both side by side (the machine is shared and noisy: read the ratios):
-the plant's doStep alone on the contact experiment (4 s at 1 ms, closed loop with the
-Python controller, no FMI), the closed loop through the fmpy master with the plant
+One run measures both side by side (the machine is shared and noisy: read the ratios;
+times are given as CPU time of this process, which another process's load hardly
+changes, and as wall time): the plant's doStep alone on the contact experiment (4 s
+at 1 ms, the valve commands of the closed loop with the Python controller replayed,
+no FMI), the closed loop through the fmpy master with the plant
 FMU as built (compiled step) and the same FMU without the library (Python step), the
 time of a sweep case with each, and the plant's error against the tight-tolerance
 reference (scipy DOP853 at rtol 1e-11) over the whole 4 s contact run and on the
@@ -43,8 +45,8 @@ def without_compiled_step(fmu: Path, dest: Path) -> Path:
 
 
 def plant_alone(library, duration: float = 4.0, h: float = 1e-3):
-    """The contact loop without FMI; returns (seconds in plant doSteps per step, the plant's
-    outputs at every step, the valve commands of every step)."""
+    """The contact loop without FMI; returns (wall seconds in plant doSteps per step, the
+    plant's outputs at every step, the valve commands of every step, the step's path)."""
     from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
@@ -62,9 +64,20 @@ def plant_alone(library, duration: float = 4.0, h: float = 1e-3):
         plant.advance(h, u)
         spent += clock() - t0
         ctrl.advance(h, dict(inputs))
-        rows.append(tuple(plant.outputs.values()))
+        rows.append(dict(plant.outputs))
         commands.append((u["u_valve_a"], u["u_valve_b"]))
     return spent / len(rows), rows, commands, plant.step_path
+
+
+def replay(library, commands, h: float = 1e-3):
+    """The plant alone on recorded valve commands (the same trajectory, bit for bit);
+    returns (CPU seconds, wall seconds) per step."""
+    from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+    plant = PlantSimulator(CONTACT.plant_parameters(), library=library)
+    c0, w0 = time.process_time(), time.perf_counter()
+    for ua, ub in commands:
+        plant.step(h, ua, ub, 0.0)
+    return (time.process_time() - c0) / len(commands), (time.perf_counter() - w0) / len(commands)
 
 
 def reference_error(params: dict, commands, hold: float, duration: float, step: float = 1e-3) -> dict:
@@ -89,6 +102,52 @@ def reference_error(params: dict, commands, hold: float, duration: float, step: 
     return dict(zip(("max_dx_m", "max_dv_m_s", "max_dpa_Pa", "max_dpb_Pa"), map(float, err)))
 
 
+def closed_loop_error(duration: float = 4.0, h: float = 1e-3) -> dict:
+    """The contact loop (the Python controller at 1 ms) with the plant at its default rtol
+    against the same loop with scipy's DOP853 plant at rtol 1e-11: max |dx|, |dv|, |dpa|,
+    |dpb| over the whole run and the peak contact forces."""
+    from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    from fmu_src.pneumatic_impedance.plant.dynamics import PlantModel
+    from fmu_src.pneumatic_impedance.plant.sensors import Sensors
+    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+    from fmu_src.pneumatic_impedance.conventions import contact_force_magnitude
+    root = Path(__file__).resolve().parents[2] / "tests"
+    sys.path.insert(0, str(root))
+    try:
+        from reference_solver import reference_run
+    finally:
+        sys.path.remove(str(root))
+    params = CONTACT.plant_parameters()
+    p = PLANT_VARIABLES.checked(params, "parameter")
+    model, sensors = PlantModel(p), Sensors(p)
+    rng = sensors.new_generator()
+    ctrl = ImpedanceController(CONTACT.controller_parameters())
+    source, inputs = CONTACT.source(), CONTROLLER_VARIABLES.defaults("input")
+    held = {}
+
+    def feedback(t, y):
+        if held:                                   # the sample of the step before ends now
+            ctrl.advance(h, held)
+        x_meas, pa_meas, pb_meas, f_cell = sensors.read(
+            rng, y[0], y[2], y[3], contact_force_magnitude(model.wall_force(y[0], y[1])))
+        inputs.update(source(t), x_meas=x_meas, pa_meas=pa_meas, pb_meas=pb_meas, f_loadcell=f_cell)
+        held.clear()
+        held.update(inputs)
+        c = ctrl.feedthrough(dict(inputs))
+        return c["u_valve_a"], c["u_valve_b"]
+
+    _, y = reference_run(params, None, h, duration, rtol=1e-11, method="DOP853", feedback=feedback)
+    _, rows, _, _ = plant_alone(None, duration, h)
+    got = np.array([[r[k] for k in ("x", "v", "pa", "pb")] for r in rows])
+    err = np.max(np.abs(got - y[1:, :4]), axis=0)
+    out = dict(zip(("max_dx_m", "max_dv_m_s", "max_dpa_Pa", "max_dpb_Pa"), map(float, err)))
+    wall = np.array([contact_force_magnitude(model.wall_force(x, v)) for x, v in y[1:, :2]])
+    out["peak_contact_N"] = float(max(r["f_contact"] for r in rows))
+    out["peak_contact_reference_N"] = float(wall.max())
+    return out
+
+
 def main(reps: int = 3) -> dict:
     import build_fmu
     from fmu_src.pneumatic_impedance.plant import compiled
@@ -99,38 +158,42 @@ def main(reps: int = 3) -> dict:
     both = {"compiled": fmus, "python": {**fmus, "plant": without_compiled_step(fmus["plant"], tmp / "python")}}
     library = compiled.library_in_fmu() or compiled.compile_library(tmp / "lib")
 
-    alone, outputs = {"compiled": [], "python": []}, {}
+    outputs, commands = {}, None
+    for path, lib in (("compiled", library), ("python", None)):
+        _, outputs[path], commands, ran = plant_alone(lib)
+        assert ran == path
+    identical = outputs["compiled"] == outputs["python"]
+    alone = {p: {"cpu_us": [], "wall_us": []} for p in both}
+    master = {p: {"rtf": [], "cpu_rtf": [], "plant_us": []} for p in both}
+    sweep = {p: {"cpu_s": [], "wall_s": []} for p in both}
     for _ in range(reps):
         for path, lib in (("compiled", library), ("python", None)):
-            per_step, rows, commands, ran = plant_alone(lib)
-            assert ran == path
-            alone[path].append(per_step * 1e6)
-            outputs[path] = rows
-    identical = outputs["compiled"] == outputs["python"]
-
-    master = {p: {"rtf": [], "plant_us": []} for p in both}
-    for _ in range(reps):
+            cpu, wall = replay(lib, commands)
+            alone[path]["cpu_us"].append(cpu * 1e6)
+            alone[path]["wall_us"].append(wall * 1e6)
         for path, f in both.items():
+            c0 = time.process_time()
             r = run(replace(setup_for(CONTACT, f), timing=True))
+            cpu = time.process_time() - c0
             if r.error:
                 raise RuntimeError(r.error)
             n = len(r.time) - 1
             master[path]["rtf"].append(CONTACT.duration / r.wall_time)
+            master[path]["cpu_rtf"].append(CONTACT.duration / cpu)
             master[path]["plant_us"].append(r.timing["plant"] / n * 1e6)
-
-    sweep = {p: [] for p in both}
-    for _ in range(reps):
         for path, f in both.items():
             data = {role: Path(f[role]).read_bytes() for role in ("plant", "controller")}
-            t0 = time.perf_counter()
+            c0, w0 = time.process_time(), time.perf_counter()
             row = run_case({"controller.k": 800.0}, "contact", data, 1e-3, None)
-            sweep[path].append(time.perf_counter() - t0)
+            sweep[path]["cpu_s"].append(time.process_time() - c0)
+            sweep[path]["wall_s"].append(time.perf_counter() - w0)
             if row["error"]:
                 raise RuntimeError(row["error"])
 
     hold = 1e-3
-    contact_error = reference_error(CONTACT.plant_parameters(), lambda t: commands[int(round(t / hold))],
-                                    hold, CONTACT.duration)
+    replay_error = reference_error(CONTACT.plant_parameters(), lambda t: commands[int(round(t / hold))],
+                                   hold, CONTACT.duration)
+    contact_error = closed_loop_error(CONTACT.duration, hold)
     root = Path(__file__).resolve().parents[2] / "tests"
     sys.path.insert(0, str(root))
     try:
@@ -140,29 +203,43 @@ def main(reps: int = 3) -> dict:
     step_error = reference_error(PLANT, step_commands, HOLD, DURATION)
 
     med = statistics.median
+
+    def medians(d):
+        return {p: {k: med(v) for k, v in kinds.items()} for p, kinds in d.items()}
+
     figures = {
-        "plant_doStep_alone_us": {p: med(v) for p, v in alone.items()},
-        "plant_doStep_alone_ratio": med(alone["python"]) / med(alone["compiled"]),
+        "plant_doStep_alone_us": medians(alone),
+        "plant_doStep_alone_ratio_cpu": med(alone["python"]["cpu_us"]) / med(alone["compiled"]["cpu_us"]),
         "bit_identical_contact_run": identical,
-        "master_rtf": {p: med(v["rtf"]) for p, v in master.items()},
-        "master_plant_doStep_us": {p: med(v["plant_us"]) for p, v in master.items()},
+        "master": medians(master),
         "master_rtf_ratio": med(master["compiled"]["rtf"]) / med(master["python"]["rtf"]),
-        "sweep_case_s": {p: med(v) for p, v in sweep.items()},
-        "sweep_cases_per_minute_per_worker": {p: 60.0 / med(v) for p, v in sweep.items()},
-        "plant_error_contact_4s": contact_error, "plant_error_step_size_test": step_error}
-    print(f"plant doStep, compiled C vs Python, {reps} repetitions in one run (medians)")
-    print(f"  plant alone (contact, 4 s at 1 ms, no FMI): compiled {med(alone['compiled']):.1f} us, "
-          f"Python {med(alone['python']):.1f} us per step, ratio {figures['plant_doStep_alone_ratio']:.1f}; "
-          f"trajectories bit-identical: {identical}")
-    print(f"  through the fmpy master (contact, 4 s): real-time factor compiled {figures['master_rtf']['compiled']:.1f}, "
-          f"Python {figures['master_rtf']['python']:.1f} (ratio {figures['master_rtf_ratio']:.2f}); plant doStep "
-          f"{figures['master_plant_doStep_us']['compiled']:.1f} vs {figures['master_plant_doStep_us']['python']:.1f} us")
-    print(f"  sweep case (contact, 4 s): compiled {figures['sweep_case_s']['compiled']:.2f} s, Python "
-          f"{figures['sweep_case_s']['python']:.2f} s ({figures['sweep_cases_per_minute_per_worker']['compiled']:.0f} vs "
-          f"{figures['sweep_cases_per_minute_per_worker']['python']:.0f} cases per minute per worker)")
-    for name, e in (("whole 4 s contact run", contact_error), ("step-size test input (0.6 s)", step_error)):
+        "master_cpu_rtf_ratio": med(master["compiled"]["cpu_rtf"]) / med(master["python"]["cpu_rtf"]),
+        "sweep_case": medians(sweep),
+        "sweep_case_ratio_cpu": med(sweep["python"]["cpu_s"]) / med(sweep["compiled"]["cpu_s"]),
+        "plant_error_contact_4s_closed_loop": contact_error, "plant_error_contact_4s_replay": replay_error,
+        "plant_error_step_size_test": step_error}
+    a, m, w = figures["plant_doStep_alone_us"], figures["master"], figures["sweep_case"]
+    print(f"plant doStep, compiled C vs Python, {reps} repetitions in one run (medians; CPU time, wall time)")
+    print(f"  plant alone (contact, 4 s at 1 ms, no FMI): compiled {a['compiled']['cpu_us']:.1f} us CPU "
+          f"({a['compiled']['wall_us']:.1f} wall), Python {a['python']['cpu_us']:.1f} us CPU "
+          f"({a['python']['wall_us']:.1f} wall) per step, ratio {figures['plant_doStep_alone_ratio_cpu']:.1f}; "
+          f"closed-loop trajectories bit-identical: {identical}")
+    print(f"  through the fmpy master (contact, 4 s): real-time factor compiled {m['compiled']['cpu_rtf']:.1f} "
+          f"on CPU time ({m['compiled']['rtf']:.1f} wall), Python {m['python']['cpu_rtf']:.1f} "
+          f"({m['python']['rtf']:.1f} wall), ratio {figures['master_cpu_rtf_ratio']:.2f} "
+          f"({figures['master_rtf_ratio']:.2f} wall); plant doStep {m['compiled']['plant_us']:.1f} vs "
+          f"{m['python']['plant_us']:.1f} us wall")
+    print(f"  sweep case (contact, 4 s): compiled {w['compiled']['cpu_s']:.2f} s CPU ({w['compiled']['wall_s']:.2f} wall), "
+          f"Python {w['python']['cpu_s']:.2f} s CPU ({w['python']['wall_s']:.2f} wall): "
+          f"{60 / w['compiled']['cpu_s']:.0f} vs {60 / w['python']['cpu_s']:.0f} cases per CPU minute per worker, "
+          f"ratio {figures['sweep_case_ratio_cpu']:.2f}")
+    for name, e in (("whole 4 s contact run, closed loop", contact_error),
+                    ("the contact run's valve commands replayed open loop", replay_error),
+                    ("step-size test input (0.6 s)", step_error)):
         print(f"  plant error vs DOP853 rtol 1e-11, {name}: max |dx| {e['max_dx_m'] * 1e6:.2f} um, "
               f"|dv| {e['max_dv_m_s'] * 1e3:.3f} mm/s, |dpa| {e['max_dpa_Pa']:.2f} Pa, |dpb| {e['max_dpb_Pa']:.2f} Pa")
+    print(f"  contact peak: {contact_error['peak_contact_N']:.2f} N (plant at rtol 1e-6), "
+          f"{contact_error['peak_contact_reference_N']:.2f} N (DOP853 plant at rtol 1e-11)")
     print(json.dumps(figures))
     return figures
 
