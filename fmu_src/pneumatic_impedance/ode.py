@@ -6,6 +6,7 @@ the standard library.  The integrator stops at the first event (a sign change of
 one of the named event functions), located to ``event_tol`` seconds by the Illinois
 method on re-taken partial steps, and returns the state just past it, so the caller
 can switch a discrete mode and go on with a right-hand side that is smooth again.
+``plant/native/ode.h`` mirrors this module for the plant's compiled step.
 """
 from __future__ import annotations
 
@@ -103,7 +104,7 @@ def error_norm(err: Sequence[float], y0: Sequence[float], y1: Sequence[float],
 
 
 def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol: float,
-              atol: Sequence[float], h_max: float, events: Mapping[str, Event] = None,
+              atol: Sequence[float], h_max: float, events: Optional[Mapping[str, Event]] = None,
               event_tol: float = 1e-10, h_min: float = 1e-14, budget: Optional[StepBudget] = None,
               dydt: Optional[List[float]] = None) -> OdeResult:
     """Integrate dy/dt = f(t, y) from ``t`` to ``t_end`` or to the first event.

@@ -10,6 +10,8 @@ The friction *mode* is a discrete state beside it: +1 / -1 while sliding in
 the piston is held as long as the applied force stays inside the breakaway
 band).  Within one mode the right-hand side is smooth, so the integrator only
 has to locate the mode changes (see ``simulator``).
+``native/dynamics.h`` mirrors this module for the compiled plant step (tests/test_plant_native.py
+holds the two equal, bit for bit).
 """
 from __future__ import annotations
 

@@ -8,6 +8,8 @@ carries only the piston and the chambers and evaluates the spool exactly at each
 its stages: the spool never limits the internal step, and it carries no integration
 error.  ``rates`` is the same law as an ODE, for the full right-hand side that the
 independent reference solver integrates.
+``native/spool.h`` mirrors this module for the compiled plant step (tests/test_plant_native.py
+holds the two equal, bit for bit).
 """
 from __future__ import annotations
 
