@@ -190,24 +190,47 @@ def test_a_pressure_leaving_the_physical_range_fails_alike(library):
     assert twins.c.state.t == 0.0 and twins.c.model.ps == twins.c.params["p_supply"]   # rolled back
 
 
-def test_the_plant_fmu_carries_the_compiled_step_and_its_plant_runs_it(library, fmus, tmp_path):
-    """Unpacked like a host unpacks it, the FMU's own copy of the plant finds the library in
-    its binaries folder."""
-    with zipfile.ZipFile(fmus["plant"]) as z:
-        assert "binaries/linux64/" + compiled.LIBRARY in z.namelist()
-        z.extractall(tmp_path)
-    init = tmp_path / "resources" / "pneumatic_impedance" / "__init__.py"
-    name = "_unpacked_plant_fmu_copy"
+def unpacked_step_path(fmu, folder):
+    """Which step the plant inside ``fmu`` runs, unpacked like a host unpacks it (its own
+    copy of the package, imported under a private name)."""
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    init = folder / "resources" / "pneumatic_impedance" / "__init__.py"
+    name = "_unpacked_plant_" + folder.name
     spec = importlib.util.spec_from_file_location(name, init, submodule_search_locations=[str(init.parent)])
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
         spec.loader.exec_module(module)
-        simulator = importlib.import_module(name + ".plant.simulator")
-        assert simulator.PlantSimulator().step_path == "compiled"
+        return importlib.import_module(name + ".plant.simulator").PlantSimulator().step_path
     finally:
         for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
             del sys.modules[key]
 
 
+@pytest.mark.fmu
+def test_the_plant_fmu_carries_the_compiled_step_and_its_plant_runs_it(library, fmus, tmp_path):
+    with zipfile.ZipFile(fmus["plant"]) as z:
+        assert "binaries/linux64/" + compiled.LIBRARY in z.namelist()
+    assert unpacked_step_path(fmus["plant"], tmp_path / "fmu") == "compiled"
 
+
+@pytest.mark.fmu
+def test_without_a_compiler_the_build_warns_and_the_fmu_runs_the_python_step_alike(fmus, tmp_path, monkeypatch):
+    import numpy as np
+
+    import build_fmu
+    from harness.cosim.master import run
+    from harness.paper.experiment import setup_for
+    from harness.tools.bench_plant import without_compiled_step
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    with pytest.warns(UserWarning, match="the plant FMU runs its Python step"):
+        assert build_fmu._compiled_plant_step(tmp_path) is None
+    monkeypatch.delenv("CC")
+    python_plant = without_compiled_step(fmus["plant"], tmp_path)   # what that build gives
+    assert unpacked_step_path(python_plant, tmp_path / "fmu") == "python"
+    results = [run(setup_for(CONTACT, {**fmus, "plant": plant}, duration=0.6))
+               for plant in (fmus["plant"], python_plant)]
+    assert all(r.error is None for r in results)
+    for name in results[0].columns:
+        assert np.array_equal(results[0][name], results[1][name]), name
