@@ -1,9 +1,9 @@
 """The one module that knows the FMI calls: a slave class driven by declarations.
 
 A concrete FMU names its ``declarations`` (``declarations.Declarations``) and a
-``model_factory`` (parameters dict -> model).  The model is plain Python with
-``outputs`` (dict), ``advance(h, inputs)``, ``feedthrough(inputs)``,
-``retune(name, value)``, ``get_state()`` and ``set_state(state)``.  This class
+``model_factory`` (parameters dict -> model).  The model is plain Python, a
+``model_protocol.Model`` (outputs, advance, feedthrough, retune, get_state,
+set_state, and the optional parts that ``ModelDefaults`` gives).  This class
 only copies values in and out, checks ranges and the FMI call sequence, and
 writes the modelDescription extras (units, ranges, dependencies).
 
@@ -37,6 +37,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from . import __version__
 from .declarations import Declarations, RangeError
 from .model_description import extend_model_description
+from .model_protocol import missing_members
 
 OK, WARNING, DISCARD, ERROR = (int(Fmi2Status.ok), int(Fmi2Status.warning),
                                int(Fmi2Status.discard), int(Fmi2Status.error))
@@ -57,10 +58,12 @@ class FmiCallError(Exception):
 
 
 def source_digest(*roots: Path) -> str:
-    """SHA-256 over the Python sources below ``roots``: changes whenever the FMU's code does."""
+    """SHA-256 over the sources below ``roots`` (Python, and the C of the compiled plant
+    step): changes whenever the FMU's code does."""
     h = hashlib.sha256()
     for root in roots:
-        files = [root] if root.is_file() else sorted(root.rglob("*.py"))
+        files = [root] if root.is_file() else sorted(f for f in root.rglob("*")
+                                                     if f.suffix in (".py", ".c", ".h"))
         for f in files:
             if "__pycache__" in f.parts:
                 continue
@@ -152,7 +155,7 @@ class DeclaredSlave(Fmi2Slave):
             value = var.check(value)
         except RangeError as e:
             if (var.causality == "input" and self.phase == "stepping" and isinstance(value, float)
-                    and var.name in getattr(self.model, "watched_inputs", ())):
+                    and var.name in self.model.watched_inputs):
                 # a measurement the model watches: a failed sensor sends it to its safe state
                 self.log(f"{e}; taken: the model's monitor judges it (safe state)", Fmi2Status.warning)
                 self.values[var.name] = value
@@ -182,9 +185,18 @@ class DeclaredSlave(Fmi2Slave):
         values = self.values if values is None else values
         return {n: values[n] for n in self._parameter_names}
 
+    def _new_model(self, params):
+        """A model for ``params``; it must be a ``model_protocol.Model``."""
+        model = type(self).model_factory(params)
+        missing = missing_members(model)
+        if missing:
+            raise TypeError(f"{type(model).__name__} is not a model the FMU can drive: it lacks "
+                            f"{', '.join(missing)} (see model_protocol.Model and ModelDefaults)")
+        return model
+
     def _ensure_model(self):
         if self.model is None or (self._model_stale and self.phase not in ("stepping", "terminated")):
-            self.model = type(self).model_factory(self._params())
+            self.model = self._new_model(self._params())
             self._model_stale = False
             self._inputs_fresh = True
 
@@ -364,7 +376,7 @@ class DeclaredSlave(Fmi2Slave):
                                 f"{self.fmi2_time:.12g} s: a step must start where the last one ended "
                                 f"(or at a state restored with fmi2SetFMUstate)")
         try:
-            if getattr(self.model, "uses_host_time", False):  # a source: time from the master, no drift
+            if self.model.uses_host_time:  # a source: time from the master, no drift
                 self.model.advance(step_size, self._inputs(), t_end=current_time + step_size)
             else:
                 self.model.advance(step_size, self._inputs())
@@ -392,7 +404,7 @@ class DeclaredSlave(Fmi2Slave):
     def _drain_messages(self) -> int:
         """Warnings the model raised (e.g. the controller's safe state) go to the host's log,
         and the doStep that logs them returns fmi2Warning; returns how many there were."""
-        messages = getattr(self.model, "messages", None)
+        messages = self.model.messages
         n = 0
         while messages:
             self.log(messages.pop(0), Fmi2Status.warning)
@@ -421,7 +433,7 @@ class DeclaredSlave(Fmi2Slave):
             if state["model"] is None:   # saved before the model was built (or while stale)
                 model, stale, fresh = None, True, self._inputs_fresh
             else:
-                model, stale, fresh = type(self).model_factory(self._params(values)), False, state["inputs_fresh"]
+                model, stale, fresh = self._new_model(self._params(values)), False, state["inputs_fresh"]
                 model.set_state(state["model"])
             phase, error, time = state["phase"], state["error"], state["time"]
         except Exception as e:  # noqa: BLE001

@@ -62,3 +62,14 @@ class Model(Protocol):
 
     def set_state(self, s: dict) -> None: ...
 
+
+
+MEMBERS = ("outputs", "calculated", "uses_host_time", "watched_inputs", "messages",
+           "advance", "feedthrough", "retune", "get_state", "set_state")
+"""Everything ``Model`` asks for, for ``missing_members``."""
+
+
+def missing_members(model) -> list:
+    """The members of ``Model`` that ``model`` lacks (the adapter refuses such a model once,
+    when it is built, instead of failing in a later call)."""
+    return [name for name in MEMBERS if not hasattr(model, name)]
