@@ -234,3 +234,13 @@ def test_without_a_compiler_the_build_warns_and_the_fmu_runs_the_python_step_ali
     assert all(r.error is None for r in results)
     for name in results[0].columns:
         assert np.array_equal(results[0][name], results[1][name]), name
+
+
+def test_a_library_that_cannot_be_loaded_leaves_the_python_step_and_says_so(tmp_path):
+    broken = tmp_path / compiled.LIBRARY
+    broken.write_bytes(b"not a shared library")
+    sim = PlantSimulator({}, library=broken)
+    assert sim.step_path == "python"
+    assert len(sim.messages) == 1 and "the Python step runs" in sim.messages[0]
+    sim.step(1e-3, 6.0, 4.0)                                   # and it steps
+    assert sim.outputs["pa"] > PlantSimulator({}, library=None).outputs["pa"]
