@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
 from ..model_protocol import ModelDefaults
-from . import compiled
 from ..ode import StepBudget, integrate
+from . import compiled
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
 from .state import PlantState
