@@ -44,29 +44,44 @@ def without_compiled_step(fmu: Path, dest: Path) -> Path:
     return out
 
 
-def plant_alone(library, duration: float = 4.0, h: float = 1e-3):
-    """The contact loop without FMI; returns (wall seconds in plant doSteps per step, the
-    plant's outputs at every step, the valve commands of every step, the step's path)."""
+def monolithic(library, duration: float = 4.0, h: float = 1e-3) -> dict:
+    """The contact loop called directly (no FMI), in the master's order.  Returns CPU and
+    wall seconds per step of the whole loop, the plant's outputs and the valve commands
+    of every step, the controller's inputs of every step, and which step ran."""
     from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
     plant = PlantSimulator(CONTACT.plant_parameters(), library=library)
     ctrl = ImpedanceController(CONTACT.controller_parameters())
     source, inputs = CONTACT.source(), CONTROLLER_VARIABLES.defaults("input")
-    clock, spent, rows, commands = time.perf_counter, 0.0, [], []
-    for i in range(int(round(duration / h))):
+    rows, commands, ctrl_inputs = [], [], []
+    n = int(round(duration / h))
+    c0, w0 = time.process_time(), time.perf_counter()
+    for i in range(n):
         o = plant.outputs
         inputs.update(source(i * h), x_meas=o["x_meas"], pa_meas=o["pa_meas"], pb_meas=o["pb_meas"],
                       f_loadcell=o["f_loadcell"])
-        c = ctrl.feedthrough(dict(inputs))
-        u = {"u_valve_a": c["u_valve_a"], "u_valve_b": c["u_valve_b"], "f_ext": 0.0}
-        t0 = clock()
-        plant.advance(h, u)
-        spent += clock() - t0
-        ctrl.advance(h, dict(inputs))
+        u = dict(inputs)
+        c = ctrl.feedthrough(u)
+        plant.advance(h, {"u_valve_a": c["u_valve_a"], "u_valve_b": c["u_valve_b"], "f_ext": 0.0})
+        ctrl.advance(h, u)
         rows.append(dict(plant.outputs))
-        commands.append((u["u_valve_a"], u["u_valve_b"]))
-    return spent / len(rows), rows, commands, plant.step_path
+        commands.append((c["u_valve_a"], c["u_valve_b"]))
+        ctrl_inputs.append(u)
+    cpu, wall = (time.process_time() - c0) / n, (time.perf_counter() - w0) / n
+    return {"cpu": cpu, "wall": wall, "rows": rows, "commands": commands, "controller_inputs": ctrl_inputs,
+            "path": plant.step_path}
+
+
+def controller_alone(ctrl_inputs, h: float = 1e-3) -> float:
+    """CPU seconds per sample of the controller alone on recorded inputs (feedthrough, advance)."""
+    from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+    ctrl = ImpedanceController(CONTACT.controller_parameters())
+    c0 = time.process_time()
+    for u in ctrl_inputs:
+        ctrl.feedthrough(u)
+        ctrl.advance(h, u)
+    return (time.process_time() - c0) / len(ctrl_inputs)
 
 
 def replay(library, commands, h: float = 1e-3):
@@ -138,7 +153,7 @@ def closed_loop_error(duration: float = 4.0, h: float = 1e-3) -> dict:
         return c["u_valve_a"], c["u_valve_b"]
 
     _, y = reference_run(params, None, h, duration, rtol=1e-11, method="DOP853", feedback=feedback)
-    _, rows, _, _ = plant_alone(None, duration, h)
+    rows = monolithic(None, duration, h)["rows"]
     got = np.array([[r[k] for k in ("x", "v", "pa", "pb")] for r in rows])
     err = np.max(np.abs(got - y[1:, :4]), axis=0)
     out = dict(zip(("max_dx_m", "max_dv_m_s", "max_dpa_Pa", "max_dpb_Pa"), map(float, err)))
@@ -156,24 +171,32 @@ def main(reps: int = 3) -> dict:
     fmus = build_fmu.build(tmp / "compiled")
     (tmp / "python").mkdir()
     both = {"compiled": fmus, "python": {**fmus, "plant": without_compiled_step(fmus["plant"], tmp / "python")}}
-    library = compiled.library_in_fmu() or compiled.compile_library(tmp / "lib")
+    library = compiled.library_from_fmu(fmus["plant"], tmp / "lib")   # the very library the FMU runs
+    if library is None:
+        raise RuntimeError("the plant FMU has no compiled step (no C compiler?): nothing to compare")
 
-    outputs, commands = {}, None
+    mono = {p: {"cpu_us": [], "wall_us": []} for p in both}
+    outputs = {}
     for path, lib in (("compiled", library), ("python", None)):
-        _, outputs[path], commands, ran = plant_alone(lib)
-        assert ran == path
+        m = monolithic(lib)
+        assert m["path"] == path
+        outputs[path], commands, ctrl_inputs = m["rows"], m["commands"], m["controller_inputs"]
     identical = outputs["compiled"] == outputs["python"]
     alone = {p: {"cpu_us": [], "wall_us": []} for p in both}
-    master = {p: {"rtf": [], "cpu_rtf": [], "plant_us": []} for p in both}
+    master = {p: {"rtf": [], "cpu_rtf": [], "plant_us": [], "fmi_cost_us": [], "cosim_over_mono": []}
+              for p in both}
     sweep = {p: {"cpu_s": [], "wall_s": []} for p in both}
+    controller = []
     for _ in range(reps):
         for path, lib in (("compiled", library), ("python", None)):
             cpu, wall = replay(lib, commands)
             alone[path]["cpu_us"].append(cpu * 1e6)
             alone[path]["wall_us"].append(wall * 1e6)
-        for path, f in both.items():
+            m = monolithic(lib)
+            mono[path]["cpu_us"].append(m["cpu"] * 1e6)
+            mono[path]["wall_us"].append(m["wall"] * 1e6)
             c0 = time.process_time()
-            r = run(replace(setup_for(CONTACT, f), timing=True))
+            r = run(replace(setup_for(CONTACT, both[path]), timing=True))
             cpu = time.process_time() - c0
             if r.error:
                 raise RuntimeError(r.error)
@@ -181,6 +204,9 @@ def main(reps: int = 3) -> dict:
             master[path]["rtf"].append(CONTACT.duration / r.wall_time)
             master[path]["cpu_rtf"].append(CONTACT.duration / cpu)
             master[path]["plant_us"].append(r.timing["plant"] / n * 1e6)
+            master[path]["fmi_cost_us"].append((r.timing["loop"] / n - m["wall"]) * 1e6)
+            master[path]["cosim_over_mono"].append(r.timing["loop"] / n / m["wall"])
+        controller.append(controller_alone(ctrl_inputs) * 1e6)
         for path, f in both.items():
             data = {role: Path(f[role]).read_bytes() for role in ("plant", "controller")}
             c0, w0 = time.process_time(), time.perf_counter()
@@ -211,6 +237,8 @@ def main(reps: int = 3) -> dict:
         "plant_doStep_alone_us": medians(alone),
         "plant_doStep_alone_ratio_cpu": med(alone["python"]["cpu_us"]) / med(alone["compiled"]["cpu_us"]),
         "bit_identical_contact_run": identical,
+        "controller_alone_cpu_us_per_sample": med(controller),
+        "monolithic_per_step_us": medians(mono),
         "master": medians(master),
         "master_rtf_ratio": med(master["compiled"]["rtf"]) / med(master["python"]["rtf"]),
         "master_cpu_rtf_ratio": med(master["compiled"]["cpu_rtf"]) / med(master["python"]["cpu_rtf"]),
@@ -218,7 +246,8 @@ def main(reps: int = 3) -> dict:
         "sweep_case_ratio_cpu": med(sweep["python"]["cpu_s"]) / med(sweep["compiled"]["cpu_s"]),
         "plant_error_contact_4s_closed_loop": contact_error, "plant_error_contact_4s_replay": replay_error,
         "plant_error_step_size_test": step_error}
-    a, m, w = figures["plant_doStep_alone_us"], figures["master"], figures["sweep_case"]
+    a, m, w, mo = (figures["plant_doStep_alone_us"], figures["master"], figures["sweep_case"],
+                   figures["monolithic_per_step_us"])
     print(f"plant doStep, compiled C vs Python, {reps} repetitions in one run (medians; CPU time, wall time)")
     print(f"  plant alone (contact, 4 s at 1 ms, no FMI): compiled {a['compiled']['cpu_us']:.1f} us CPU "
           f"({a['compiled']['wall_us']:.1f} wall), Python {a['python']['cpu_us']:.1f} us CPU "
@@ -229,6 +258,12 @@ def main(reps: int = 3) -> dict:
           f"({m['python']['rtf']:.1f} wall), ratio {figures['master_cpu_rtf_ratio']:.2f} "
           f"({figures['master_rtf_ratio']:.2f} wall); plant doStep {m['compiled']['plant_us']:.1f} vs "
           f"{m['python']['plant_us']:.1f} us wall")
+    print(f"  controller alone: {figures['controller_alone_cpu_us_per_sample']:.1f} us CPU per sample; "
+          f"monolithic loop (no FMI) per step: {mo['compiled']['cpu_us']:.1f} us CPU with the compiled plant, "
+          f"{mo['python']['cpu_us']:.1f} with the Python plant")
+    print(f"  FMI cost per macro step (master loop - monolithic loop, wall): {m['compiled']['fmi_cost_us']:.1f} us "
+          f"(compiled plant), {m['python']['fmi_cost_us']:.1f} us (Python plant); co-simulation / monolithic "
+          f"{m['compiled']['cosim_over_mono']:.2f} and {m['python']['cosim_over_mono']:.2f}")
     print(f"  sweep case (contact, 4 s): compiled {w['compiled']['cpu_s']:.2f} s CPU ({w['compiled']['wall_s']:.2f} wall), "
           f"Python {w['python']['cpu_s']:.2f} s CPU ({w['python']['wall_s']:.2f} wall): "
           f"{60 / w['compiled']['cpu_s']:.0f} vs {60 / w['python']['cpu_s']:.0f} cases per CPU minute per worker, "

@@ -79,6 +79,18 @@ def library_in_fmu() -> Path | None:
     return path if path.is_file() else None
 
 
+def library_from_fmu(fmu, folder: Path) -> Path | None:
+    """The compiled step of a built plant FMU, extracted into ``folder`` (for running the
+    same step outside the FMU, e.g. in a monolithic comparison), or None if it has none."""
+    import zipfile
+    with zipfile.ZipFile(fmu) as z:
+        name = "binaries/linux64/" + LIBRARY
+        if name not in z.namelist():
+            return None
+        z.extract(name, folder)
+    return Path(folder) / name
+
+
 def load(path: Path):
     """The library at ``path`` (loaded once per process), checked against this layout."""
     path = str(Path(path).resolve())
