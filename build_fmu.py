@@ -77,7 +77,7 @@ def _native_runtime(tmp: Path, runtime: str) -> Path | None:
 
 def _compiled_plant_step(tmp: Path) -> Path | None:
     """The plant's doStep compiled for the plant FMU's binaries/linux64, or None with a
-    warning: the FMU then runs the Python step (same results, about five times slower)."""
+    warning: the FMU then runs the Python step (same results, several times slower)."""
     from fmu_src.fmi2_runtime import RuntimeBuildError, platform_folder
     from fmu_src.pneumatic_impedance.plant import compiled
     try:
