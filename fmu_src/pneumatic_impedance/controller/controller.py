@@ -28,6 +28,7 @@ from typing import Optional
 from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS, VALVE_MIN_VOLTS
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
+from ..model_protocol import ModelDefaults
 from .filters import DifferentiatingFilter, LowPassFilter
 from .monitor import MeasurementMonitor
 from .impedance_loop import (clamp_demands, environment_force, force_range, friction_compensation,
@@ -79,10 +80,8 @@ class ControllerState:
     long_step_reported: bool = False
 
 
-class ImpedanceController:
-    """Zhu & Barth's pneumatic impedance controller for one parameter set."""
-
-    uses_host_time = False
+class ImpedanceController(ModelDefaults):
+    """Zhu & Barth's pneumatic impedance controller for one parameter set (a ``model_protocol.Model``)."""
 
     def __init__(self, params: dict | None = None):
         self.params = CONTROLLER_VARIABLES.checked(params or {}, "parameter")
