@@ -12,8 +12,9 @@ from fmu_src.pneumatic_impedance.controller.pressure_loop import invert_flow
 from fmu_src.pneumatic_impedance.controller.spool_compensation import SpoolCompensator
 from fmu_src.pneumatic_impedance.cylinder import Cylinder
 from fmu_src.pneumatic_impedance.gas import OrificeFlow
+from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
-CYL = Cylinder()
+CYL = Cylinder.from_parameters(PLANT_VARIABLES.defaults("parameter"))
 PATM, PS = 101325.0, 620e3
 
 
@@ -33,16 +34,16 @@ def test_demands_are_clamped_to_what_supply_and_atmosphere_allow():
 @pytest.mark.parametrize("p", [1.2e5, 2.5e5, 4e5, 5.8e5])
 @pytest.mark.parametrize("u", [-3e-3, -1e-4, 1e-4, 3e-3])
 def test_inversion_17_then_13_returns_the_demanded_flow(p, u):
-    flow = OrificeFlow()
+    flow = OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter"))
     area, saturated = invert_flow(u, p, flow, PS, PATM, area_max=1.0)
     assert not saturated
     assert flow.valve_mass_flow(area, p, PS, PATM) == pytest.approx(u, rel=1e-12)   # (13)
 
 
 def test_inversion_saturates_at_the_valve_limit():
-    area, saturated = invert_flow(1.0, 3e5, OrificeFlow(), PS, PATM, area_max=6.3e-6)
+    area, saturated = invert_flow(1.0, 3e5, OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter")), PS, PATM, area_max=6.3e-6)
     assert saturated and area == 6.3e-6
-    area, saturated = invert_flow(-1.0, 3e5, OrificeFlow(), PS, PATM, area_max=6.3e-6)
+    area, saturated = invert_flow(-1.0, 3e5, OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter")), PS, PATM, area_max=6.3e-6)
     assert saturated and area == -6.3e-6
 
 
@@ -50,7 +51,7 @@ def test_inversion_saturates_at_the_valve_limit():
 def test_a_flow_that_cannot_be_had_closes_the_valve_rather_than_reverse_it(u, p):
     """Inflow into a chamber at or above supply, outflow from one at or below atmosphere:
     any opening would pass flow the other way, against the demand."""
-    flow = OrificeFlow()
+    flow = OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter"))
     area, saturated = invert_flow(u, p, flow, PS, PATM, area_max=6.3e-6)
     assert area == 0.0 and saturated
     for opening in (6.3e-6, -6.3e-6):     # what either opening would do: never the asked sign

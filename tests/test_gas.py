@@ -16,14 +16,14 @@ def test_constants_of_eq16_match_the_paper():
 
 
 def test_choked_value_is_c1_pu_over_sqrt_t():
-    f = OrificeFlow(temperature=T)
+    f = OrificeFlow(1.4, 287.0, T, 0.995)
     for pu in (2e5, 6.2e5, 1e6):
         for ratio in (0.0, 0.1, 0.3, f.cr):
             assert f.psi(pu, ratio * pu) == pytest.approx(f.c1 * pu / math.sqrt(T), rel=1e-12)
 
 
 def test_unchoked_branch_is_continuous_at_cr_and_has_its_maximum_there():
-    f = OrificeFlow(temperature=T)
+    f = OrificeFlow(1.4, 287.0, T, 0.995)
     pu = 6e5
     unchoked = lambda r: f.c2 * pu / math.sqrt(T) * r ** (1 / 1.4) * math.sqrt(1 - r ** (0.4 / 1.4))
     assert unchoked(f.cr) == pytest.approx(f.c1 * pu / math.sqrt(T), rel=1e-12)
@@ -34,7 +34,7 @@ def test_unchoked_branch_is_continuous_at_cr_and_has_its_maximum_there():
 
 
 def test_zero_at_zero_drop_and_continuous_at_the_regularisation_threshold():
-    f = OrificeFlow(temperature=T, linear_ratio=0.995)
+    f = OrificeFlow(1.4, 287.0, T, 0.995)
     pu = 4e5
     assert f.psi(pu, pu) == 0.0
     r = f.linear_ratio
@@ -46,14 +46,14 @@ def test_zero_at_zero_drop_and_continuous_at_the_regularisation_threshold():
 
 
 def test_reverse_flow_is_antisymmetric():
-    f = OrificeFlow(temperature=T)
+    f = OrificeFlow(1.4, 287.0, T, 0.995)
     for a, b in ((6e5, 2e5), (3e5, 2.9e5), (1e5, 7e5)):
         assert f.psi(a, b) == pytest.approx(-f.psi(b, a), rel=1e-15)
 
 
 @pytest.mark.parametrize("p_chamber", [1.2e5, 3e5, 5.5e5])
 def test_signs_of_eq14(p_chamber):
-    f = OrificeFlow(temperature=T)
+    f = OrificeFlow(1.4, 287.0, T, 0.995)
     ps, patm = 6.2e5, 101325.0
     assert f.valve_mass_flow(+1e-6, p_chamber, ps, patm) > 0      # supply -> chamber
     assert f.valve_mass_flow(-1e-6, p_chamber, ps, patm) < 0      # chamber -> exhaust
@@ -64,7 +64,7 @@ def test_signs_of_eq14(p_chamber):
 
 
 def test_flow_reverses_when_the_chamber_is_above_the_upstream_pressure():
-    f = OrificeFlow(temperature=T)
+    f = OrificeFlow(1.4, 287.0, T, 0.995)
     ps, patm = 6.2e5, 101325.0
     assert f.valve_mass_flow(+1e-6, 7e5, ps, patm) < 0     # chamber above supply: flows back
     assert f.valve_mass_flow(-1e-6, 0.9e5, ps, patm) > 0   # chamber below atmosphere: sucks in

@@ -9,13 +9,15 @@ from dataclasses import dataclass, field
 class Cylinder:
     """Double-acting cylinder; see ``conventions`` for the sense of ``x``.
 
-    The areas are computed once (they are read in every right-hand-side evaluation)."""
+    The areas are computed once (they are read in every right-hand-side evaluation).  No
+    defaults here: the values are declared once, in ``plant/variables.py``; build one from a
+    parameter dict with :meth:`from_parameters`."""
 
-    bore: float = 0.020
-    rod_diameter: float = 0.008
-    stroke: float = 0.150
-    dead_volume_a: float = 5e-6
-    dead_volume_b: float = 5e-6
+    bore: float
+    rod_diameter: float
+    stroke: float
+    dead_volume_a: float
+    dead_volume_b: float
     area_a: float = field(init=False)
     """Cap-side piston area Aa (m^2)."""
     area_rod: float = field(init=False)
@@ -29,6 +31,11 @@ class Cylinder:
         object.__setattr__(self, "area_a", area_a)
         object.__setattr__(self, "area_rod", area_rod)
         object.__setattr__(self, "area_b", area_a - area_rod)
+
+    @classmethod
+    def from_parameters(cls, p) -> "Cylinder":
+        """The cylinder of a parameter dict that has the plant's (or the controller's) geometry names."""
+        return cls(p["bore"], p["rod_diameter"], p["stroke"], p["dead_volume_a"], p["dead_volume_b"])
 
     def volumes(self, x: float):
         """Chamber volumes (Va, Vb) in m^3 at position ``x``."""

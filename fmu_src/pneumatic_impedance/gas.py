@@ -30,8 +30,9 @@ class OrificeFlow:
     __slots__ = ("kappa", "c1", "c2", "cr", "sqrt_t", "linear_ratio", "_e1", "_e2",
                  "_lin_slope")
 
-    def __init__(self, kappa: float = 1.4, gas_r: float = 287.0, temperature: float = 293.15,
-                 linear_ratio: float = 0.995):
+    def __init__(self, kappa: float, gas_r: float, temperature: float, linear_ratio: float):
+        """No defaults: the gas values are declared once (``plant/variables.py``); see
+        :meth:`from_parameters`."""
         self.kappa = kappa
         self.c1, self.c2, self.cr = flow_constants(kappa, gas_r)          # (16)
         self.sqrt_t = math.sqrt(temperature)
@@ -41,6 +42,11 @@ class OrificeFlow:
         # Psi/(Pu/sqrt T) at linear_ratio, divided by the ratio span down to 1.
         g = self.c2 * linear_ratio ** self._e1 * math.sqrt(1.0 - linear_ratio ** self._e2)
         self._lin_slope = g / (1.0 - linear_ratio)
+
+    @classmethod
+    def from_parameters(cls, p) -> "OrificeFlow":
+        """The orifice flow of a parameter dict with the declared gas names."""
+        return cls(p["kappa"], p["gas_r"], p["gas_temperature"], p["flow_linear_ratio"])
 
     def psi(self, p_up: float, p_down: float) -> float:
         """Signed mass flux from ``p_up`` to ``p_down``; negative when ``p_down > p_up``

@@ -2,10 +2,20 @@
 from __future__ import annotations
 
 from ..declarations import Declarations, Var
+from ..plant.variables import PLANT_VARIABLES
 
 P, I, O = "parameter", "input", "output"
 MODES = ("impedance", "pressure", "impedance_loadcell")
 """Controller modes, in the order of the ``mode`` enumeration (1-based)."""
+
+
+def _model_of(name: str, description: str) -> Var:
+    """The controller's estimate of a plant parameter: unit, range and default are the
+    plant's declaration (one place for each default), description and group its own."""
+    v = PLANT_VARIABLES[name]
+    return Var(name, P, v.unit, description, v.start, v.min, v.max, nominal=v.nominal,
+               strict_min=v.strict_min, strict_max=v.strict_max, group="model")
+
 
 ALL_INPUTS = ("x_meas", "pa_meas", "pb_meas", "xd", "xd_dot", "xd_ddot", "f_loadcell",
               "pa_demand", "pb_demand")
@@ -26,19 +36,19 @@ CONTROLLER_VARIABLES = Declarations((
     Var("fc_pos_est", P, "N", "Coulomb friction compensated while xd' > 0 (25)-(26); the paper used 0", 3.0, 0.0, 1e4, group="estimates"),
     Var("fc_neg_est", P, "N", "Coulomb friction compensated while xd' < 0 (25)-(26)", 8.0, 0.0, 1e4, group="estimates"),
     # --- geometry and gas estimates (6)-(7), (13)-(17), (23)-(24) ---
-    Var("bore", P, "m", "Cylinder bore", 0.020, 0.0, 1.0, strict_min=True, group="model"),
-    Var("rod_diameter", P, "m", "Piston rod diameter", 0.008, 0.0, 1.0, strict_min=True, group="model"),
-    Var("stroke", P, "m", "Stroke", 0.150, 0.0, 10.0, strict_min=True, group="model"),
-    Var("dead_volume_a", P, "m3", "Dead volume of chamber a", 5e-6, 0.0, 1e-2, strict_min=True, group="model"),
-    Var("dead_volume_b", P, "m3", "Dead volume of chamber b", 5e-6, 0.0, 1e-2, strict_min=True, group="model"),
-    Var("p_supply", P, "Pa", "Supply pressure, absolute", 620e3, 0.0, 2e6, strict_min=True, nominal=1e5, group="model"),
-    Var("p_atm", P, "Pa", "Atmospheric pressure, absolute", 101325.0, 0.0, 2e5, strict_min=True, nominal=1e5, group="model"),
-    Var("kappa", P, "1", "Ratio of specific heats k of (15)-(16)", 1.4, 1.0, 2.0, strict_min=True, group="model"),
-    Var("gas_r", P, "J/(kg.K)", "Gas constant R", 287.0, 0.0, 1e4, strict_min=True, group="model"),
-    Var("gas_temperature", P, "K", "Air temperature T", 293.15, 0.0, 1000.0, strict_min=True, group="model"),
+    _model_of("bore", "Cylinder bore"),
+    _model_of("rod_diameter", "Piston rod diameter"),
+    _model_of("stroke", "Stroke"),
+    _model_of("dead_volume_a", "Dead volume of chamber a"),
+    _model_of("dead_volume_b", "Dead volume of chamber b"),
+    _model_of("p_supply", "Supply pressure, absolute"),
+    _model_of("p_atm", "Atmospheric pressure, absolute"),
+    _model_of("kappa", "Ratio of specific heats k of (15)-(16)"),
+    _model_of("gas_r", "Gas constant R"),
+    _model_of("gas_temperature", "Air temperature T"),
     Var("r_poly", P, "1", "Thermal coefficient r of (6)-(7) in the controller", 1.2, 1.0, 2.0, group="model"),
-    Var("flow_linear_ratio", P, "1", "Pressure ratio above which Psi is linearised (as in the plant)", 0.995, 0.9, 1.0, strict_max=True, group="model"),
-    Var("valve_area_max", P, "m2", "Maximum effective valve area Cf*A used by the inversion (17)", 6.3e-6, 0.0, 1e-3, strict_min=True, nominal=1e-6, group="model"),
+    _model_of("flow_linear_ratio", "Pressure ratio above which Psi is linearised (as in the plant)"),
+    _model_of("valve_area_max", "Maximum effective valve area Cf*A used by the inversion (17)"),
     # --- sliding-mode pressure loop (8)-(12) ---
     Var("lam", P, "rad/s", "lambda of the sliding surface (8)", 40.0, 0.0, 1e5, group="pressure_loop"),
     Var("K", P, "kg/s", "Switching gain K of (12) (a mass flow)", 1e-4, 0.0, 1.0, group="pressure_loop"),
