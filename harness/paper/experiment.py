@@ -1,68 +1,68 @@
-"""Run a scenario through both FMUs and summarise it."""
+"""Run a scenario through both FMUs, summarise it and write its data."""
 from __future__ import annotations
 
+import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
-from .wiring import CLOSED_LOOP
-from ..cosim.master import Result, Setup, run
-import numpy as np
-
-from .metrics import rms, sine_fit, steady_value, window
+from ..cosim.master import Setup, run
 from ..cosim.results import write_csv, write_json
+from .metrics import summarise
 from .scenarios import Scenario
+from .wiring import CLOSED_LOOP
 
 
 def setup_for(scenario: Scenario, fmus: dict, step: float = 1e-3, duration: Optional[float] = None,
               plant: Optional[dict] = None, controller: Optional[dict] = None, progress=None,
-              retry_discard: int = 0) -> Setup:
-    """The co-simulation of ``scenario`` with optional parameter overrides."""
+              retry_discard: int = 0, coupling: str = "gauss-seidel", log=None) -> Setup:
+    """The co-simulation of ``scenario``.  ``plant``/``controller`` overrides and ``duration``
+    are folded into the scenario first (``Scenario.with_settings``), so the initial state is
+    derived from the merged settings: the scenario stays the one carrier of parameters."""
+    scenario = settled(scenario, plant, controller, duration)
     return Setup(
         fmus={"plant": Path(fmus["plant"]), "controller": Path(fmus["controller"])},
         connections=CLOSED_LOOP,
-        parameters={"plant": {**scenario.plant_parameters(), **(plant or {})},
-                    "controller": {**scenario.controller_parameters(), **(controller or {})}},
+        parameters={"plant": scenario.plant_parameters(), "controller": scenario.controller_parameters()},
         sources={"reference": scenario.source()},
-        step=step, stop_time=duration if duration is not None else scenario.duration,
-        progress=progress, retry_discard=retry_discard)
+        step=step, stop_time=scenario.duration, progress=progress, retry_discard=retry_discard,
+        coupling=coupling, log=log)
 
 
-def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:
-    """Headline figures of a run (contact force, tracking error)."""
-    if result.error or len(result.time) < 2:
-        return {"error": result.error}
-    t = result.time
-    c, p = setup.parameters["controller"], setup.parameters["plant"]
-    if scenario.pressure_demand is not None:
-        amp_d = scenario.pressure_demand.amplitude
-        tw = window(t, t, *scenario.tracking_window)
-        pa = window(t, result["pa"], *scenario.tracking_window)
-        amp, phase, _ = sine_fit(tw, pa, scenario.pressure_demand.frequency)
-        return {"pressure_rms_error_Pa": rms(pa - window(t, result["pa_demand"], *scenario.tracking_window)),
-                "amplitude_ratio": amp / amp_d, "phase_lag_deg": -float(np.degrees(phase)),
-                "pb_rms_error_Pa": rms(window(t, result["pb"] - result["pb_demand"], *scenario.tracking_window))}
-    err = window(t, result["x"] - result["xd"], *scenario.tracking_window)
-    summary = {"tracking_rms_m": rms(err), "tracking_max_m": float(abs(err).max())}
-    if p.get("wall_on"):
-        xd_end = scenario.reference(t[-1])[0]
-        summary.update({
-            "peak_contact_force_N": float(result["f_contact"].max()),
-            "steady_contact_force_N": steady_value(t, result["f_contact"], 0.5),
-            "k_times_dx_N": float(c["k"] * (xd_end - p["wall_position"])),
-        })
-    return summary
+def settled(scenario: Scenario, plant: Optional[dict] = None, controller: Optional[dict] = None,
+            duration: Optional[float] = None) -> Scenario:
+    """``scenario`` with the overrides and the duration merged in."""
+    if plant or controller:
+        scenario = scenario.with_settings(plant=plant, controller=controller)
+    return replace(scenario, duration=duration) if duration is not None else scenario
 
 
 def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None, name: str = "",
                  **kw) -> tuple:
     """Co-simulate, write ``<out>/<name>.csv`` and ``.json`` (name: the scenario's by default);
-    returns (result, summary)."""
+    returns (result, summary).  The JSON names every setting the run used."""
+    scenario = settled(scenario, kw.pop("plant", None), kw.pop("controller", None), kw.pop("duration", None))
     setup = setup_for(scenario, fmus, **kw)
     result = run(setup)
-    summary = summarise(scenario, result, setup)
+    summary = summarise(scenario, result)
     if out_dir is not None:
-        stem = Path(out_dir) / (name or scenario.name)
-        write_csv(result, stem.with_suffix(".csv"))
-        write_json(result, stem.with_suffix(".json"),
-                   {"scenario": scenario.name, "description": scenario.description, "summary": summary})
+        stem = name or scenario.name      # appended, not with_suffix: "x0.8" keeps its dot
+        write_csv(result, Path(out_dir) / f"{stem}.csv")
+        write_json(result, Path(out_dir) / f"{stem}.json", run_record(scenario, summary))
     return result, summary
+
+
+def run_record(scenario: Scenario, summary: dict) -> dict:
+    """What the JSON of a run says besides the master's settings."""
+    return _strict({"scenario": scenario.name, "description": scenario.description,
+                    "settings": scenario.settings(), "summary": summary})
+
+
+def _strict(obj):
+    """NaN (a quantity the run did not have, e.g. no trip) as JSON null, not the invalid NaN."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    return None if isinstance(obj, float) and math.isnan(obj) else obj
+
