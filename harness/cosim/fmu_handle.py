@@ -73,8 +73,11 @@ class CoSimulationError(RuntimeError):
 class FmuHandle:
     """One instantiated co-simulation FMU."""
 
-    def __init__(self, name: str, path: Path | str):
+    def __init__(self, name: str, path: Path | str, on_log=None):
+        """``on_log(instance, status, category, message)``, if given, sees every message the
+        FMU logs as it comes (the master passes it on so a caller can stream them)."""
         self.name = name
+        self.on_log = on_log
         self.path = Path(path)
         self._unzipdir, self.md, self._shared = _unpacked(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
@@ -93,9 +96,15 @@ class FmuHandle:
 
     def _logger(self, env, instance, status, category, message):
         # an FMI log message is a printf format: the FMU writes a literal '%' as '%%'
-        self.log.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
-                         (category or b"").decode(errors="replace"),
-                         (message or b"").decode(errors="replace").replace("%%", "%")))
+        entry = (STATUS[status] if 0 <= status < len(STATUS) else str(status),
+                 (category or b"").decode(errors="replace"),
+                 (message or b"").decode(errors="replace").replace("%%", "%"))
+        self.log.append(entry)
+        if self.on_log is not None:
+            try:
+                self.on_log(self.name, *entry)
+            except Exception:  # noqa: BLE001 - a caller's printer must not break the FMU's call
+                pass
 
     # --- calls -----------------------------------------------------------------------
     def call(self, what: str, fn, *args, **kwargs):

@@ -46,6 +46,9 @@ class Setup:
     """"gauss-seidel": outputs read in data-flow order, so a direct-feedthrough FMU sees the
     current instant's inputs; "jacobi": every output read before any input is set (as
     parallel masters such as Ecos do), which delays feedthrough paths by one step."""
+    log: Optional[Callable[[str, str, str, str], None]] = None
+    """Called with (instance, status, category, message) for every message an FMU logs, as it
+    comes (e.g. to print warnings and errors on stderr); None: kept in the error text only."""
 
 
 @dataclass
@@ -117,7 +120,7 @@ def run(setup: Setup) -> Result:
     i = 0
     try:
         for name, path in setup.fmus.items():
-            handles[name] = FmuHandle(name, path)
+            handles[name] = FmuHandle(name, path, setup.log)
         record = setup.record or {
             **{n: hd.names("output") for n, hd in handles.items()},
             **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
