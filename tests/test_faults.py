@@ -11,14 +11,14 @@ def test_every_fault_run_completes_and_the_plant_stays_between_atmosphere_and_su
     assert set(rows) == {f.name for f in FAULTS}
     for r in rows.values():
         assert r["completed"], r["error"]
-        assert 101.325 - 1e-3 <= r["p_min_kPa"] and r["p_max_kPa"] <= 620.0
-    assert rows["position_frozen"]["monitor"].startswith("code 3")     # frozen sensor -> safe state
+        assert 101.325e3 - 1.0 <= r["min_chamber_pressure_Pa"] and r["max_chamber_pressure_Pa"] <= 620e3
+    assert rows["position_frozen"]["fault_code"] == 3                  # frozen sensor -> safe state
     # a stuck spool: chamber a stays far from its demand, the monitor trips 0.1 s + the
     # time the error takes to exceed 50 kPa after the spool sticks at 1.0 s
-    stuck = rows["valve_a_stuck"]["monitor"]
-    assert stuck.startswith("code 4") and 1.1 <= float(stuck.split()[-2]) <= 1.5, stuck
-    assert rows["supply_lost"]["monitor"].startswith("code 4")
+    stuck = rows["valve_a_stuck"]
+    assert stuck["fault_code"] == 4 and 1.1 <= stuck["trip_time_s"] <= 1.5, stuck
+    assert rows["supply_lost"]["fault_code"] == 4
     for name in ("wall_10x_stiffer", "wall_10x_softer", "mass_estimate_50pct_high", "payload_1kg"):
-        assert rows[name]["monitor"] == "none", (name, rows[name]["monitor"])   # no false alarm
-    assert rows["supply_lost"]["p_max_kPa"] < 620.0
+        assert rows[name]["fault_code"] == 0, (name, rows[name]["trip_time_s"])   # no false alarm
+    assert rows["supply_lost"]["max_chamber_pressure_Pa"] < 620e3
     assert (tmp_path / "faults.md").read_text().count("| yes |") == len(FAULTS)

@@ -1,11 +1,9 @@
-"""Physical faults, each a scenario (issue 5): the contact experiment of Fig. 7 with one
+"""Physical faults, each a scenario: the contact experiment of Fig. 7 with one
 fault injected, run through both FMUs, summarised in a short report."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-
-import numpy as np
 
 from . import figures
 from .experiment import run_scenario
@@ -34,35 +32,36 @@ FAULTS = (
 )
 
 
-def run_faults(fmus: dict, out: Path, duration: float = 4.0) -> list:
-    """Run every fault; write data, one figure each and ``faults.md``; return the summaries."""
+def run_faults(fmus: dict, out: Path, duration: float = 4.0, step: float = 1e-3, progress=None,
+               log=None) -> list:
+    """Run every fault; write data, one figure each and ``faults.md``; return the summaries.
+    ``progress(name, n, total)`` before each run."""
     out = Path(out)
     rows = []
-    p_atm = CONTACT.plant_parameters().get("p_atm", 101325.0)
-    for f in FAULTS:
-        result, summary = run_scenario(CONTACT, fmus, out / "data", name=f"fault_{f.name}", duration=duration,
-                                       plant=f.plant, controller=f.controller)
-        row = {"fault": f.name, "description": f.description, "completed": result.error is None,
-               "error": result.error or ""}
-        if len(result.time):
-            p = np.concatenate([result["pa"], result["pb"]])
-            trip = np.nonzero(result["fault"] > 0)[0]
-            row.update({
-                "p_min_kPa": float(p.min()) / 1e3, "p_max_kPa": float(p.max()) / 1e3,
-                "peak_contact_force_N": float(result["f_contact"].max()),
-                "final_contact_force_N": float(result["f_contact"][-1]),
-                "x_end_mm": float(result["x"][-1]) * 1e3,
-                "monitor": "none" if not len(trip) else
-                           f"code {int(result['fault'][trip[0]])} at {result.time[trip[0]]:.3f} s"})
-            figures.contact_figure(result, out / "figures" / f"fault_{f.name}", f"fault: {f.description}",
-                                   CONTACT.plant["wall_position"])
+    for n, f in enumerate(FAULTS, 1):
+        if progress:
+            progress(f.name, n, len(FAULTS))
+        scenario = replace(CONTACT.with_settings(plant=f.plant, controller=f.controller), duration=duration)
+        result, summary = run_scenario(scenario, fmus, out / "data", name=f"fault_{f.name}", step=step, log=log)
+        row = {"fault": f.name, "description": f.description, **summary}
+        if len(result.time) > 1:
+            row.update(final_contact_force_N=float(result["f_contact"][-1]), x_end_m=float(result["x"][-1]))
+            figures.scenario_figure(scenario, result, out / "figures" / f"fault_{f.name}", f"Fault: {f.description}")
+        else:
+            figures.remove_figures(out / "figures" / f"fault_{f.name}")
         rows.append(row)
-    _write(rows, out, p_atm)
+    _write(rows, out, CONTACT.merged("plant"))
     return rows
 
 
-def _write(rows: list, out: Path, p_atm: float) -> None:
-    ps = CONTACT.plant_parameters().get("p_supply", 620e3)
+def _monitor(r: dict) -> str:
+    if not r["fault_code"]:
+        return "none"
+    return f"code {r['fault_code']} ({figures.FAULT_NAMES.get(r['fault_code'], '?')}) at {r['trip_time_s']:.3f} s"
+
+
+def _write(rows: list, out: Path, plant: dict) -> None:
+    p_atm, ps = plant["p_atm"], plant["p_supply"]
     md = ["# Faults: the Fig. 7 contact experiment with one fault each", "",
           f"Physical bounds: atmosphere {p_atm / 1e3:.1f} kPa, supply {ps / 1e3:.0f} kPa. "
           "Monitor codes: 1 not finite, 2 out of range, 3 frozen position, 4 pressure tracking lost "
@@ -70,11 +69,12 @@ def _write(rows: list, out: Path, p_atm: float) -> None:
           "| fault | completed | pressures min..max (kPa) | peak / final contact force (N) | x at end (mm) | monitor |",
           "|---|---|---|---|---|---|"]
     for r in rows:
-        if "p_min_kPa" in r:
+        if "x_end_m" in r:
             md.append(f"| {r['description']} | {'yes' if r['completed'] else 'no: ' + r['error'][:80]} | "
-                      f"{r['p_min_kPa']:.1f} .. {r['p_max_kPa']:.1f} | {r['peak_contact_force_N']:.1f} / "
-                      f"{r['final_contact_force_N']:.1f} | {r['x_end_mm']:.2f} | {r['monitor']} |")
+                      f"{r['min_chamber_pressure_Pa'] / 1e3:.1f} .. {r['max_chamber_pressure_Pa'] / 1e3:.1f} | "
+                      f"{r['peak_contact_force_N']:.1f} / {r['final_contact_force_N']:.1f} | "
+                      f"{r['x_end_m'] * 1e3:.2f} | {_monitor(r)} |")
         else:
             md.append(f"| {r['description']} | no: {r['error'][:80]} | | | | |")
-    md += [""] + [f"![{r['fault']}](figures/fault_{r['fault']}.png)" for r in rows if "p_min_kPa" in r]
+    md += [""] + [f"![{r['fault']}](figures/fault_{r['fault']}.png)" for r in rows if "x_end_m" in r]
     (out / "faults.md").write_text("\n".join(md) + "\n", encoding="utf-8")

@@ -26,12 +26,42 @@ def _band(run):
     from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
     p = {**PLANT_VARIABLES.defaults("parameter"), **run["result"].settings["parameters"]["plant"]}
     c = run["result"].settings["parameters"]["controller"]
-    fd = c["k"] * (0.060 - float(run["result"]["x"][-1]))
+    xd_end = run["scenario"].reference(float(run["result"].time[-1]))[0]
+    fd = c["k"] * (xd_end - float(run["result"]["x"][-1]))
     r = p["breakaway_ratio"]
     return fd, fd - r * p["coulomb_friction_pos"], fd + r * p["coulomb_friction_neg"]
 
 
-def build_markdown(runs: dict, step: float) -> str:
+def contents(md: list) -> list:
+    """A list of the report's sections, with links (inserted after the introduction)."""
+    heads = [line[3:] for line in md if line.startswith("## ")]
+    return ["## Contents", ""] + [f"- [{h}](#{_anchor(h)})" for h in heads] + [""]
+
+
+def _anchor(head: str) -> str:
+    return re.sub(r"[^a-z0-9 -]", "", head.lower()).strip().replace(" ", "-")
+
+
+def envelope_section(envelope) -> list:
+    """The envelope's figure and table (from ``python -m harness envelope``), if given."""
+    if not envelope:
+        return ["## Stability envelope", "",
+                "Not measured in this run: `python -m harness envelope` measures it and writes "
+                "`envelope/envelope.csv`; `all` then includes it.", ""]
+    rows, figure = envelope
+    from ..tools.envelope import summary_rows
+    head, table = summary_rows(rows)
+    md = ["## Stability envelope", "",
+          "Which target impedances this actuator and controller render stably (no monitor trip, no sustained "
+          "oscillation, in contact a steady actuator force within 0.5 N + 3 % of k dx), measured per case "
+          "by `python -m harness envelope` under both master kinds; damping ratio as in the table.", "",
+          _table(head, table), ""]
+    if figure:
+        md += [f"![envelope]({figure})", ""]
+    return md
+
+
+def build_markdown(runs: dict, step: float, envelope=None) -> str:
     s = {k: v["summary"] for k, v in runs.items()}
     md = ["# Zhu & Barth (ICRA 2005) reproduced with co-simulated FMUs", "",
           f"Every number below was measured in this run: both FMUs on the fmpy master, "
@@ -63,7 +93,7 @@ def build_markdown(runs: dict, step: float) -> str:
     md += ["## Fig. 4: pressure tracking", "",
            runs["pressure"]["scenario"].description, "",
            _table(["quantity", "value"], [
-               ["RMS error of Pa (after 0.3 s)", f"{p4['pressure_rms_error_Pa'] / 1e3:.2f} kPa"],
+               [f"RMS error of Pa (after {p4['tracking_window_s'][0]:g} s)", f"{p4['pressure_rms_error_Pa'] / 1e3:.2f} kPa"],
                ["amplitude ratio at 10 Hz (least-squares fit)", f"{p4['amplitude_ratio']:.3f}"],
                ["phase lag at 10 Hz", f"{p4['phase_lag_deg']:.1f} deg"],
                ["RMS error of Pb (held at 200 kPa)", f"{p4['pb_rms_error_Pa'] / 1e3:.2f} kPa"]]),
@@ -92,7 +122,7 @@ def build_markdown(runs: dict, step: float) -> str:
                      f"{r['summary']['tracking_rms_m'] * 1e3:.2f} mm"])
     md += ["## Figs. 6-8: free motion to contact", "", runs["contact_fig7"]["scenario"].description, "",
            _table(["set", "m / b / k", "paper peak", "our peak", "our peak, plant rtol 1e-6 .. 1e-8",
-                   "our steady", "k dx (60 - 55.6 mm)", "k (60 mm - x_end)", "static-friction band",
+                   "our steady", "k dx (ramp end - wall)", "k (ramp end - x_end)", "static-friction band",
                    "tracking RMS before contact"], rows), "",
            "The plant's tolerance changes the trajectory only within the step-size test's error, yet a "
            "peak can move by newtons: where the piston bounces on the wall under stick-slip friction, "
@@ -119,6 +149,7 @@ def build_markdown(runs: dict, step: float) -> str:
                     f"{s[k].get('steady_contact_force_N', float('nan')):.1f} N",
                     f"{s[k].get('tracking_rms_m', float('nan')) * 1e3:.2f} mm"] for label, k in comp]), ""]
     md += [f"![{k}](figures/{k}.png)" for _, k in comp[1:]] + [""]
+    md += envelope_section(envelope)
 
     # sensitivity
     sens = [k for k in runs if k.startswith("sensitivity_")]
@@ -132,9 +163,14 @@ def build_markdown(runs: dict, step: float) -> str:
                       + [[runs[k]["label"], _f(s[k].get("peak_contact_force_N"), "{:.1f} N"),
                           _f(s[k].get("steady_contact_force_N"), "{:.1f} N")] for k in sens]), ""]
 
-    below = [100 * (1 - s[f"contact_{f}"]["peak_contact_force_N"] / PAPER_PEAK_FORCE[f]) for f in PAPER_SETS]
+    diffs = []
+    for f in PAPER_SETS:
+        ours, paper = s[f"contact_{f}"]["peak_contact_force_N"], PAPER_PEAK_FORCE[f]
+        pct = 100 * (ours / paper - 1)
+        diffs.append(f"{f.replace('fig', 'Fig. ')} {ours:.1f} N against {paper:g} N "
+                     f"({abs(pct):.0f} % {'above' if pct >= 0 else 'below'})")
     md += ["## Where we differ from the paper, and why", "",
-           f"- Our peak forces are {min(below):.0f}-{max(below):.0f} % below the paper's. The paper's wall "
+           "- Peak contact forces: " + "; ".join(diffs) + ". The paper's wall "
            "stiffness, moving mass and friction are unknown; the sensitivity table shows how they move the peak.",
            "- The steady contact force is not k dx: static friction holds part of the wall's push (above).",
            "- The controller carries a spool-dynamics compensation that the paper does not have: without it "
@@ -154,7 +190,9 @@ def build_markdown(runs: dict, step: float) -> str:
             rows.append([fmu, k, shown, decls[k].unit, "set by the scenario" if k in fig7.get(fmu, {}) else "default"])
     md += ["## Parameters used (Fig. 7 run; the other runs differ as stated in their sections)", "",
            _table(["FMU", "parameter", "value", "unit", "origin"], rows), "",
-           "Sources of the defaults: README.md, section Variables, and ../shared/reference/parameters.md.", ""]
+           "Sources of the defaults: the variable tables of the documentation (generated from the declarations).", ""]
+    intro = md.index("## Targets")
+    md[intro:intro] = contents(md)
     return "\n".join(md)
 
 
@@ -170,7 +208,8 @@ def markdown_to_html(md: str, root: Path) -> str:
             in_list = False
         if line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
-            out.append(f"<h{level}>{html.escape(line[level:].strip())}</h{level}>")
+            text = line[level:].strip()
+            out.append(f'<h{level} id="{_anchor(text)}">{html.escape(text)}</h{level}>')
         elif line.startswith("|"):
             cells = [c.strip() for c in line.strip("|").split(" | ")]
             if set("".join(cells)) <= set("-"):
@@ -203,12 +242,27 @@ def markdown_to_html(md: str, root: Path) -> str:
 
 def _inline(text: str) -> str:
     text = html.escape(text)
+    text = re.sub(r"\[([^\]]*)\]\((#[^)]*)\)", r'<a href="\2">\1</a>', text)
     return re.sub(r"`([^`]*)`", r"<code>\1</code>", text)
 
 
-def write_report(runs: dict, out: Path, step: float) -> tuple:
+def write_report(runs: dict, out: Path, step: float, envelope_table: Path | None = None) -> tuple:
+    """Write report.md and report.html; ``envelope_table``: an envelope CSV to include (its
+    figure, ``<table stem>.png`` beside it, is copied into figures/)."""
     out = Path(out)
-    md = build_markdown(runs, step)
+    envelope = None
+    if envelope_table is not None and Path(envelope_table).is_file():
+        import shutil
+        from ..tools.sweep import read_table
+        fig = Path(envelope_table).with_suffix(".png")
+        rel = ""
+        if fig.is_file():
+            (out / "figures").mkdir(parents=True, exist_ok=True)
+            if fig.resolve() != (out / "figures" / "envelope.png").resolve():
+                shutil.copyfile(fig, out / "figures" / "envelope.png")
+            rel = "figures/envelope.png"
+        envelope = (read_table(Path(envelope_table)), rel)
+    md = build_markdown(runs, step, envelope)
     (out / "report.md").write_text(md, encoding="utf-8")
     (out / "report.html").write_text(markdown_to_html(md, out), encoding="utf-8")
     return out / "report.md", out / "report.html"

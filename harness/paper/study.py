@@ -2,7 +2,6 @@
 one function that runs them all through the FMUs and writes data, figures and report."""
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 from . import figures
@@ -42,47 +41,66 @@ def _scaled_estimates(factor: float) -> dict:
     return {n: CONTROLLER_VARIABLES[n].start * factor for n in ESTIMATES}
 
 
-def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitivity: bool = True) -> dict:
-    """Run everything, write ``out/data/*.csv|json``, ``out/figures/*`` and ``out/report.{md,html}``."""
+COMPARISONS = {
+    "contact_loadcell": ("Contact with the classic load-cell law (3)-(4), Fig. 7 set", {"mode": 3}),
+    "contact_stiff_position": ("Contact under stiff position control (m = M~, b = 300 N s/m, k = 20 kN/m)",
+                               STIFF_POSITION),
+    "contact_no_spool_compensation": ("Contact without the spool compensation (the paper's law as printed), "
+                                      "Fig. 7 set", {"valve_compensation": False}),
+}
+"""The comparisons the paper argues for: run key -> (title in words, controller overrides)."""
+LABELS = {"fig6": "Fig. 6 set (m = 0.5 kg)", "fig7": "Fig. 7 set (m = 1 kg)", "fig8": "Fig. 8 set (m = 2 kg)"}
+
+
+def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitivity: bool = True,
+              envelope_table: Path | None = None) -> dict:
+    """Run everything, write ``out/data/*.csv|json``, ``out/figures/*`` and ``out/report.{md,html}``.
+
+    ``progress(key, n, total)`` is called before each run.  ``envelope_table``: an envelope
+    table (``python -m harness envelope``) to include in the report, if it exists."""
     out = Path(out)
     data, figs = out / "data", out / "figures"
     runs: dict = {}
+    plan = study_plan(sensitivity)
 
-    def go(key, scenario, **kw):
+    def go(key, scenario, figure: str = "", title: str = ""):
         if progress:
-            progress(key)
-        result, summary = run_scenario(scenario, fmus, data, name=key, step=step, **kw)
-        runs[key] = {"result": result, "summary": summary, "scenario": scenario,
-                     "plant": kw.get("plant", {}), "controller": kw.get("controller", {})}
+            progress(key, len(runs) + 1, len(plan))
+        result, summary = run_scenario(scenario, fmus, data, name=key, step=step)
+        runs[key] = {"result": result, "summary": summary, "scenario": scenario}
+        if figure:
+            if result.error or len(result.time) < 2:
+                figures.remove_figures(figs / figure)
+            else:
+                figures.scenario_figure(scenario, result, figs / figure, title)
         return result
 
-    res = go("pressure", PRESSURE)
-    figures.pressure_figure(res, figs / "fig4_pressure")
-    res = go("freespace", FREESPACE)
-    figures.position_figure(res, figs / "fig5_freespace",
-                            "Fig. 5: free-space tracking, 1.5 Hz, +-50 mm (m = 0.5, b = 200, k = 800)")
+    for key, scenario, figure, title, label in plan:
+        go(key, scenario, figure, title)
+        if label:
+            runs[key]["label"] = label
+    contact = {f: runs[f"contact_{f}"]["result"] for f in PAPER_SETS}
+    figures.contact_overlay(contact, figs / "contact_overlay", PAPER_PEAK_FORCE, LABELS)
+    write_report(runs, out, step, envelope_table=envelope_table)
+    return runs
+
+
+def study_plan(sensitivity: bool = True) -> list:
+    """Every run of the study: (key, scenario, figure name or "", figure title or "", label)."""
+    plan = [("pressure", PRESSURE, "fig4_pressure", "", ""),
+            ("freespace", FREESPACE, "fig5_freespace", "", "")]
     for factor in (0.8, 1.2):
-        go(f"freespace_estimates_x{factor:g}", FREESPACE, controller=_scaled_estimates(factor))
-    contact = {}
+        plan.append((f"freespace_estimates_x{factor:g}",
+                     FREESPACE.with_settings(controller=_scaled_estimates(factor)), "", "", ""))
     for fig, imp in PAPER_SETS.items():
-        res = go(f"contact_{fig}", CONTACT.with_impedance(**imp))
-        contact[fig] = res
-        figures.contact_figure(res, figs / f"{fig}_contact",
-                               f"{fig.replace('fig', 'Fig. ')}: contact, m = {imp['m']:g}, b = {imp['b']:g}, k = {imp['k']:g}",
-                               CONTACT.plant["wall_position"])
-    figures.contact_overlay(contact, figs / "contact_overlay", PAPER_PEAK_FORCE)
+        plan.append((f"contact_{fig}", CONTACT.with_impedance(**imp), f"{fig}_contact", "", ""))
     for fig, imp in PAPER_SETS.items():     # how much the peaks owe to rounding-level details
         for rtol in TOLERANCE_CHECK:
-            go(f"contact_{fig}_rtol{rtol:g}", CONTACT.with_impedance(**imp), plant={"rtol": rtol})
-    go("contact_loadcell", CONTACT, controller={"mode": 3})
-    go("contact_stiff_position", CONTACT.with_impedance(**STIFF_POSITION))
-    go("contact_no_spool_compensation", CONTACT, controller={"valve_compensation": False})
-    for key in ("contact_loadcell", "contact_stiff_position", "contact_no_spool_compensation"):
-        figures.contact_figure(runs[key]["result"], figs / key, key.replace("_", " "),
-                               CONTACT.plant["wall_position"])
+            plan.append((f"contact_{fig}_rtol{rtol:g}",
+                         CONTACT.with_impedance(**imp).with_settings(plant={"rtol": rtol}), "", "", ""))
+    for key, (title, ctrl) in COMPARISONS.items():
+        plan.append((key, CONTACT.with_settings(controller=ctrl), key, title, ""))
     if sensitivity:
         for i, (label, plant, ctrl) in enumerate(SENSITIVITY):
-            go(f"sensitivity_{i}", replace(CONTACT, name="contact"), plant=plant, controller=ctrl)
-            runs[f"sensitivity_{i}"]["label"] = label
-    write_report(runs, out, step)
-    return runs
+            plan.append((f"sensitivity_{i}", CONTACT.with_settings(plant=plant, controller=ctrl), "", "", label))
+    return plan
