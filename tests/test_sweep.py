@@ -18,8 +18,9 @@ def test_grid_and_random_cases_are_reproducible():
 
 
 def test_settling_time():
+    from harness.paper.metrics import settling_time
     t = [0.0, 1.0, 2.0, 3.0, 4.0]
-    assert sw.settling_time(t, [0, 5, 9, 10, 10], 1.0, band=0.5) == 1.0
+    assert settling_time(t, [0, 5, 9, 10, 10], 1.0, band=0.5) == 1.0
 
 
 def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
@@ -28,7 +29,7 @@ def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
     table = tmp_path / "sweep.csv"
     roles = {k: fmus[k] for k in ("plant", "controller")}
     stats = sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)
-    assert stats == {"cases": 4, "skipped": 0, "failed": 1, "ran": 4}
+    assert stats == {"cases": 4, "skipped": 0, "failed": 1, "tripped": 0, "ran": 4}
     rows = {r["controller.m"]: r for r in sw.read_table(table)}
     assert set(rows) == {0.5, 1.0, 2.0, 0.0}
     assert "m = 0 kg is outside the allowed range (0, 1000] kg" in rows[0.0]["error"]

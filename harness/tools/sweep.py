@@ -21,8 +21,15 @@ import tempfile
 import traceback
 from pathlib import Path
 
-METRICS = ("peak_contact_force_N", "steady_contact_force_N", "tracking_rms_m", "settling_time_s",
-           "max_chamber_pressure_Pa", "wall_time_s", "error")
+METRICS = ("peak_contact_force_N", "steady_contact_force_N", "steady_actuator_force_N", "k_times_dx_N",
+           "tracking_rms_m", "contact_time_s", "settling_time_s", "max_chamber_pressure_Pa", "fault_code",
+           "trip_time_s", "wall_time_s", "error")
+"""Columns of a sweep row after the case's settings (from ``harness.paper.metrics.summarise``)."""
+
+
+LABELS = ("master.", "envelope.")
+"""Case keys that are no FMU setting: ``master.coupling`` (the master kind), ``envelope.*``
+(labels of an envelope case)."""
 
 
 def grid(spec: dict) -> list:
@@ -41,14 +48,15 @@ def case_id(case: dict) -> str:
     return hashlib.sha1(json.dumps(case, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def _split(case: dict):
-    out = {"plant": {}, "controller": {}}
-    for key, value in case.items():
+def split_settings(settings: dict):
+    """``{"plant.x": 1, "controller.m": 2, "reference.speed": 3}`` -> (plant, controller, reference)."""
+    out = {"plant": {}, "controller": {}, "reference": {}}
+    for key, value in settings.items():
         fmu, _, var = key.partition(".")
         if fmu not in out or not var:
-            raise ValueError(f"sweep parameter {key!r} must be plant.<name> or controller.<name>")
+            raise ValueError(f"setting {key!r} must be plant.<name>, controller.<name> or reference.<name>")
         out[fmu][var] = value
-    return out["plant"], out["controller"]
+    return out["plant"], out["controller"], out["reference"]
 
 
 _WORKER_FMUS: dict = {}
@@ -67,36 +75,28 @@ def _fmus_on_worker(fmu_bytes: dict) -> dict:
     return _WORKER_FMUS[key]
 
 
-def settling_time(t, f, t_from: float, band: float = 0.5) -> float:
-    """Time after ``t_from`` until ``f`` stays within ``band`` of its final value."""
-    import numpy as np
-    t, f = np.asarray(t), np.asarray(f)
-    outside = np.nonzero((t >= t_from) & (np.abs(f - f[-1]) > band))[0]
-    return float(t[outside[-1]] - t_from) if len(outside) else 0.0
-
-
-def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, duration) -> dict:
-    """One co-simulation; never raises: a failure is recorded in the row's ``error``."""
+def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, duration,
+             base: dict | None = None, coupling: str = "gauss-seidel", extra=None) -> dict:
+    """One co-simulation; never raises: a failure is recorded in the row's ``error``, a trip
+    of the controller's monitor in ``fault_code`` and ``trip_time_s``.  ``base``: settings
+    (``FMU.NAME`` -> value) every case starts from; ``extra(scenario, result, summary)``:
+    further columns (the envelope's stability measures)."""
     row = {"case_id": case_id(case), **case}
     try:
-        import numpy as np
         from ..paper.experiment import run_scenario
         from ..paper.scenarios import SCENARIOS
-        scenario = SCENARIOS[scenario_name]
-        plant, controller = _split(case)
-        result, summary = run_scenario(scenario, _fmus_on_worker(fmu_bytes), step=step, duration=duration,
-                                       plant=plant, controller=controller)
-        if result.error:
-            raise RuntimeError(result.error)
-        contact = np.nonzero(result["f_contact"] > 0)[0] if "f_contact" in result.columns else []
-        t_contact = float(result.time[contact[0]]) if len(contact) else math.nan
-        row.update({
-            "peak_contact_force_N": summary.get("peak_contact_force_N", math.nan),
-            "steady_contact_force_N": summary.get("steady_contact_force_N", math.nan),
-            "tracking_rms_m": summary.get("tracking_rms_m", math.nan),
-            "settling_time_s": settling_time(result.time, result["f_contact"], t_contact) if len(contact) else math.nan,
-            "max_chamber_pressure_Pa": float(max(result["pa"].max(), result["pb"].max())),
-            "wall_time_s": result.wall_time, "error": ""})
+        coupling = case.get("master.coupling", coupling)
+        settings = {k: v for k, v in {**(base or {}), **case}.items() if not k.startswith(LABELS)}
+        plant, controller, reference = split_settings(settings)
+        scenario = SCENARIOS[scenario_name].with_settings(plant, controller, reference)
+        if duration is not None:
+            from dataclasses import replace
+            scenario = replace(scenario, duration=duration)
+        result, summary = run_scenario(scenario, _fmus_on_worker(fmu_bytes), step=step, coupling=coupling)
+        row.update({m: summary.get(m, math.nan) for m in METRICS})
+        if extra is not None:
+            row.update(extra(scenario, result, summary))
+        row["error"] = (result.error or "").replace("\n", " ")[:500]
     except Exception as e:  # noqa: BLE001 - a failing case is data, the sweep goes on
         row.update({m: math.nan for m in METRICS[:-1]})
         row["error"] = f"{type(e).__name__}: {e}".replace("\n", " ")[:500] or traceback.format_exc(limit=1)
@@ -111,15 +111,20 @@ def done_ids(table: Path) -> set:
 
 
 def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str | None = None,
-          workers: int | None = None, step: float = 1e-3, duration=None, progress=None) -> dict:
-    """Run the cases not yet in ``table`` on dask; append each row as it finishes."""
+          workers: int | None = None, step: float = 1e-3, duration=None, progress=None,
+          base: dict | None = None, coupling: str = "gauss-seidel", extra=None, columns: tuple = ()) -> dict:
+    """Run the cases not yet in ``table`` on dask; append each row as it finishes.
+
+    Returns counts: cases, skipped (already in the table), ran, failed (an error) and
+    tripped (the controller's monitor went to its safe state).  ``columns``: names of the
+    ``extra`` columns."""
     from dask.distributed import Client, LocalCluster, as_completed
     table = Path(table)
     table.parent.mkdir(parents=True, exist_ok=True)
     done = done_ids(table)
     pending = [c for c in cases if case_id(c) not in done]
-    columns = ["case_id"] + sorted({k for c in cases for k in c}) + list(METRICS)
-    stats = {"cases": len(cases), "skipped": len(cases) - len(pending), "failed": 0, "ran": 0}
+    columns = ["case_id"] + sorted({k for c in cases for k in c}) + list(METRICS[:-1]) + list(columns) + ["error"]
+    stats = {"cases": len(cases), "skipped": len(cases) - len(pending), "failed": 0, "tripped": 0, "ran": 0}
     if not pending:
         return stats
     cluster = None
@@ -131,7 +136,8 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
         client = Client(cluster)
     try:
         data = client.scatter({role: Path(p).read_bytes() for role, p in fmus.items()}, broadcast=True)
-        futures = [client.submit(run_case, c, scenario, data, step, duration, pure=False) for c in pending]
+        futures = [client.submit(run_case, c, scenario, data, step, duration, base, coupling, extra, pure=False)
+                   for c in pending]
         new = not table.exists()
         with open(table, "a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
@@ -143,6 +149,7 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
                 f.flush()
                 stats["ran"] += 1
                 stats["failed"] += bool(row["error"])
+                stats["tripped"] += bool(row.get("fault_code")) and not row["error"]
                 if progress:
                     progress(k, len(pending))
     finally:
@@ -158,8 +165,18 @@ def read_table(table: Path) -> list:
     for r in rows:
         for k, v in r.items():
             if k not in ("case_id", "error"):
-                r[k] = float(v) if v not in ("", "nan") else math.nan
+                r[k] = _value(v)
     return rows
+
+
+def _value(text: str):
+    """A table cell: a number (empty: NaN), else the text (e.g. the master's coupling)."""
+    if text in ("", "nan"):
+        return math.nan
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def write_parquet(table: Path) -> Path | None:

@@ -1,0 +1,163 @@
+"""The stability envelope: which target impedances (m, k at a fixed damping ratio) the
+actuator and controller render stably, at several stroke positions, in free motion and in
+contact, under both master kinds (in the spirit of a Z-width plot).
+
+Every case is one co-simulation on the Dask sweep (``sweep.py``): the contact scenario's
+ramp-and-hold reference, moved to the case's position.
+
+- free motion about a centre c: hold c - 20 mm, ramp at 30 mm/s to c, hold (no wall);
+- contact with a wall at w: hold w - 20 mm, ramp at 30 mm/s to w + depth (4.4 mm as in
+  Figs. 6-8), hold.
+
+A case is stable when it completes, the controller's monitor does not trip, there is no
+sustained oscillation over the last ``WINDOW`` seconds (peak-to-peak position below
+``X_PP`` and chamber pressures below ``P_PP``) and, in contact, the steady actuator force
+is within 0.5 N + 3 % of k dx (dx = the reference's end minus the piston's steady position).
+The figures are measured, never adjusted: an unstable case is shown as one.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+WINDOW = 0.5
+"""Seconds at the end of a run over which oscillation and steady force are measured."""
+X_PP = 0.5e-3
+"""Largest peak-to-peak position (m) over the window that counts as at rest."""
+P_PP = 20e3
+"""Largest peak-to-peak chamber pressure (Pa) over the window that counts as at rest."""
+FORCE_ABS, FORCE_REL = 0.5, 0.03
+"""Steady actuator force within FORCE_ABS + FORCE_REL |k dx| of k dx (N, 1)."""
+APPROACH, SPEED, T_START, DEPTH = 0.020, 0.030, 0.2, 0.0044
+"""Reference: start APPROACH before the target, ramp at SPEED from T_START; contact depth."""
+COUPLINGS = ("gauss-seidel", "jacobi")
+MEASURES = ("stable", "x_pp_m", "p_pp_Pa", "force_error_N", "reason")
+"""Columns the envelope adds to a sweep row."""
+
+
+def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS) -> list:
+    """Sweep cases (settings dicts) for every impedance, position and master kind."""
+    out = []
+    for coupling in couplings:
+        for kind, positions in (("free", centres), ("contact", walls)):
+            for pos in positions:
+                for m in masses:
+                    for k in stiffnesses:
+                        end = pos if kind == "free" else pos + DEPTH
+                        case = {"master.coupling": coupling, "envelope.contact": float(kind == "contact"),
+                                "envelope.position": pos,
+                                "controller.m": m, "controller.k": k, "controller.b": 2 * zeta * math.sqrt(k * m),
+                                "reference.x_start": pos - APPROACH, "reference.x_end": end,
+                                "reference.speed": SPEED, "reference.t_start": T_START,
+                                "plant.wall_on": kind == "contact"}
+                        if kind == "contact":
+                            case["plant.wall_position"] = pos
+                        out.append(case)
+    return out
+
+
+def measure(scenario, result, summary) -> dict:
+    """The stability columns of one run (module level: the sweep ships it to the workers)."""
+    row = {"stable": 0.0, "x_pp_m": math.nan, "p_pp_Pa": math.nan, "force_error_N": math.nan, "reason": ""}
+    t = result.time
+    if result.error or len(t) < 2:
+        row["reason"] = "failed"
+        return row
+    last = t >= t[-1] - WINDOW
+    x = result["x"][last]
+    row["x_pp_m"] = float(np.ptp(x))
+    row["p_pp_Pa"] = float(max(np.ptp(result["pa"][last]), np.ptp(result["pb"][last])))
+    reasons = []
+    if summary["fault_code"]:
+        reasons.append(f"monitor trip (code {summary['fault_code']}) at {summary['trip_time_s']:.2f} s")
+    if row["x_pp_m"] > X_PP or row["p_pp_Pa"] > P_PP:
+        reasons.append(f"oscillation {row['x_pp_m'] * 1e3:.2g} mm / {row['p_pp_Pa'] / 1e3:.3g} kPa peak to peak")
+    if scenario.wall_position() is not None:
+        k = scenario.merged("controller")["k"]
+        kdx = k * (scenario.reference(t[-1])[0] - float(np.mean(x)))
+        err = float(np.mean(result["f_act"][last])) - kdx
+        row["force_error_N"] = err
+        if abs(err) > FORCE_ABS + FORCE_REL * abs(kdx):
+            reasons.append(f"steady force {err:+.1f} N off k dx = {kdx:.1f} N")
+    row["stable"] = float(not reasons)
+    row["reason"] = "; ".join(reasons)
+    return row
+
+
+def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,
+                 couplings=COUPLINGS, duration: float = 2.5, step: float = 1e-3, base=None,
+                 workers=None, scheduler=None, progress=None) -> dict:
+    """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts."""
+    from .sweep import sweep
+    return sweep("contact", cases(masses, stiffnesses, zeta, centres, walls, couplings), table, fmus,
+                 scheduler=scheduler, workers=workers, step=step, duration=duration, progress=progress,
+                 base=base, extra=measure, columns=MEASURES)
+
+
+def _cells(rows: list, coupling: str, contact: bool):
+    sel = [r for r in rows if r["master.coupling"] == coupling and bool(r["envelope.contact"]) == contact]
+    ms = sorted({r["controller.m"] for r in sel})
+    ks = sorted({r["controller.k"] for r in sel})
+    cells = {}
+    for r in sel:
+        key = (r["controller.m"], r["controller.k"])
+        ok, n = cells.get(key, (0, 0))
+        cells[key] = (ok + (r["stable"] == 1.0), n + 1)
+    return ms, ks, cells
+
+
+def summary_rows(rows: list) -> tuple:
+    """(head, rows) of the envelope's table: per master kind and condition, the stable cases
+    and the impedances stable at every position."""
+    head = ["master", "condition", "positions (mm)", "stable cases", "(m, k) stable at every position",
+            "first failure"]
+    out = []
+    for coupling in COUPLINGS:
+        for contact in (False, True):
+            sel = [r for r in rows if r["master.coupling"] == coupling and bool(r["envelope.contact"]) == contact]
+            if not sel:
+                continue
+            ms, ks, cells = _cells(rows, coupling, contact)
+            everywhere = [f"({m:g}, {k:g})" for (m, k), (ok, n) in sorted(cells.items()) if ok == n]
+            bad = next((r for r in sorted(sel, key=lambda r: (r["controller.m"], r["controller.k"]))
+                        if r["stable"] != 1.0), None)
+            first = ("none" if bad is None else
+                     f"m = {bad['controller.m']:g} kg, k = {bad['controller.k']:g} N/m at "
+                     f"{bad['envelope.position'] * 1e3:.0f} mm: {bad['reason'] or bad['error'][:80]}")
+            out.append([coupling, "contact" if contact else "free motion",
+                        ", ".join(f"{p * 1e3:.0f}" for p in sorted({r["envelope.position"] for r in sel})),
+                        f"{sum(r['stable'] == 1.0 for r in sel)} of {len(sel)}",
+                        " ".join(everywhere) or "none", first])
+    return head, out
+
+
+def plot(rows: list, path: Path, zeta: float, paper_sets: dict) -> list:
+    """One panel per master kind and condition: m (x) against k (y), each cell the share of
+    the positions at which the impedance is stable; the paper's three sets marked."""
+    from matplotlib.colors import LinearSegmentedColormap
+
+    from ..paper.figures import _save, _title, plt
+    panels = [(c, contact) for c in COUPLINGS for contact in (False, True)
+              if any(r["master.coupling"] == c and bool(r["envelope.contact"]) == contact for r in rows)]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2), squeeze=False)
+    cmap = LinearSegmentedColormap.from_list("stable", ["#e8a0a0", "#f4f4c0", "#a8d8a0"])
+    for ax, (coupling, contact) in zip(axes[0], panels):
+        ms, ks, cells = _cells(rows, coupling, contact)
+        grid = np.full((len(ks), len(ms)), np.nan)
+        for (m, k), (ok, n) in cells.items():
+            grid[ks.index(k), ms.index(m)] = ok / n
+        ax.imshow(grid, origin="lower", cmap=cmap, vmin=0, vmax=1, aspect="auto")
+        for (m, k), (ok, n) in cells.items():
+            ax.text(ms.index(m), ks.index(k), f"{ok}/{n}", ha="center", va="center", fontsize=8, color="#202020")
+        for name, imp in paper_sets.items():
+            if imp["m"] in ms and imp["k"] in ks:
+                ax.plot(ms.index(imp["m"]), ks.index(imp["k"]), marker="o", ms=18, mfc="none", mec="k", mew=1.5)
+        ax.set_xticks(range(len(ms)), [f"{m:g}" for m in ms])
+        ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
+        ax.set(xlabel="target inertia m (kg)", ylabel="target stiffness k (N/m)")
+        ax.set_title(f"{'contact' if contact else 'free motion'}, {coupling} master", fontsize=9)
+    _title(fig, f"Stability envelope at damping ratio {zeta:g}: share of stroke positions at which each "
+                "impedance is stable (green all, red none); circles: the paper's Figs. 6-8 sets", 110)
+    return _save(fig, Path(path))
