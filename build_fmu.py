@@ -61,6 +61,83 @@ def build(dest: Path | str = DEFAULT_DEST, runtime: str = "auto") -> dict:
     return out
 
 
+FMU_FILES = {"plant": "PneumaticPlant.fmu", "controller": "ImpedanceController.fmu",
+             "reference": "ReferenceTrajectory.fmu"}
+"""FMU role -> the file the build writes (named after the slave class)."""
+MANIFEST = "built-from.json"
+"""In a build folder: the digest of the sources the FMUs there were built from, and each
+FMU file's SHA-256 (so a file changed or placed there by a user is recognised as not ours)."""
+
+
+class ForeignFileError(RuntimeError):
+    """A file in the build folder that this project did not build there: never overwritten."""
+
+
+def sources_digest() -> str:
+    """SHA-256 over everything an FMU is built from: the model package, the slave scripts,
+    the C runtime and this build script.  (The FMUs' GUID and version carry the digest of
+    the Python sources; this one also covers the binary's sources.)"""
+    import hashlib
+    h = hashlib.sha256()
+    files = sorted(PACKAGE.rglob("*.py")) + sorted(FMUS.values()) + sorted((SRC / "fmi2_runtime").glob("*.[ch]")) \
+        + sorted((SRC / "fmi2_runtime").glob("*.py")) + [Path(__file__).resolve()]
+    for f in files:
+        if "__pycache__" in f.parts:
+            continue
+        h.update(f.relative_to(SRC.parent).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _built_by_us(path: Path) -> bool:
+    """An FMU from a build folder without a manifest (an older build): ours if its
+    modelDescription carries this project's version stamp (``<version>+<digest>``)."""
+    import re
+    try:
+        from fmpy import read_model_description
+        md = read_model_description(str(path))
+    except Exception:  # noqa: BLE001 - not an FMU at all: not ours
+        return False
+    return bool(re.fullmatch(r"[0-9][0-9.]*\+[0-9a-f]{10}", md.version or "")) and \
+        md.modelName == path.stem
+
+
+def _file_sha(path: Path) -> str:
+    import hashlib
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def current_fmus(dest: Path | str = DEFAULT_DEST, rebuild: bool = False, runtime: str = "auto") -> tuple:
+    """({role: path}, built): the FMUs in ``dest``, reused while the sources' digest matches
+    the one they were built from, built otherwise (or when ``rebuild``).  A file in ``dest``
+    that this function did not write (or that changed since) is never overwritten:
+    ForeignFileError names it."""
+    import json
+    dest = Path(dest)
+    manifest = dest / MANIFEST
+    try:
+        known = json.loads(manifest.read_text()) if manifest.is_file() else {}
+    except ValueError:
+        known = {}
+    ours = {name: sha for name, sha in known.get("files", {}).items()}
+    paths = {role: dest / name for role, name in FMU_FILES.items()}
+    intact = all(p.is_file() and ours.get(p.name) == _file_sha(p) for p in paths.values())
+    digest = sources_digest()
+    if intact and not rebuild and known.get("digest") == digest:
+        return paths, False
+    for p in paths.values():
+        if p.exists() and ours.get(p.name) != _file_sha(p) and not (not known and _built_by_us(p)):
+            raise ForeignFileError(f"{p} was not built here or has changed since: it is not overwritten "
+                                   f"(move it away, or run it with --plant/--controller)")
+    fmus = build(dest, runtime)
+    dest.mkdir(parents=True, exist_ok=True)
+    record = {"digest": digest, "files": {Path(p).name: _file_sha(p) for p in fmus.values()}}
+    tmp = manifest.with_name(manifest.name + ".tmp")
+    tmp.write_text(json.dumps(record, indent=1) + "\n")
+    tmp.replace(manifest)
+    return fmus, True
+
+
 def _native_runtime(tmp: Path, runtime: str) -> Path | None:
     """The compiled runtime, or None for pythonfmu's binary."""
     if runtime == "pythonfmu":
