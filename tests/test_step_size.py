@@ -6,24 +6,12 @@ Stated tolerance: |x - x_ref| <= 2 um, |v - v_ref| <= 2 mm/s, |p - p_ref| <= 20 
 rtol = 1e-6.  (Measured: 0.34 um, 0.10 mm/s, 2.0 Pa.)  The reference integrates the spools
 as ODEs; the plant evaluates their closed-form response: this also checks that.
 """
-import math
-
 import numpy as np
 import pytest
 
 from harness.cosim.connections import wire
 from harness.cosim.master import Setup, run
-from reference_solver import reference_run
-
-PLANT = dict(x0=0.045, pa0=2e5, pb0=2.2e5, wall_on=True, wall_position=0.0556)
-HOLD = 5e-3
-DURATION = 0.6
-
-
-def commands(t):
-    """Valve commands, constant over each 5 ms, so every step size sees the same input."""
-    s = 0.4 * math.sin(2 * math.pi * 1.5 * (HOLD * math.floor(t / HOLD + 1e-9)))
-    return 5 + s, 5 - s
+from harness.tools.reference_solver import DURATION, HOLD, PLANT, commands, reference_run
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,9 @@
-"""Benchmark of the closed loop (issue 6): prints figures, asserts nothing.
+"""Benchmark of the closed loop: prints a table of figures and writes them as JSON, asserts nothing.
 
-    python -m harness bench [--reps 5] [--profile]
+    python -m harness bench [--reps 5] [--profile] [--out results]
 
 Contact experiment (Fig. 7 set), 4 s simulated, 1 ms communication step, the plant at
-its default rtol (the accuracy of tests/test_step_size.py).  All figures are medians
+its default rtol (the accuracy the step-size test states).  All figures are medians
 over the repetitions, with min..max; ratios are taken within this one run, since the
 machine is shared and noisy.
 """
@@ -102,12 +102,13 @@ def fmpy_ssp_run(ssp: Path, duration: float) -> float:
     return time.perf_counter() - t0
 
 
-def peak_memory(fmu_dir: Path, duration: float) -> float:
+def peak_memory(fmus: dict, duration: float) -> float:
     """Peak resident memory (MB) of a fresh process running the contact loop for ``duration``."""
+    paths = {k: str(v) for k, v in fmus.items()}
     code = (f"import resource, sys; sys.path[:0] = {sys.path!r}\n"
-            "import build_fmu\nfrom harness.paper.experiment import setup_for\nfrom harness.cosim.master import run\n"
+            "from harness.paper.experiment import setup_for\nfrom harness.cosim.master import run\n"
             "from harness.paper.scenarios import CONTACT\n"
-            f"fmus = build_fmu.build({str(fmu_dir)!r})\n"
+            f"fmus = {paths!r}\n"
             f"r = run(setup_for(CONTACT, fmus, duration={duration}))\n"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -115,16 +116,9 @@ def peak_memory(fmu_dir: Path, duration: float) -> float:
 
 
 def plant_accuracy() -> dict:
-    """Plant error against the scipy DOP853 reference of tests/test_step_size.py, at 1 ms."""
-    root = Path(__file__).resolve().parents[1] / "tests"
-    if not (root / "reference_solver.py").exists():   # an installed copy without the tests
-        return {"max_dx_m": float("nan"), "max_dpa_Pa": float("nan")}
-    sys.path.insert(0, str(root))
-    try:
-        from reference_solver import reference_run
-        from test_step_size import DURATION, HOLD, PLANT, commands
-    finally:
-        sys.path.remove(str(root))
+    """Plant error against the independent scipy DOP853 solution (``reference_solver``) on
+    the step-size test's case, at 1 ms."""
+    from .reference_solver import DURATION, HOLD, PLANT, commands, reference_run
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
     t, y = reference_run(PLANT, commands, HOLD, DURATION, rtol=1e-11, method="DOP853")
     sim = PlantSimulator(PLANT)
@@ -175,10 +169,23 @@ def profile(setup, top: int = 12) -> dict:
     return {name: own / total for name, own in groups.items()}
 
 
-def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False) -> dict:
-    import build_fmu
-    fmu_dir = Path(fmu_dir or tempfile.mkdtemp(prefix="bench_fmus_"))
-    fmus = build_fmu.build(fmu_dir)
+STAGES = ("repetitions", "controller alone", "other masters", "duration and step", "memory", "accuracy")
+
+
+def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, progress=None,
+         out: Path | None = None) -> dict:
+    """Run the benchmark on ``fmus`` (built into a temporary folder if None); print a table;
+    write the figures to ``out`` (JSON) if given.  ``progress(n, stage)`` after each stage,
+    with ``progress.total`` set to the number of stages."""
+    if fmus is None:
+        import build_fmu
+        fmus = build_fmu.build(Path(tempfile.mkdtemp(prefix="bench_fmus_")))
+    if progress is not None:
+        progress.total = len(STAGES)
+
+    def stage(name):
+        if progress is not None:
+            progress(STAGES.index(name) + 1, name)
     duration, h = 4.0, 1e-3
     n = int(round(duration / h))
     base = replace(setup_for(CONTACT, fmus, duration=duration), timing=True)
@@ -200,6 +207,7 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
                                    ("master loop, rest", other)):
                     per_step.setdefault(key, []).append(value / n * 1e6)
         mono.append(monolithic(base))
+    stage("repetitions")
     split: dict = {}
     monolithic(base, split)
     mono_split = {k: v / n * 1e6 for k, v in split.items()}
@@ -207,9 +215,11 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
     lean_fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(lean_loops, mono)]
     rig = budget(np.concatenate([controller_samples(fmus["controller"], recorded, base.parameters["controller"], h)[0]
                                  for _ in range(max(1, reps // 2))]), h)
+    stage("controller alone")
     ssp = ssp_for_masters(fmus)
     ecos = [e for e in (ecos_run(ssp, duration) for _ in range(max(1, reps // 2))) if e is not None]
     fmpy_ssp = [fmpy_ssp_run(ssp, duration) for _ in range(max(1, reps // 2))] if ecos else []
+    stage("other masters")
     scaling = {d: _stats([run(setup_for(CONTACT, fmus, duration=d)).wall_time for _ in range(2)])[0]
                for d in (1.0, 4.0, 16.0)}
     steps = {}
@@ -218,8 +228,11 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
         if any(r.error for r in res):
             raise RuntimeError(res[0].error)
         steps[s] = _stats([r.wall_time for r in res])[0]
-    mem = {d: peak_memory(fmu_dir, d) for d in (15.0, 60.0)}
+    stage("duration and step")
+    mem = {d: peak_memory(fmus, d) for d in (15.0, 60.0)}
+    stage("memory")
     acc = plant_accuracy()
+    stage("accuracy")
     figures = {
         "wall_s": _stats(walls), "rtf": _stats([duration / w for w in walls]),
         "lean_wall_s": _stats(lean_walls), "lean_rtf": _stats([duration / w for w in lean_walls]),
@@ -267,5 +280,9 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
           f"max |dpa| {acc['max_dpa_Pa']:.2f} Pa")
     if with_profile:
         figures["profile_shares"] = profile(lean)
-    print(json.dumps(figures, default=str))
+    if out is not None:
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(figures, indent=2, default=str) + "\n")
+        print(f"wrote {out}")
     return figures

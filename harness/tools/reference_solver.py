@@ -1,6 +1,10 @@
-"""An independent integration of the plant for the step-size tests: scipy's DOP853
-at tight tolerance, restarted at every friction-mode change located by its own
-event finder.  Shares only the physics (``PlantModel``) with the FMU."""
+"""An independent integration of the plant (for the step-size test and the benchmark's
+accuracy figure): scipy's DOP853 at tight tolerance, restarted at every friction-mode
+change located by its own event finder.  Shares only the physics (``PlantModel``) with
+the FMU.  Also the case both integrate: valve commands held for 5 ms over a 0.6 s run
+with wall contacts, stick phases and flow reversals."""
+import math
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -9,6 +13,18 @@ from fmu_src.pneumatic_impedance.plant.dynamics import (SLIDE_NEG, SLIDE_POS, SP
                                                         STUCK, V, PlantModel)
 from fmu_src.pneumatic_impedance.plant.simulator import play
 from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+
+PLANT = dict(x0=0.045, pa0=2e5, pb0=2.2e5, wall_on=True, wall_position=0.0556)
+"""Plant parameters of the step-size case."""
+HOLD = 5e-3
+"""Seconds each valve command is held."""
+DURATION = 0.6
+
+
+def commands(t):
+    """Valve commands, constant over each 5 ms, so every step size sees the same input."""
+    s = 0.4 * math.sin(2 * math.pi * 1.5 * (HOLD * math.floor(t / HOLD + 1e-9)))
+    return 5 + s, 5 - s
 
 
 def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-10, method="Radau"):
