@@ -1,183 +1,800 @@
-"""Command line: ``python -m harness [build|contact|freespace|all] ...``."""
+"""Command line: ``python -m harness COMMAND [options]`` (``python -m harness COMMAND --help``).
+
+Every command has its own options; an option a command does not use is an error.  Input is
+checked before anything is built or simulated: a mistake gets one line naming the option,
+the value and what is allowed, and exit code 2.  Exit codes: 0 done, 1 a run failed,
+2 bad input, 3 the controller went to its safe state (a monitor trip) where no trip was
+expected, 4 an optional dependency is missing.
+"""
 from __future__ import annotations
 
 import argparse
-import json
+import difflib
+import math
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 from .paper.scenarios import SCENARIOS
 
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING = 0, 1, 2, 3, 4
+FMU_KINDS = ("plant", "controller", "reference")
+SHORTHANDS = {"m": "controller.m", "b": "controller.b", "k": "controller.k",
+              "wall_position": "plant.wall_position", "wall_stiffness": "plant.wall_stiffness"}
+"""``run``'s short options and the setting each stands for."""
+
 EPILOG = """\
 examples:
-  python -m harness contact                      build both FMUs, run the contact experiment
-                                                 (m = 1 kg, b = 400 N s/m, k = 1600 N/m), write results/
-  python -m harness all                          every experiment of the paper, comparisons, sensitivity:
-                                                 results/report.md and .html, figures/, data/
-  python -m harness contact --m 2 --b 800 --k 3200 --wall-stiffness 1e6
-  python -m harness freespace --step 0.005       1.5 Hz, +-50 mm sine with a 5 ms communication step
-  python -m harness build --fmu-dir build/fmus   only build the FMUs
-  python -m harness ssp                          write results/loop.ssp (FMUs, wiring, parameter sets)
-  python -m harness bench --reps 5 --profile     speed, overhead, memory and accuracy figures
-  python -m harness faults                       the contact experiment with one physical fault each
+  python -m harness run contact                  the contact experiment (m = 1 kg, b = 400 N s/m,
+                                                 k = 1600 N/m); writes results/contact.*
+  python -m harness contact                      the same (a scenario name alone means run SCENARIO)
+  python -m harness run contact --set controller.psum=5e5 --set plant.p_supply=7e5
+  python -m harness run freespace --m 2 --b 800 --k 3200 --coupling jacobi
+  python -m harness params controller            every controller parameter: unit, range, default
+  python -m harness all                          every experiment: results/report.md and .html
   python -m harness sweep --grid controller.m=0.5,1,2 --grid controller.k=800,1600,3200
-                                                 contact experiment over an m x k grid on a dask
-                                                 LocalCluster; results/sweep/sweep.csv and a heat map
-  python -m harness sweep --paper-line --name line    peak force along zeta = 5, wn = 40
-  python -m harness sweep --random controller.mass_est=0.48:0.72 --samples 50 --scheduler tcp://host:8786
+  python -m harness envelope                     which impedances render stably (both masters)
+  python -m harness faults                       the contact experiment with one fault each
+  python -m harness bench --reps 3               speed figures; results/bench.json
+  python -m harness ssp                          results/loop.ssp for SSP masters
+  python -m harness build                        (re)build the FMUs into build/fmus
 
 Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
 """
 
 
-def _progress(label: str):
-    if not sys.stderr.isatty():
-        return None
-
-    def show(i: int, n: int) -> None:
-        width = 30
-        done = int(width * i / max(n, 1))
-        sys.stderr.write(f"\r{label} [{'#' * done}{'.' * (width - done)}] {100 * i // max(n, 1):3d}%")
-        if i >= n:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show
+class UsageError(ValueError):
+    """A user's mistake on the command line: reported in one line, exit code 2."""
 
 
-def _sweep(args, fmus) -> int:
-    import time
-    from .tools import sweep as sw
-    from .tools.sweep_plots import heat_map, paper_line
-    if args.paper_line:
-        cases = [{"controller.m": m, "controller.b": 400 * m, "controller.k": 1600 * m}
-                 for m in (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5)]
-    else:
-        spec = {k: [float(x) for x in v.split(",")] for k, v in (g.split("=", 1) for g in args.grid)}
-        cases = sw.grid(spec) if spec else [{}]
-        if args.random:
-            rspec = {k: tuple(float(x) for x in v.split(":")) for k, v in (r.split("=", 1) for r in args.random)}
-            cases = [{**c, **r} for c in cases for r in sw.random_cases(rspec, args.samples, args.seed)]
-    table = args.out / "sweep" / f"{args.name}.csv"
-    t0 = time.perf_counter()
-    stats = sw.sweep(args.scenario, cases, table, {k: fmus[k] for k in ("plant", "controller")},
-                     scheduler=args.scheduler, workers=args.workers, step=args.step, duration=args.duration,
-                     progress=_progress("sweep") or (lambda k, n: print(f"  {k}/{n} cases done", flush=True)))
-    wall = time.perf_counter() - t0
-    rows = sw.read_table(table)
-    if args.paper_line:
-        paper_line(rows, table.with_name(f"{args.name}_paper_line"))
-    elif {"controller.m", "controller.k"} <= set(rows[0]):
-        heat_map(rows, table.with_name(f"{args.name}_heat_map"))
-    parquet = sw.write_parquet(table)
-    print(f"wrote {table}" + (f" and {parquet}" if parquet else "") + f": {stats['ran']} cases run "
-          f"({stats['failed']} failed), {stats['skipped']} already done; "
-          f"{60 * stats['ran'] / wall:.1f} cases per minute" if stats["ran"] else f"wrote {table}: nothing to run")
-    return 0
+# --- parsing ------------------------------------------------------------------------------
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("pneumatic-impedance-fmu")
+    except Exception:  # noqa: BLE001 - not installed: the package's own
+        from fmu_src.pneumatic_impedance import __version__
+        return __version__
+
+
+def _parents() -> dict:
+    fmu = argparse.ArgumentParser(add_help=False)
+    g = fmu.add_argument_group("FMUs")
+    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
+                   help="where the project's FMUs are built and reused while their sources are unchanged")
+    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    g.add_argument("--plant", type=Path, metavar="FMU", help="run this plant FMU instead of the project's")
+    g.add_argument("--controller", type=Path, metavar="FMU", help="run this controller FMU instead of the project's")
+    sim = argparse.ArgumentParser(add_help=False)
+    g = sim.add_argument_group("simulation")
+    g.add_argument("--set", action="append", default=[], metavar="FMU.NAME=VALUE", dest="settings",
+                   help="any declared parameter, e.g. plant.p_supply=7e5 or controller.psum=5e5 or "
+                        "reference.speed=0.05 (repeatable; `params` lists them)")
+    g.add_argument("--step", type=float, default=1e-3, help="communication step (s); the controller samples on its own grid")
+    g.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                   help="master kind: outputs in data-flow order, or all outputs of the last point (as Ecos)")
+    out = argparse.ArgumentParser(add_help=False)
+    out.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    dur = argparse.ArgumentParser(add_help=False)
+    dur.add_argument("--duration", type=float, help="simulated time (s); default: the scenario's")
+    dask = argparse.ArgumentParser(add_help=False)
+    g = dask.add_argument_group("dask")
+    g.add_argument("--workers", type=int, help="LocalCluster workers (default: the machine's cores)")
+    g.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://host:8786")
+    return {"fmu": fmu, "sim": sim, "out": out, "dur": dur, "dask": dask}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _parents()
+    parser = argparse.ArgumentParser(
+        prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
+        description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the pneumatic "
+                    "cylinder plant (FMU) on an fmpy master: the paper's experiments, sweeps, the "
+                    "stability envelope, faults, benchmarks.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    def add(name, help_, parents=(), **kw):
+        return sub.add_parser(name, help=help_, description=help_, parents=[p[x] for x in parents],
+                              formatter_class=_Formatter, **kw)
+
+    r = add("run", "run one experiment: write <out>/SCENARIO.csv, .json and its figure",
+            ("sim", "dur", "out", "fmu"))
+    r.add_argument("scenario", choices=list(SCENARIOS), help="the experiment")
+    g = r.add_argument_group("short forms of --set")
+    g.add_argument("--m", type=float, help="target inertia m (kg) = --set controller.m=")
+    g.add_argument("--b", type=float, help="target damping b (N s/m) = --set controller.b=")
+    g.add_argument("--k", type=float, help="target stiffness k (N/m) = --set controller.k=")
+    g.add_argument("--wall-position", type=float, help="wall position (m) = --set plant.wall_position=")
+    g.add_argument("--wall-stiffness", type=float, help="wall stiffness (N/m) = --set plant.wall_stiffness=")
+    r.add_argument("--retry-discard", type=int, default=0, metavar="N",
+                   help="on fmi2Discard restore all FMUs and redo the step in up to 2**N sub-steps")
+    r.set_defaults(func=cmd_run)
+
+    a = add("all", "every experiment of the paper, comparisons and sensitivity: <out>/report.md and .html",
+            ("out", "fmu"))
+    a.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
+    a.add_argument("--no-sensitivity", action="store_true", help="leave out the sensitivity runs")
+    a.add_argument("--envelope-table", type=Path, metavar="CSV",
+                   help="envelope table to include in the report (default: <out>/envelope/envelope.csv if present)")
+    a.set_defaults(func=cmd_all)
+
+    s = add("sweep", "a scenario over a grid or random cases on dask: <out>/sweep/NAME.csv and a plot",
+            ("sim", "dur", "out", "fmu", "dask"))
+    s.add_argument("--scenario", default="contact", choices=list(SCENARIOS), help="scenario to sweep")
+    s.add_argument("--grid", action="append", default=[], metavar="FMU.NAME=V1,V2,..",
+                   help="grid values of one parameter, e.g. controller.m=0.5,1,2 (repeatable)")
+    s.add_argument("--random", action="append", default=[], metavar="FMU.NAME=LOW:HIGH",
+                   help="uniform random range of one parameter (repeatable), with --samples and --seed")
+    s.add_argument("--samples", type=int, default=20, help="random cases")
+    s.add_argument("--seed", type=int, default=1, help="random seed")
+    s.add_argument("--paper-line", action="store_true",
+                   help="m from 0.25 to 2.5 kg with b = 400 m, k = 1600 m (zeta 5, wn 40), as in Figs. 6-8")
+    s.add_argument("--name", default="sweep", help="table name: <out>/sweep/<name>.csv")
+    s.set_defaults(func=cmd_sweep)
+
+    e = add("envelope", "which target impedances render stably: m x k at a fixed damping ratio, "
+            "free motion and contact at several positions, both master kinds, on dask",
+            ("out", "fmu", "dask"))
+    e.add_argument("--set", action="append", default=[], metavar="FMU.NAME=VALUE", dest="settings",
+                   help="a parameter every case starts from (repeatable)")
+    e.add_argument("--masses", default="0.25,0.5,1,2,4", metavar="M1,M2,..", help="target inertias m (kg)")
+    e.add_argument("--stiffnesses", default="400,800,1600,3200,6400", metavar="K1,K2,..", help="target stiffnesses k (N/m)")
+    e.add_argument("--zeta", type=float, default=5.0, help="damping ratio: b = 2 zeta sqrt(k m)")
+    e.add_argument("--centres", default="0.03,0.075,0.12", metavar="X1,X2,..",
+                   help="free motion: positions (m) the piston moves to and holds")
+    e.add_argument("--walls", default="0.03,0.075,0.12", metavar="X1,X2,..", help="contact: wall positions (m)")
+    e.add_argument("--couplings", default="gauss-seidel,jacobi", metavar="KIND,..", help="master kinds")
+    e.add_argument("--duration", type=float, default=2.5, help="simulated time of each case (s)")
+    e.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
+    e.add_argument("--name", default="envelope", help="table name: <out>/envelope/<name>.csv")
+    e.set_defaults(func=cmd_envelope)
+
+    f = add("faults", "the contact experiment with one physical fault each: <out>/faults.md",
+            ("out", "fmu"))
+    f.add_argument("--duration", type=float, default=4.0, help="simulated time of each run (s)")
+    f.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
+    f.set_defaults(func=cmd_faults)
+
+    b = add("bench", "speed, overhead, memory and accuracy figures: a table, and <out>/bench.json", ("out",))
+    b.add_argument("--reps", type=int, default=5, help="repetitions")
+    b.add_argument("--profile", action="store_true", help="also print where one run's time goes (cProfile)")
+    b.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    b.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    b.set_defaults(func=cmd_bench)
+
+    x = add("ssp", "write <out>/loop.ssp: the three FMUs, the wiring and the paper's parameter sets", ("out",))
+    x.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    x.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    x.set_defaults(func=cmd_ssp)
+
+    bd = add("build", "build the FMUs (always; other commands reuse them while the sources are unchanged)")
+    bd.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    bd.add_argument("--runtime", choices=("auto", "native", "pythonfmu"), default="auto",
+                    help="FMI binary: the project's (native), pythonfmu's, or native where a C compiler is found")
+    bd.set_defaults(func=cmd_build)
+
+    pa = add("params", "list the parameters --set takes: name, unit, range, default, description")
+    pa.add_argument("fmu", nargs="?", choices=FMU_KINDS, help="only this FMU's (default: all three)")
+    pa.set_defaults(func=cmd_params)
+    return parser
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m harness", formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Co-simulate Zhu & Barth's pneumatic impedance controller (FMU) with the "
-                    "pneumatic cylinder plant (FMU) on an fmpy master.", epilog=EPILOG)
-    parser.add_argument("what", choices=["build", "ssp", "bench", "sweep", "faults", *SCENARIOS, "all"],
-                        help="what to run: build the FMUs, write the SSP archive, one experiment, or all")
-    parser.add_argument("--m", type=float, help="target inertia m (kg)")
-    parser.add_argument("--b", type=float, help="target damping b (N s/m)")
-    parser.add_argument("--k", type=float, help="target stiffness k (N/m)")
-    parser.add_argument("--wall-position", type=float, help="true wall position (m), default 0.0556")
-    parser.add_argument("--wall-stiffness", type=float, help="wall stiffness (N/m), default 3e5")
-    parser.add_argument("--step", type=float, default=1e-3,
-                        help="communication step (s); the controller samples on its own 1 ms grid")
-    parser.add_argument("--duration", type=float, help="simulated time (s), default per scenario")
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
-    parser.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
-                        help="where the FMUs are built (default: build/fmus)")
-    parser.add_argument("--retry-discard", type=int, default=0, metavar="N",
-                        help="on fmi2Discard restore all FMUs and redo the step in up to 2**N sub-steps")
-    parser.add_argument("--reps", type=int, default=5, help="bench: repetitions (default 5)")
-    parser.add_argument("--profile", action="store_true",
-                        help="bench: also print where one run's time goes (cProfile, by module)")
-    sw = parser.add_argument_group("sweep", "design studies on dask.distributed")
-    sw.add_argument("--scenario", default="contact", choices=list(SCENARIOS), help="scenario to sweep")
-    sw.add_argument("--grid", action="append", default=[], metavar="FMU.NAME=V1,V2,..",
-                    help="grid values of one parameter, e.g. controller.m=0.5,1,2 (repeatable)")
-    sw.add_argument("--random", action="append", default=[], metavar="FMU.NAME=LOW:HIGH",
-                    help="uniform random range of one parameter (repeatable), with --samples and --seed")
-    sw.add_argument("--samples", type=int, default=20, help="random cases (default 20)")
-    sw.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
-    sw.add_argument("--paper-line", action="store_true",
-                    help="m from 0.25 to 2.5 kg with b = 400 m, k = 1600 m (zeta 5, wn 40), as in Figs. 6-8")
-    sw.add_argument("--workers", type=int, help="LocalCluster workers (default: the machine's cores)")
-    sw.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://host:8786")
-    sw.add_argument("--name", default="sweep", help="table name: <out>/sweep/<name>.csv (default sweep)")
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in SCENARIOS:       # `python -m harness contact` = `run contact`
+        argv = ["run"] + argv
+    args, unknown = build_parser().parse_known_args(argv)
+    if unknown:
+        print(f"python -m harness {args.command}: error: {' '.join(unknown)}: not an option of "
+              f"{args.command} (python -m harness {args.command} --help lists its options)", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        return args.func(args)
+    except UsageError as e:
+        print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except MissingExtra as e:
+        print(f"python -m harness {args.command}: {e}", file=sys.stderr)
+        return EXIT_MISSING
 
-    if args.what == "bench":
-        from .tools.bench import main as bench
-        bench(args.reps, args.fmu_dir, with_profile=args.profile)
-        return 0
 
+# --- checks (all before anything is built or run) ---------------------------------------------
+def _declarations(fmu: str):
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+    from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
+    return {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES, "reference": TRAJECTORY_VARIABLES}[fmu]
+
+
+def _settable(fmu: str) -> list:
+    return _declarations(fmu).names("parameter")
+
+
+def check_name(option: str, key: str, scenario=None) -> tuple:
+    """(fmu, name) of ``FMU.NAME``, or UsageError with the nearest names."""
+    fmu, dot, name = key.partition(".")
+    if not dot or fmu not in FMU_KINDS or not name:
+        close = difflib.get_close_matches(key, [f"{f}.{n}" for f in FMU_KINDS for n in _settable(f)], 3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UsageError(f"{option} {key!r}: a name is FMU.NAME with FMU one of plant, controller, reference{hint}")
+    decls = _declarations(fmu)
+    if name not in decls.by_name or decls[name].causality != "parameter":
+        if name in decls.by_name:
+            raise UsageError(f"{option} {key}: {name} is a {decls[name].causality} of the {fmu}, not a parameter "
+                             f"(`python -m harness params {fmu}` lists the parameters)")
+        close = difflib.get_close_matches(name, _settable(fmu), 3)
+        hint = f"; did you mean {', '.join(f'{fmu}.{c}' for c in close)}?" if close else \
+            f"; `python -m harness params {fmu}` lists them"
+        raise UsageError(f"{option} {key}: the {fmu} has no parameter {name!r}{hint}")
+    if fmu == "reference" and scenario is not None:
+        allowed = list(scenario.reference_settings())
+        if name not in allowed:
+            raise UsageError(f"{option} {key}: the {scenario.name} scenario's reference takes "
+                             f"{', '.join('reference.' + a for a in allowed)}")
+    return fmu, name
+
+
+def parse_value(option: str, key: str, text: str):
+    """``text`` as the declared type of ``key`` (FMU.NAME), range-checked."""
+    from fmu_src.pneumatic_impedance.declarations import RangeError
+    fmu, name = key.split(".", 1)
+    var = _declarations(fmu)[name]
+    raw = text.strip()
+    if var.type == "Boolean":
+        low = raw.lower()
+        if low not in ("true", "false", "1", "0", "on", "off", "yes", "no"):
+            raise UsageError(f"{option} {key}={text}: a Boolean is true or false")
+        value = low in ("true", "1", "on", "yes")
+    elif var.labels and raw in var.labels:
+        value = var.labels.index(raw) + 1
+    else:
+        try:
+            value = float(raw)
+        except ValueError:
+            kinds = f" or one of {', '.join(var.labels)}" if var.labels else ""
+            raise UsageError(f"{option} {key}={text}: not a number{kinds}; allowed {var.range_text()} {var.unit}") \
+                from None
+    try:
+        return var.check(value)
+    except RangeError as e:
+        raise UsageError(f"{option} {key}={text}: {e}") from None
+
+
+def parse_settings(option: str, items, scenario=None) -> dict:
+    """``["plant.p_supply=7e5", ...]`` -> {"plant.p_supply": 7e5, ...}, every name and value checked."""
+    out = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        if not eq or not text.strip():
+            raise UsageError(f"{option} {item!r}: write FMU.NAME=VALUE, e.g. controller.psum=5e5")
+        fmu, name = check_name(option, key.strip(), scenario)
+        out[f"{fmu}.{name}"] = parse_value(option, f"{fmu}.{name}", text)
+    return out
+
+
+def _numbers(option: str, text: str, positive: bool = False) -> list:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"{option} {text!r}: a comma-separated list of numbers, e.g. 0.5,1,2") from None
+    if not values or not all(math.isfinite(v) and (v > 0 or not positive) for v in values):
+        raise UsageError(f"{option} {text!r}: a comma-separated list of {'positive ' if positive else ''}numbers")
+    return values
+
+
+def check_positive(option: str, value, integer: bool = False, allow_zero: bool = False) -> None:
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        raise UsageError(f"{option} {value:g}: must be {'>= 0' if allow_zero else '> 0'}")
+
+
+def check_timing(step: float, duration: float) -> None:
+    check_positive("--step", step)
+    check_positive("--duration", duration)
+    n = round(duration / step)
+    if n < 1 or abs(n * step - duration) > 1e-9 * duration:
+        raise UsageError(f"--step {step:g}: must divide the duration {duration:g} s into whole steps "
+                         f"(e.g. --step {duration / max(1, math.ceil(duration / step)):g})")
+
+
+def check_output(option: str, folder: Path) -> None:
+    """``folder`` exists (created if need be) and a file can be written in it."""
+    import tempfile
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"{option} {folder}: is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as e:
+        raise UsageError(f"{option} {folder}: cannot write there ({e.strerror or e})") from None
+
+
+def check_fmu_file(option: str, path: Path) -> None:
+    import zipfile
+    if not path.is_file():
+        raise UsageError(f"{option} {path}: no such file")
+    try:
+        with zipfile.ZipFile(path) as z:
+            z.getinfo("modelDescription.xml")
+    except (zipfile.BadZipFile, KeyError):
+        raise UsageError(f"{option} {path}: not an FMU (a zip with modelDescription.xml)") from None
+
+
+def check_wall(scenario) -> None:
+    """A wall between the start position and the end of the stroke."""
+    wall = scenario.wall_position()
+    if wall is None:
+        return
+    x0 = scenario.reference(0.0)[0]
+    stroke = scenario.merged("plant")["stroke"]
+    if not x0 < wall <= stroke:
+        raise UsageError(f"--wall-position / plant.wall_position {wall:g} m: the wall must lie in "
+                         f"({x0:g}, {stroke:g}] m, after the start position and within the stroke")
+
+
+def scenario_from(args, name: str):
+    """The scenario of ``name`` with every setting of the command line merged in, checked."""
+    from .tools.sweep import split_settings
+    scenario = SCENARIOS[name]
+    settings = parse_settings("--set", getattr(args, "settings", []), scenario)
+    for short, key in SHORTHANDS.items():
+        value = getattr(args, short, None)
+        if value is not None:
+            settings[key] = parse_value(f"--{short.replace('_', '-')}", key, repr(value))
+    plant, controller, reference = split_settings(settings)
+    scenario = scenario.with_settings(plant, controller, reference)
+    _unused_shorthands(args, scenario)
+    if getattr(args, "duration", None) is not None:
+        scenario = replace(scenario, duration=args.duration)
+    check_wall(scenario)
+    return scenario, settings
+
+
+def _unused_shorthands(args, scenario) -> None:
+    """A short option the scenario would not use is an error, not silently ignored."""
+    from fmu_src.pneumatic_impedance.controller.variables import MODES
+    mode = MODES[int(scenario.merged("controller")["mode"]) - 1]
+    for short in ("m", "b", "k"):
+        if getattr(args, short, None) is not None and mode == "pressure":
+            raise UsageError(f"--{short}: the {scenario.name} scenario runs the controller in pressure mode, "
+                             "which has no target impedance")
+    for short in ("wall_position", "wall_stiffness"):
+        if getattr(args, short, None) is not None and scenario.wall_position() is None:
+            raise UsageError(f"--{short.replace('_', '-')}: the {scenario.name} scenario has no wall "
+                             "(add --set plant.wall_on=true for one)")
+
+
+def _fmu_checks(args, need_fmu_dir: bool = True) -> None:
+    for option in ("plant", "controller"):
+        path = getattr(args, option, None)
+        if path is not None:
+            check_fmu_file(f"--{option}", path)
+    if need_fmu_dir:
+        check_output("--fmu-dir", args.fmu_dir)
+
+
+def fmus_for(args, roles=("plant", "controller")) -> dict:
+    """The FMUs to run: the user's (--plant, --controller) where given, else the project's,
+    reused from --fmu-dir while their sources are unchanged."""
     import build_fmu
-    fmus = build_fmu.build(args.fmu_dir)
+    user = {r: getattr(args, r, None) for r in roles if getattr(args, r, None) is not None}
+    if len(user) == len(roles):
+        return {r: Path(p) for r, p in user.items()}
+    try:
+        built, fresh = build_fmu.current_fmus(args.fmu_dir, rebuild=getattr(args, "rebuild", False))
+    except build_fmu.ForeignFileError as e:
+        raise UsageError(f"--fmu-dir: {e}") from None
+    print(f"{'built' if fresh else 'reusing'} the FMUs in {args.fmu_dir}"
+          + ("" if fresh else " (sources unchanged; --rebuild to build anyway)"), file=sys.stderr)
+    return {**{r: built[r] for r in built}, **{r: Path(p) for r, p in user.items()}}
+
+
+# --- progress and messages ------------------------------------------------------------------
+class Progress:
+    """n/N and elapsed time on stderr: a bar redrawn in place on a terminal, one line per
+    item otherwise (logs)."""
+
+    def __init__(self, label: str, total: int, stream=None):
+        self.label, self.total, self.stream = label, max(int(total), 1), stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.done = 0
+
+    def __call__(self, n: int, what: str = "") -> None:
+        self.done = n
+        elapsed = time.perf_counter() - self.t0
+        if self.tty:
+            width = 30
+            fill = int(width * min(n, self.total) / self.total)
+            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {n}/{self.total} "
+                              f"{elapsed:6.1f} s {what[:40]:40s}")
+            if n >= self.total:
+                self.stream.write("\n")
+        else:
+            self.stream.write(f"{self.label} {n}/{self.total} {elapsed:.1f} s {what}\n")
+        self.stream.flush()
+
+
+def _run_progress(label: str):
+    """The master's progress(i, n) as a bar, on a terminal only (a single run is short)."""
+    if not sys.stderr.isatty():
+        return None
+    bar = Progress(label, 100)
+    return lambda i, n: bar(int(100 * i / max(n, 1)))
+
+
+def log_printer(stream=None):
+    """A master ``log`` callback: FMU warnings and errors to stderr as they come; a message
+    repeated at once is counted, not reprinted."""
+    stream = stream or sys.stderr
+    last = {"key": None, "n": 0}
+
+    def show(instance, status, category, message):
+        if status == "ok":
+            return
+        key = (instance, status, message)
+        if key == last["key"]:
+            last["n"] += 1
+            if last["n"] in (10, 100, 1000):
+                stream.write(f"{instance}: {status}: (the same message {last['n']} times)\n")
+            return
+        last.update(key=key, n=1)
+        stream.write(f"{instance}: {status}: {message}\n")
+        stream.flush()
+    return show
+
+
+SUMMARY_LINES = (
+    ("tracking_rms_m", "tracking error, RMS", 1e3, "mm"),
+    ("tracking_max_m", "tracking error, max", 1e3, "mm"),
+    ("pressure_rms_error_Pa", "pressure error of chamber a, RMS", 1e-3, "kPa"),
+    ("phase_lag_deg", "phase lag of chamber a", 1, "deg"),
+    ("amplitude_ratio", "amplitude ratio of chamber a", 1, ""),
+    ("pb_rms_error_Pa", "pressure error of chamber b, RMS", 1e-3, "kPa"),
+    ("contact_time_s", "first contact at", 1, "s"),
+    ("peak_contact_force_N", "peak contact force", 1, "N"),
+    ("steady_contact_force_N", "steady contact force (last 0.5 s)", 1, "N"),
+    ("steady_actuator_force_N", "steady actuator force (last 0.5 s)", 1, "N"),
+    ("k_times_dx_N", "k dx (ramp end - wall)", 1, "N"),
+    ("settling_time_s", "contact force settles within 0.5 N after", 1, "s"),
+    ("max_chamber_pressure_Pa", "highest chamber pressure", 1e-3, "kPa"),
+)
+
+
+def print_summary(summary: dict, stream=None) -> None:
+    stream = stream or sys.stdout
+    if "tracking_window_s" in summary:
+        a, b = summary["tracking_window_s"]
+        stream.write(f"  tracking window {a:.3f} .. {b:.3f} s (after the start transient, before contact)\n")
+    for key, label, scale, unit in SUMMARY_LINES:
+        v = summary.get(key)
+        if v is not None and not (isinstance(v, float) and math.isnan(v)):
+            stream.write(f"  {label:42s} {v * scale:10.4g} {unit}\n")
+    if summary.get("fault_code"):
+        stream.write(f"  controller safe state since {summary['trip_time_s']:.4f} s "
+                     f"(monitor code {summary['fault_code']}: {_fault_name(summary['fault_code'])})\n")
+
+
+def _fault_name(code: int) -> str:
+    from .paper.figures import FAULT_NAMES
+    return FAULT_NAMES.get(int(code), f"code {code}")
+
+
+# --- commands -----------------------------------------------------------------------------------
+def cmd_run(args) -> int:
+    from .paper import figures
+    from .paper.experiment import run_scenario
+    scenario, settings = scenario_from(args, args.scenario)
+    check_timing(args.step, scenario.duration)
+    if args.retry_discard < 0:
+        raise UsageError(f"--retry-discard {args.retry_discard}: must be >= 0")
+    check_output("--out", args.out)
+    _fmu_checks(args)
+    fmus = fmus_for(args)
+    name = scenario.name
+    print(f"{name}: {scenario.description}")
+    if settings:
+        print("  settings: " + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                                          for k, v in settings.items()))
+    print(f"  step {args.step:g} s, {args.coupling} master; FMUs: {fmus['plant']}, {fmus['controller']}")
+    figure = args.out / name
+    figures.remove_figures(figure)          # never leave a previous run's figure beside this run's data
+    result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=_run_progress(name),
+                                   retry_discard=args.retry_discard, coupling=args.coupling, log=log_printer())
+    for t, fmu, n in result.retries:
+        print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
+    wrote = [args.out / f"{name}.csv", args.out / f"{name}.json"]
+    if len(result.time) > 1:
+        wrote += figures.scenario_figure(scenario, result, figure)
+    print("  wrote " + ", ".join(str(w) for w in wrote) + f"; wall time {result.wall_time:.2f} s")
+    print_summary(summary)
+    if result.error:
+        print(f"{name}: run failed at t = {summary['simulated_s']:.4g} s: {result.error}", file=sys.stderr)
+        return EXIT_FAILED
+    if summary.get("fault_code"):
+        print(f"{name}: the controller went to its safe state at t = {summary['trip_time_s']:.4f} s "
+              f"({_fault_name(summary['fault_code'])})", file=sys.stderr)
+        return EXIT_TRIPPED
+    return EXIT_OK
+
+
+def cmd_all(args) -> int:
+    from .paper.study import run_study, study_plan
+    check_positive("--step", args.step)
+    for s in SCENARIOS.values():
+        check_timing(args.step, s.duration)
+    check_output("--out", args.out)
+    _fmu_checks(args)
+    table = args.envelope_table or args.out / "envelope" / "envelope.csv"
+    if args.envelope_table is not None and not args.envelope_table.is_file():
+        raise UsageError(f"--envelope-table {args.envelope_table}: no such file")
+    fmus = fmus_for(args)
+    bar = Progress("all", len(study_plan(not args.no_sensitivity)))
+    runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
+                     progress=lambda key, n, total: bar(n, key), envelope_table=table)
+    failed = [k for k, r in runs.items() if r["result"].error]
+    tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
+          f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip)"
+          + ("" if Path(table).is_file() else "; no envelope table (python -m harness envelope)"))
+    for k in failed:
+        print(f"  {k}: failed: {runs[k]['result'].error}", file=sys.stderr)
+    for k in tripped:
+        s = runs[k]["summary"]
+        print(f"  {k}: safe state at {s['trip_time_s']:.3f} s ({_fault_name(s['fault_code'])})", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_TRIPPED if tripped else EXIT_OK
+
+
+class MissingExtra(RuntimeError):
+    """An optional dependency is missing: says which install line adds it."""
+
+
+def _need_dask() -> None:
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        raise MissingExtra("needs dask.distributed, which is not installed: "
+                           "python -m pip install \".[sweep]\" (or: python -m pip install \"dask[distributed]\")") from None
+
+
+def _sweep_cases(args, scenario) -> list:
+    from .tools import sweep as sw
+    if args.paper_line:
+        if args.grid or args.random:
+            raise UsageError("--paper-line: the paper's line is its own grid; leave out --grid and --random")
+        return [{"controller.m": m, "controller.b": 400 * m, "controller.k": 1600 * m}
+                for m in (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5)]
+    spec = {}
+    for g in args.grid:
+        key, eq, text = g.partition("=")
+        if not eq:
+            raise UsageError(f"--grid {g!r}: write FMU.NAME=V1,V2,.. e.g. controller.m=0.5,1,2")
+        fmu, name = check_name("--grid", key.strip(), scenario)
+        key = f"{fmu}.{name}"
+        spec[key] = [parse_value("--grid", key, v) for v in text.split(",") if v.strip()]
+        if not spec[key]:
+            raise UsageError(f"--grid {g!r}: no values")
+    cases = sw.grid(spec) if spec else [{}]
+    if args.random:
+        check_positive("--samples", args.samples)
+        rspec = {}
+        for r in args.random:
+            key, eq, text = r.partition("=")
+            lo_hi = text.split(":")
+            if not eq or len(lo_hi) != 2:
+                raise UsageError(f"--random {r!r}: write FMU.NAME=LOW:HIGH, e.g. plant.moving_mass=0.4:1.0")
+            fmu, name = check_name("--random", key.strip(), scenario)
+            key = f"{fmu}.{name}"
+            lo, hi = (parse_value("--random", key, v) for v in lo_hi)
+            if not lo <= hi:
+                raise UsageError(f"--random {r}: LOW must not exceed HIGH")
+            rspec[key] = (lo, hi)
+        cases = [{**c, **x} for c in cases for x in sw.random_cases(rspec, args.samples, args.seed)]
+    return cases
+
+
+def _table_counts(table: Path, cases: list) -> dict:
+    from .tools import sweep as sw
+    ids = {sw.case_id(c) for c in cases}
+    rows = [r for r in sw.read_table(table) if r["case_id"] in ids]
+    failed = [r for r in rows if r["error"]]
+    tripped = [r for r in rows if not r["error"] and r.get("fault_code") not in (0, 0.0)]
+    return {"rows": rows, "failed": failed, "tripped": tripped}
+
+
+def cmd_sweep(args) -> int:
+    from .tools import sweep as sw
+    from .tools.sweep_plots import heat_map, paper_line
+    scenario, base = scenario_from(args, args.scenario)
+    check_timing(args.step, scenario.duration)
+    cases = _sweep_cases(args, scenario)
+    if args.workers is not None:
+        check_positive("--workers", args.workers)
+    check_output("--out", args.out)
+    _fmu_checks(args)
+    _need_dask()
+    fmus = fmus_for(args)
+    table = args.out / "sweep" / f"{args.name}.csv"
+    bar = Progress("sweep", len(cases))
+    t0 = time.perf_counter()
+    stats = sw.sweep(args.scenario, cases, table, {k: fmus[k] for k in ("plant", "controller")},
+                     scheduler=args.scheduler, workers=args.workers, step=args.step, duration=args.duration,
+                     base=base, coupling=args.coupling, progress=lambda k, n: bar(stats_done(k, n, len(cases))))
+    wall = time.perf_counter() - t0
+    counts = _table_counts(table, cases)
+    rows = counts["rows"]
+    plots = []
+    if args.paper_line:
+        plots = paper_line(rows, table.with_name(f"{args.name}_paper_line"))
+    elif rows and {"controller.m", "controller.k"} <= set(rows[0]):
+        plots = heat_map(rows, table.with_name(f"{args.name}_heat_map"))
+    parquet = sw.write_parquet(table)
+    rate = f"; {60 * stats['ran'] / wall:.1f} cases per minute" if stats["ran"] else ""
+    print(f"wrote {table}" + (f" and {parquet}" if parquet else "") + "".join(f", {p}" for p in plots[:1])
+          + f": {len(cases)} cases, {stats['ran']} run now, {stats['skipped']} already in the table; "
+          f"{len(counts['failed'])} failed, {len(counts['tripped'])} with a monitor trip{rate}")
+    return _report_cases(counts)
+
+
+def stats_done(k: int, n: int, total: int) -> int:
+    """Progress of the pending cases counted against all cases (resumed ones are done)."""
+    return total - n + k
+
+
+def _report_cases(counts: dict) -> int:
+    for r in counts["failed"][:10]:
+        print(f"  case {_case_text(r)}: failed: {r['error'][:200]}", file=sys.stderr)
+    for r in counts["tripped"][:10]:
+        print(f"  case {_case_text(r)}: safe state at {r['trip_time_s']:.3f} s "
+              f"({_fault_name(r['fault_code'])})", file=sys.stderr)
+    return EXIT_FAILED if counts["failed"] else EXIT_TRIPPED if counts["tripped"] else EXIT_OK
+
+
+def _case_text(row: dict) -> str:
+    keys = [k for k in row if "." in k and not k.startswith("envelope.") and k != "case_id"]
+    return ", ".join(f"{k} = {row[k]:g}" if isinstance(row[k], float) else f"{k} = {row[k]}" for k in keys)
+
+
+def cmd_envelope(args) -> int:
+    from .paper.scenarios import CONTACT, PAPER_SETS
+    from .tools import envelope as env
+    masses = _numbers("--masses", args.masses, positive=True)
+    stiffs = _numbers("--stiffnesses", args.stiffnesses, positive=True)
+    check_positive("--zeta", args.zeta)
+    check_timing(args.step, args.duration)
+    base = parse_settings("--set", args.settings, CONTACT)
+    if any(k in base for k in ("controller.m", "controller.b", "controller.k")):
+        raise UsageError("--set: the envelope sets controller.m, .b and .k itself (--masses, --stiffnesses, --zeta)")
+    for key in ("controller.m", "controller.k"):
+        for v in masses if key.endswith("m") else stiffs:
+            parse_value("--masses" if key.endswith("m") else "--stiffnesses", key, repr(v))
+    stroke = CONTACT.with_settings(*_split_base(base)).merged("plant")["stroke"]
+    centres = _numbers("--centres", args.centres)
+    walls = _numbers("--walls", args.walls)
+    for option, values, hi in (("--centres", centres, stroke), ("--walls", walls, stroke - env.DEPTH)):
+        for v in values:
+            if not env.APPROACH <= v <= hi:
+                raise UsageError(f"{option} {v:g}: positions lie in [{env.APPROACH:g}, {hi:g}] m (the ramp "
+                                 f"starts {env.APPROACH * 1e3:g} mm before and stays in the stroke)")
+    couplings = [c.strip() for c in args.couplings.split(",") if c.strip()]
+    bad = [c for c in couplings if c not in env.COUPLINGS]
+    if bad or not couplings:
+        raise UsageError(f"--couplings {args.couplings!r}: a list of {', '.join(env.COUPLINGS)}")
+    if args.workers is not None:
+        check_positive("--workers", args.workers)
+    check_output("--out", args.out)
+    _fmu_checks(args)
+    _need_dask()
+    fmus = fmus_for(args)
+    table = args.out / "envelope" / f"{args.name}.csv"
+    cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings)
+    bar = Progress("envelope", len(cases))
+    t0 = time.perf_counter()
+    stats = env.run_envelope({k: fmus[k] for k in ("plant", "controller")}, table, masses=masses,
+                             stiffnesses=stiffs, zeta=args.zeta, centres=centres, walls=walls,
+                             couplings=couplings, duration=args.duration, step=args.step, base=base,
+                             workers=args.workers, scheduler=args.scheduler,
+                             progress=lambda k, n: bar(stats_done(k, n, len(cases))))
+    counts = _table_counts(table, cases)
+    rows = counts["rows"]
+    plots = env.plot(rows, table.with_suffix(""), args.zeta, PAPER_SETS) if rows else []
+    head, summary = env.summary_rows(rows)
+    print(f"wrote {table}" + "".join(f", {p}" for p in plots) + f": {len(cases)} cases "
+          f"({stats['ran']} run now, {time.perf_counter() - t0:.0f} s), {len(counts['failed'])} failed")
+    for line in summary:
+        print("  " + " | ".join(str(c) for c in line))
+    unstable = sum(r["stable"] != 1.0 for r in rows)
+    print(f"  {unstable} of {len(rows)} cases unstable (reasons in the table's 'reason' column)")
+    # unstable cases are the measurement, not a failure of the command; a case that did not run is
+    return EXIT_FAILED if counts["failed"] else EXIT_OK
+
+
+def _split_base(base: dict):
+    from .tools.sweep import split_settings
+    return split_settings(base)
+
+
+def cmd_faults(args) -> int:
+    from .paper.faults import FAULTS, run_faults
+    check_timing(args.step, args.duration)
+    check_output("--out", args.out)
+    _fmu_checks(args)
+    fmus = fmus_for(args)
+    bar = Progress("faults", len(FAULTS))
+    rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
+                      progress=lambda name, n, total: bar(n, name), log=None)
+    done = sum(r["completed"] for r in rows)
+    print(f"wrote {args.out / 'faults.md'}: {done}/{len(rows)} fault runs completed "
+          f"(monitor trips are expected here: {sum(bool(r['fault_code']) for r in rows)} runs tripped)")
+    for r in rows:
+        state = ("failed: " + r["error"][:120]) if not r["completed"] else \
+            (f"safe state at {r['trip_time_s']:.3f} s ({_fault_name(r['fault_code'])})" if r["fault_code"] else "no trip")
+        print(f"  {r['fault']:26s} {state}")
+    return EXIT_OK if done == len(rows) else EXIT_FAILED
+
+
+def cmd_bench(args) -> int:
+    from .tools.bench import main as bench
+    check_positive("--reps", args.reps)
+    check_output("--out", args.out)
+    check_output("--fmu-dir", args.fmu_dir)
+    fmus = fmus_for(args, roles=("plant", "controller", "reference"))
+    figures = bench(args.reps, fmus, with_profile=args.profile, progress=Progress("bench", 1),
+                    out=args.out / "bench.json")
+    return EXIT_OK if figures else EXIT_FAILED
+
+
+def cmd_ssp(args) -> int:
+    from .tools.ssp import write_ssp
+    check_output("--out", args.out)
+    check_output("--fmu-dir", args.fmu_dir)
+    fmus = fmus_for(args, roles=("plant", "controller", "reference"))
+    path = write_ssp(args.out / "loop.ssp", fmus)
+    print(f"wrote {path} (parameter sets fig4_pressure, fig5_freespace, fig6/7/8_contact)")
+    return EXIT_OK
+
+
+def cmd_build(args) -> int:
+    import build_fmu
+    check_output("--fmu-dir", args.fmu_dir)
+    try:
+        fmus, _ = build_fmu.current_fmus(args.fmu_dir, rebuild=True, runtime=args.runtime)
+    except build_fmu.ForeignFileError as e:
+        raise UsageError(f"--fmu-dir: {e}") from None
     for role, path in fmus.items():
         print(f"built {role} FMU: {path}")
-    if args.what == "sweep":
-        return _sweep(args, fmus)
-    if args.what == "faults":
-        from .paper.faults import run_faults
-        rows = run_faults(fmus, args.out)
-        print(f"wrote {args.out / 'faults.md'}: {sum(r['completed'] for r in rows)}/{len(rows)} fault runs completed")
-        return 0
-    if args.what == "build":
-        return 0
-    if args.what == "ssp":
-        from .tools.ssp import write_ssp
-        path = write_ssp(args.out / "loop.ssp", fmus)
-        print(f"wrote {path} (parameter sets fig4_pressure, fig5_freespace, fig6/7/8_contact)")
-        return 0
+    return EXIT_OK
 
-    if args.what == "all":
-        from .paper.study import run_study
-        runs = run_study(fmus, args.out, step=args.step, progress=lambda key: print(f"running {key} ...", flush=True))
-        failed = [k for k, r in runs.items() if r["result"].error]
-        print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
-              f"({len(runs)} runs, {len(failed)} failed)")
-        return 1 if failed else 0
 
-    from .paper.experiment import run_scenario
-    from .paper import figures
-    names = [args.what]
-    status = 0
-    for name in names:
-        scenario = SCENARIOS[name]
-        imp = {k: getattr(args, k) for k in ("m", "b", "k") if getattr(args, k) is not None}
-        if imp:
-            base = {**scenario.controller}
-            scenario = scenario.with_impedance(imp.get("m", base["m"]), imp.get("b", base["b"]),
-                                               imp.get("k", base["k"]))
-        plant = {}
-        if args.wall_position is not None:
-            plant["wall_position"] = args.wall_position
-        if args.wall_stiffness is not None:
-            plant["wall_stiffness"] = args.wall_stiffness
-        result, summary = run_scenario(scenario, fmus, args.out, step=args.step, duration=args.duration,
-                                       plant=plant, progress=_progress(name), retry_discard=args.retry_discard)
-        for t, fmu, n in result.retries:
-            print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
-        if not result.error:
-            if name == "pressure":
-                figures.pressure_figure(result, args.out / name)
-            elif name == "freespace":
-                figures.position_figure(result, args.out / name, scenario.description[:60])
+def cmd_params(args) -> int:
+    for fmu in ([args.fmu] if args.fmu else FMU_KINDS):
+        decls = _declarations(fmu)
+        print(f"{fmu} parameters (--set {fmu}.NAME=VALUE):")
+        rows = []
+        for v in decls:
+            if v.causality != "parameter":
+                continue
+            if v.labels:
+                default, rng = v.label(v.start), " | ".join(v.labels)
+            elif isinstance(v.start, bool):
+                default, rng = str(v.start).lower(), "true | false"
             else:
-                c = scenario.controller
-                figures.contact_figure(result, args.out / name, f"contact: m = {c['m']:g}, b = {c['b']:g}, "
-                                       f"k = {c['k']:g}", plant.get("wall_position", scenario.plant["wall_position"]))
-        print(f"{name}: {scenario.description}")
-        print(f"  wrote {args.out / (name + '.csv')}, .json, .png and .svg; wall time {result.wall_time:.2f} s")
-        print("  " + json.dumps(summary))
-        if result.error:
-            print(f"  ERROR: {result.error}", file=sys.stderr)
-            status = 1
-    return status
+                default, rng = f"{v.start:g}", v.range_text()
+            rows.append((v.name, v.unit, rng, default, v.description))
+        w = [max(len(r[i]) for r in rows) for i in range(4)]
+        print(f"  {'name':{w[0]}}  {'unit':{w[1]}}  {'range':{w[2]}}  {'default':{w[3]}}  description")
+        for r in rows:
+            print(f"  {r[0]:{w[0]}}  {r[1]:{w[1]}}  {r[2]:{w[2]}}  {r[3]:{w[3]}}  {r[4]}")
+        print()
+    return EXIT_OK
+
