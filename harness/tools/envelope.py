@@ -2,17 +2,19 @@
 actuator and controller render stably, at several stroke positions, in free motion and in
 contact, under both master kinds (in the spirit of a Z-width plot).
 
-Every case is one co-simulation on the Dask sweep (``sweep.py``): the contact scenario's
-ramp-and-hold reference, moved to the case's position.
+Every case is one co-simulation on the Dask sweep (``sweep.py``), one of the paper's
+scenarios moved to the case's position:
 
-- free motion about a centre c: hold c - 20 mm, ramp at 30 mm/s to c, hold (no wall);
-- contact with a wall at w: hold w - 20 mm, ramp at 30 mm/s to w + depth (4.4 mm as in
-  Figs. 6-8), hold.
+- free motion about a centre c (the Fig. 5 scenario): a 1.5 Hz sine about c, amplitude
+  25 mm or what the stroke allows (5 mm from an end stop), after 0.2 s at rest, no wall;
+- contact with a wall at w (the Figs. 6-8 scenario): hold w - 20 mm, ramp at 30 mm/s to
+  w + 4.4 mm (the paper's depth), hold.
 
-A case is stable when it completes, the controller's monitor does not trip, there is no
-sustained oscillation over the last ``WINDOW`` seconds (peak-to-peak position below
-``X_PP`` and chamber pressures below ``P_PP``) and, in contact, the steady actuator force
-is within 0.5 N + 3 % of k dx (dx = the reference's end minus the piston's steady position).
+A case is stable when it completes, the controller's monitor does not trip, and there is
+no sustained oscillation over the last ``WINDOW`` seconds: in free motion the tracking
+error stays within ``ERR_MAX``; in contact the piston is at rest (peak-to-peak position
+below ``X_PP``, chamber pressures below ``P_PP``) and the steady actuator force is within
+0.5 N + 3 % of k dx (dx = the reference's end minus the piston's steady position).
 The figures are measured, never adjusted: an unstable case is shown as one.
 """
 from __future__ import annotations
@@ -22,8 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-WINDOW = 0.5
-"""Seconds at the end of a run over which oscillation and steady force are measured."""
+WINDOW = 0.7
+"""Seconds at the end of a run over which oscillation and steady force are measured (at
+least one period of the free-motion sine)."""
+ERR_MAX = 3e-3
+"""Free motion: largest tracking error |x - xd| (m) over the window that is not a sustained
+oscillation (the paper's tracking is about 1 mm RMS)."""
+FREQUENCY, AMPLITUDE, END_MARGIN = 1.5, 0.025, 0.005
+"""Free motion: sine frequency (Hz), largest amplitude (m), closest approach to an end stop (m)."""
 X_PP = 0.5e-3
 """Largest peak-to-peak position (m) over the window that counts as at rest."""
 P_PP = 20e3
@@ -33,48 +41,58 @@ FORCE_ABS, FORCE_REL = 0.5, 0.03
 APPROACH, SPEED, T_START, DEPTH = 0.020, 0.030, 0.2, 0.0044
 """Reference: start APPROACH before the target, ramp at SPEED from T_START; contact depth."""
 COUPLINGS = ("gauss-seidel", "jacobi")
-MEASURES = ("stable", "x_pp_m", "p_pp_Pa", "force_error_N", "reason")
+MEASURES = ("stable", "x_err_max_m", "x_pp_m", "p_pp_Pa", "force_error_N", "reason")
 """Columns the envelope adds to a sweep row."""
 
 
-def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS) -> list:
+def position_settings(contact: bool, position: float, stroke: float) -> dict:
+    """The scenario and reference settings that put a case at ``position``."""
+    if contact:
+        return {"master.scenario": "contact", "plant.wall_position": position,
+                "reference.x_start": position - APPROACH, "reference.x_end": position + DEPTH,
+                "reference.speed": SPEED, "reference.t_start": T_START}
+    amplitude = max(0.0, min(AMPLITUDE, position - END_MARGIN, stroke - END_MARGIN - position))
+    return {"master.scenario": "freespace", "reference.centre": position, "reference.amplitude": amplitude,
+            "reference.frequency": FREQUENCY, "reference.t_start": T_START}
+
+
+def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS, stroke: float = 0.150) -> list:
     """Sweep cases (settings dicts) for every impedance, position and master kind."""
     out = []
     for coupling in couplings:
-        for kind, positions in (("free", centres), ("contact", walls)):
+        for contact, positions in ((False, centres), (True, walls)):
             for pos in positions:
                 for m in masses:
                     for k in stiffnesses:
-                        end = pos if kind == "free" else pos + DEPTH
-                        case = {"master.coupling": coupling, "envelope.contact": float(kind == "contact"),
-                                "envelope.position": pos,
-                                "controller.m": m, "controller.k": k, "controller.b": 2 * zeta * math.sqrt(k * m),
-                                "reference.x_start": pos - APPROACH, "reference.x_end": end,
-                                "reference.speed": SPEED, "reference.t_start": T_START,
-                                "plant.wall_on": kind == "contact"}
-                        if kind == "contact":
-                            case["plant.wall_position"] = pos
-                        out.append(case)
+                        out.append({"master.coupling": coupling, "envelope.contact": float(contact),
+                                    "envelope.position": pos, "controller.m": m, "controller.k": k,
+                                    "controller.b": 2 * zeta * math.sqrt(k * m),
+                                    **position_settings(contact, pos, stroke)})
     return out
 
 
 def measure(scenario, result, summary) -> dict:
     """The stability columns of one run (module level: the sweep ships it to the workers)."""
-    row = {"stable": 0.0, "x_pp_m": math.nan, "p_pp_Pa": math.nan, "force_error_N": math.nan, "reason": ""}
+    row = {"stable": 0.0, "x_err_max_m": math.nan, "x_pp_m": math.nan, "p_pp_Pa": math.nan,
+           "force_error_N": math.nan, "reason": ""}
     t = result.time
     if result.error or len(t) < 2:
         row["reason"] = "failed"
         return row
     last = t >= t[-1] - WINDOW
     x = result["x"][last]
+    row["x_err_max_m"] = float(np.max(np.abs(x - result["xd"][last])))
     row["x_pp_m"] = float(np.ptp(x))
     row["p_pp_Pa"] = float(max(np.ptp(result["pa"][last]), np.ptp(result["pb"][last])))
     reasons = []
     if summary["fault_code"]:
         reasons.append(f"monitor trip (code {summary['fault_code']}) at {summary['trip_time_s']:.2f} s")
-    if row["x_pp_m"] > X_PP or row["p_pp_Pa"] > P_PP:
+    contact = scenario.wall_position() is not None
+    if not contact and row["x_err_max_m"] > ERR_MAX:
+        reasons.append(f"tracking error {row['x_err_max_m'] * 1e3:.3g} mm at the end")
+    if contact and (row["x_pp_m"] > X_PP or row["p_pp_Pa"] > P_PP):
         reasons.append(f"oscillation {row['x_pp_m'] * 1e3:.2g} mm / {row['p_pp_Pa'] / 1e3:.3g} kPa peak to peak")
-    if scenario.wall_position() is not None:
+    if contact:
         k = scenario.merged("controller")["k"]
         kdx = k * (scenario.reference(t[-1])[0] - float(np.mean(x)))
         err = float(np.mean(result["f_act"][last])) - kdx
@@ -91,7 +109,10 @@ def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, c
                  workers=None, scheduler=None, progress=None) -> dict:
     """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts."""
     from .sweep import sweep
-    return sweep("contact", cases(masses, stiffnesses, zeta, centres, walls, couplings), table, fmus,
+    from ..paper.scenarios import CONTACT
+    from .sweep import split_settings
+    stroke = CONTACT.with_settings(*split_settings(base or {})).merged("plant")["stroke"]
+    return sweep("contact", cases(masses, stiffnesses, zeta, centres, walls, couplings, stroke), table, fmus,
                  scheduler=scheduler, workers=workers, step=step, duration=duration, progress=progress,
                  base=base, extra=measure, columns=MEASURES)
 
@@ -139,11 +160,13 @@ def plot(rows: list, path: Path, zeta: float, paper_sets: dict) -> list:
     from matplotlib.colors import LinearSegmentedColormap
 
     from ..paper.figures import _save, _title, plt
-    panels = [(c, contact) for c in COUPLINGS for contact in (False, True)
-              if any(r["master.coupling"] == c and bool(r["envelope.contact"]) == contact for r in rows)]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2), squeeze=False)
+    couplings = [c for c in COUPLINGS if any(r["master.coupling"] == c for r in rows)]
+    fig, axes = plt.subplots(len(couplings), 2, figsize=(9, 3.9 * len(couplings) + 0.8), squeeze=False)
     cmap = LinearSegmentedColormap.from_list("stable", ["#e8a0a0", "#f4f4c0", "#a8d8a0"])
-    for ax, (coupling, contact) in zip(axes[0], panels):
+    for ax, (coupling, contact) in zip(axes.flat, [(c, x) for c in couplings for x in (False, True)]):
+        if not any(r["master.coupling"] == coupling and bool(r["envelope.contact"]) == contact for r in rows):
+            ax.set_axis_off()
+            continue
         ms, ks, cells = _cells(rows, coupling, contact)
         grid = np.full((len(ks), len(ms)), np.nan)
         for (m, k), (ok, n) in cells.items():
@@ -158,6 +181,7 @@ def plot(rows: list, path: Path, zeta: float, paper_sets: dict) -> list:
         ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
         ax.set(xlabel="target inertia m (kg)", ylabel="target stiffness k (N/m)")
         ax.set_title(f"{'contact' if contact else 'free motion'}, {coupling} master", fontsize=9)
-    _title(fig, f"Stability envelope at damping ratio {zeta:g}: share of stroke positions at which each "
-                "impedance is stable (green all, red none); circles: the paper's Figs. 6-8 sets", 110)
+    _title(fig, f"Stability envelope at damping ratio {zeta:g}: stable positions / positions tried for each "
+                "impedance (green: all, red: none); circles: the paper's Figs. 6-8 sets", 95)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     return _save(fig, Path(path))

@@ -28,8 +28,8 @@ METRICS = ("peak_contact_force_N", "steady_contact_force_N", "steady_actuator_fo
 
 
 LABELS = ("master.", "envelope.")
-"""Case keys that are no FMU setting: ``master.coupling`` (the master kind), ``envelope.*``
-(labels of an envelope case)."""
+"""Case keys that are no FMU setting: ``master.coupling`` (the master kind),
+``master.scenario`` (the case's scenario instead of the sweep's), ``envelope.*`` (labels)."""
 
 
 def grid(spec: dict) -> list:
@@ -86,6 +86,7 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
         from ..paper.experiment import run_scenario
         from ..paper.scenarios import SCENARIOS
         coupling = case.get("master.coupling", coupling)
+        scenario_name = case.get("master.scenario", scenario_name)
         settings = {k: v for k, v in {**(base or {}), **case}.items() if not k.startswith(LABELS)}
         plant, controller, reference = split_settings(settings)
         scenario = SCENARIOS[scenario_name].with_settings(plant, controller, reference)

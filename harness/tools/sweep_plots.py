@@ -1,40 +1,82 @@
-"""Plots of a sweep table: heat map over (m, k), and peak force along the paper's line."""
+"""Plots of a sweep table: heat map over two parameters, and peak force along the paper's line.
+Axes name the quantity and its unit; failed and tripped cases are marked as such."""
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-from ..paper.figures import _save, plt
+from ..paper.figures import _save, _title, plt
 from ..paper.scenarios import PAPER_PEAK_FORCE, PAPER_SETS
+
+NAMES = {"controller.m": "target inertia m", "controller.b": "target damping b", "controller.k": "target stiffness k",
+         "controller.psum": "pressure sum Psum", "plant.moving_mass": "moving mass", "plant.p_supply": "supply pressure",
+         "plant.wall_stiffness": "wall stiffness", "plant.wall_position": "wall position",
+         "peak_contact_force_N": "peak contact force", "steady_contact_force_N": "steady contact force",
+         "tracking_rms_m": "tracking error, RMS", "settling_time_s": "settling time",
+         "max_chamber_pressure_Pa": "highest chamber pressure"}
+
+
+def label(key: str) -> str:
+    """Axis label in words with the unit: declared unit for FMU.NAME, the suffix for a metric."""
+    if "." in key:
+        fmu, name = key.split(".", 1)
+        from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+        from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+        decls = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES}.get(fmu)
+        unit = decls[name].unit if decls is not None and name in decls.by_name else ""
+        unit = {"N.s/m": "N s/m", "1": ""}.get(unit, unit)
+        return f"{NAMES.get(key, f'{fmu} {name}')}" + (f" ({unit})" if unit else "")
+    unit = key.rsplit("_", 1)[-1] if "_" in key else ""
+    return NAMES.get(key, key.replace("_", " ")) + (f" ({unit})" if unit in ("N", "m", "s", "Pa") else "")
+
+
+def _bad(r) -> str:
+    if r.get("error"):
+        return "failed"
+    code = r.get("fault_code", 0)
+    return "trip" if isinstance(code, float) and code > 0 else ""
 
 
 def heat_map(rows: list, path: Path, x="controller.m", y="controller.k", z="peak_contact_force_N") -> list:
     xs = sorted({r[x] for r in rows})
     ys = sorted({r[y] for r in rows})
     grid = [[math.nan] * len(xs) for _ in ys]
+    marks = {}
     for r in rows:
         grid[ys.index(r[y])][xs.index(r[x])] = r[z]
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+        marks[(xs.index(r[x]), ys.index(r[y]))] = _bad(r)
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
     ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
-    ax.set(xlabel=x, ylabel=y, title=f"{z} over ({x}, {y})")
+    ax.set(xlabel=label(x), ylabel=label(y))
+    _title(ax, f"{label(z)} over {NAMES.get(x, x)} and {NAMES.get(y, y)}")
+    lo, hi = im.get_clim()
     for j, row in enumerate(grid):
         for i, v in enumerate(row):
-            ax.text(i, j, "fail" if math.isnan(v) else f"{v:.0f}", ha="center", va="center", color="w")
-    fig.colorbar(im, ax=ax, label=z)
+            bad = marks.get((i, j), "")
+            shade = 0.0 if math.isnan(v) or hi == lo else (v - lo) / (hi - lo)
+            color = "#101010" if shade > 0.55 else "white"          # dark text on the light (yellow) cells
+            text = "failed" if math.isnan(v) else f"{v:.3g}" + (" (trip)" if bad == "trip" else "")
+            ax.text(i, j, text, ha="center", va="center", color=color, fontsize=8)
+    fig.colorbar(im, ax=ax, label=label(z))
     return _save(fig, Path(path))
 
 
 def paper_line(rows: list, path: Path) -> list:
-    """Peak contact force against target inertia for b = 400 m, k = 1600 m (zeta 5, wn 40)."""
-    pts = sorted((r["controller.m"], r["peak_contact_force_N"]) for r in rows)
+    """Peak contact force against target inertia for b = 400 m, k = 1600 m (zeta 5, wn 40);
+    a case whose controller tripped (or that failed) is marked, not drawn as a valid point."""
+    good = sorted((r["controller.m"], r["peak_contact_force_N"]) for r in rows if not _bad(r))
+    bad = sorted((r["controller.m"], r["peak_contact_force_N"]) for r in rows if _bad(r) == "trip")
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label="this model")
+    ax.plot([p[0] for p in good], [p[1] for p in good], "o-", label="this model")
+    if bad:
+        ax.plot([p[0] for p in bad], [p[1] for p in bad], "x", color="C3", ms=9,
+                label="this model, controller tripped to its safe state")
     ax.plot([PAPER_SETS[f]["m"] for f in PAPER_SETS], [PAPER_PEAK_FORCE[f] for f in PAPER_SETS], "s",
-            color="C3", label="paper (Figs. 6-8)")
-    ax.set(xlabel="target inertia m (kg)", ylabel="peak contact force (N)",
-           title="Peak contact force along zeta = 5, wn = 40 rad/s")
+            color="C2", label="paper (Figs. 6-8)")
+    ax.set(xlabel="target inertia m (kg)", ylabel="peak contact force (N)")
+    _title(ax, "Peak contact force along damping ratio 5, natural frequency 40 rad/s")
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     return _save(fig, Path(path))
