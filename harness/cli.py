@@ -492,8 +492,6 @@ def _fault_name(code: int) -> str:
 
 # --- commands -----------------------------------------------------------------------------------
 def cmd_run(args) -> int:
-    from .paper import figures
-    from .paper.experiment import run_scenario
     scenario, settings = scenario_from(args, args.scenario)
     check_timing(args.step, scenario.duration)
     if args.retry_discard < 0:
@@ -501,6 +499,8 @@ def cmd_run(args) -> int:
     check_output("--out", args.out)
     _fmu_checks(args)
     fmus = fmus_for(args)
+    from .paper import figures
+    from .paper.experiment import run_scenario
     name = scenario.name
     print(f"{name}: {scenario.description}")
     if settings:
@@ -529,7 +529,6 @@ def cmd_run(args) -> int:
 
 
 def cmd_all(args) -> int:
-    from .paper.study import run_study, study_plan
     check_positive("--step", args.step)
     for s in SCENARIOS.values():
         check_timing(args.step, s.duration)
@@ -539,6 +538,7 @@ def cmd_all(args) -> int:
     if args.envelope_table is not None and not args.envelope_table.is_file():
         raise UsageError(f"--envelope-table {args.envelope_table}: no such file")
     fmus = fmus_for(args)
+    from .paper.study import run_study, study_plan
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
     runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
                      progress=lambda key, n, total: bar(n, key), envelope_table=table)
@@ -614,16 +614,16 @@ def _table_counts(table: Path, cases: list) -> dict:
 
 def cmd_sweep(args) -> int:
     from .tools import sweep as sw
-    from .tools.sweep_plots import heat_map, paper_line
     scenario, base = scenario_from(args, args.scenario)
     check_timing(args.step, scenario.duration)
     cases = _sweep_cases(args, scenario)
     if args.workers is not None:
         check_positive("--workers", args.workers)
+    _need_dask()
     check_output("--out", args.out)
     _fmu_checks(args)
-    _need_dask()
     fmus = fmus_for(args)
+    from .tools.sweep_plots import heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))
     t0 = time.perf_counter()
@@ -673,31 +673,35 @@ def cmd_envelope(args) -> int:
     check_positive("--zeta", args.zeta)
     check_timing(args.step, args.duration)
     base = parse_settings("--set", args.settings, CONTACT)
-    if any(k in base for k in ("controller.m", "controller.b", "controller.k")):
-        raise UsageError("--set: the envelope sets controller.m, .b and .k itself (--masses, --stiffnesses, --zeta)")
+    if any(k in base for k in ("controller.m", "controller.b", "controller.k")) or \
+            any(k.startswith("reference.") or k in ("plant.wall_on", "plant.wall_position") for k in base):
+        raise UsageError("--set: the envelope sets controller.m, .b, .k (--masses, --stiffnesses, --zeta), the "
+                         "reference and the wall (--centres, --walls) itself")
     for key in ("controller.m", "controller.k"):
         for v in masses if key.endswith("m") else stiffs:
             parse_value("--masses" if key.endswith("m") else "--stiffnesses", key, repr(v))
     stroke = CONTACT.with_settings(*_split_base(base)).merged("plant")["stroke"]
     centres = _numbers("--centres", args.centres)
     walls = _numbers("--walls", args.walls)
-    for option, values, hi in (("--centres", centres, stroke), ("--walls", walls, stroke - env.DEPTH)):
+    for option, values, lo, hi, why in (
+            ("--centres", centres, env.END_MARGIN, stroke - env.END_MARGIN, "the sine stays off the end stops"),
+            ("--walls", walls, env.APPROACH, stroke - env.DEPTH,
+             f"the ramp starts {env.APPROACH * 1e3:g} mm before the wall and ends within the stroke")):
         for v in values:
-            if not env.APPROACH <= v <= hi:
-                raise UsageError(f"{option} {v:g}: positions lie in [{env.APPROACH:g}, {hi:g}] m (the ramp "
-                                 f"starts {env.APPROACH * 1e3:g} mm before and stays in the stroke)")
+            if not lo < v <= hi:
+                raise UsageError(f"{option} {v:g}: positions lie in ({lo:g}, {hi:g}] m ({why})")
     couplings = [c.strip() for c in args.couplings.split(",") if c.strip()]
     bad = [c for c in couplings if c not in env.COUPLINGS]
     if bad or not couplings:
         raise UsageError(f"--couplings {args.couplings!r}: a list of {', '.join(env.COUPLINGS)}")
     if args.workers is not None:
         check_positive("--workers", args.workers)
+    _need_dask()
     check_output("--out", args.out)
     _fmu_checks(args)
-    _need_dask()
     fmus = fmus_for(args)
     table = args.out / "envelope" / f"{args.name}.csv"
-    cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings)
+    cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke)
     bar = Progress("envelope", len(cases))
     t0 = time.perf_counter()
     stats = env.run_envelope({k: fmus[k] for k in ("plant", "controller")}, table, masses=masses,
@@ -725,11 +729,11 @@ def _split_base(base: dict):
 
 
 def cmd_faults(args) -> int:
-    from .paper.faults import FAULTS, run_faults
     check_timing(args.step, args.duration)
     check_output("--out", args.out)
     _fmu_checks(args)
     fmus = fmus_for(args)
+    from .paper.faults import FAULTS, run_faults
     bar = Progress("faults", len(FAULTS))
     rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
                       progress=lambda name, n, total: bar(n, name), log=None)

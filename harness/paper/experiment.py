@@ -53,9 +53,11 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
 
 
 def run_record(scenario: Scenario, summary: dict) -> dict:
-    """What the JSON of a run says besides the master's settings."""
+    """What the JSON of a run says besides the master's settings (``settings``: every
+    parameter set, step, coupling): the description, the settings that differ from the
+    declared defaults and the reference, and the summary."""
     return _strict({"scenario": scenario.name, "description": scenario.description,
-                    "settings": scenario.settings(), "summary": summary})
+                    "scenario_settings": scenario.settings(), "summary": summary})
 
 
 def _strict(obj):

@@ -1,0 +1,218 @@
+"""The command line, run as a user runs it (a subprocess): commands with their own options,
+any declared parameter by --set, input checked before anything is built, FMUs reused and
+never overwritten, outputs that name what was run, trips reported in the exit code."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cli(*args, cwd, env=None, timeout=300):
+    e = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    e.update(env or {})
+    return subprocess.run([sys.executable, "-m", "harness", *args], cwd=cwd, env=e, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def user_fmus(fmus):
+    return ["--plant", str(fmus["plant"]), "--controller", str(fmus["controller"])]
+
+
+# --- commands, options, help ---------------------------------------------------------------------
+def test_version_and_per_command_help_with_defaults(tmp_path):
+    r = cli("--version", cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.strip().startswith("python -m harness 0.")
+    r = cli("run", "--help", cwd=tmp_path)
+    assert r.returncode == 0 and "(default: 0.001)" in r.stdout and "--set FMU.NAME=VALUE" in r.stdout
+    assert "--reps" not in r.stdout                        # bench's option is not run's
+
+
+@pytest.mark.parametrize("args, option", [
+    (["ssp", "--m", "2", "--k", "99"], "--m 2 --k 99"),
+    (["faults", "--m", "2"], "--m 2"),
+    (["build", "--reps", "3", "--paper-line"], "--reps 3 --paper-line"),
+])
+def test_an_option_the_command_does_not_use_is_an_error(tmp_path, args, option):
+    r = cli(*args, cwd=tmp_path)
+    assert r.returncode == 2
+    assert f"{option}: not an option of {args[0]}" in r.stderr
+    assert not (tmp_path / "build").exists() and not (tmp_path / "results").exists()
+
+
+def test_params_lists_name_unit_range_default_and_description(tmp_path):
+    r = cli("params", "controller", cwd=tmp_path)
+    assert r.returncode == 0
+    line = next(l for l in r.stdout.splitlines() if l.split()[:1] == ["psum"])
+    assert "Pa" in line and "(0, 4e+06]" in line and "400000" in line and "Sum of the chamber pressure" in line
+    assert "plant parameters" not in r.stdout
+    assert "p_supply" in cli("params", "plant", cwd=tmp_path).stdout
+
+
+# --- input checked first: one line, exit 2, nothing built -----------------------------------------
+@pytest.mark.parametrize("args, words", [
+    (["run", "contact", "--step", "0"], ["--step 0", "> 0"]),
+    (["run", "contact", "--step", "0.003"], ["--step 0.003", "divide the duration 4 s"]),
+    (["run", "contact", "--duration", "-1"], ["--duration -1", "> 0"]),
+    (["run", "contact", "--wall-position", "0.01"], ["0.01 m", "(0.02, 0.15]"]),
+    (["run", "contact", "--wall-position", "0.2"], ["0.2 m", "(0.02, 0.15]"]),
+    (["run", "contact", "--set", "controller.k=-1"], ["controller.k=-1", "outside the allowed range [0, 1e+07] N/m"]),
+    (["run", "contact", "--set", "plant.p_suply=5e5"], ["plant.p_suply", "did you mean plant.p_supply"]),
+    (["run", "contact", "--set", "plant.area_a=1"], ["area_a", "not a parameter"]),
+    (["run", "contact", "--set", "controller.psum"], ["FMU.NAME=VALUE"]),
+    (["run", "contact", "--set", "reference.amplitude=0.01"], ["reference.amplitude", "reference.x_start"]),
+    (["pressure", "--m", "2"], ["--m", "pressure mode"]),
+    (["run", "freespace", "--wall-position", "0.1"], ["--wall-position", "no wall"]),
+    (["run", "contact", "--out", "README"], ["--out README", "is a file"]),
+    (["sweep", "--grid", "controller.m=abc"], ["--grid controller.m=abc", "not a number", "(0, 1000] kg"]),
+    (["sweep", "--random", "plant.moving_mass=1.0"], ["--random", "LOW:HIGH"]),
+    (["sweep", "--grid", "controller.mm=1,2"], ["controller.mm", "did you mean controller.m"]),
+    (["envelope", "--masses", "1,x"], ["--masses", "numbers"]),
+    (["envelope", "--walls", "0.149"], ["--walls 0.149", "positions lie in"]),
+])
+def test_bad_input_gets_one_line_and_exit_code_2_before_any_build(tmp_path, args, words):
+    (tmp_path / "README").write_text("a file")
+    r = cli(*args, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    assert not (tmp_path / "build").exists()               # nothing was built
+
+
+def test_a_misspelt_setting_in_a_sweep_is_refused_before_dask_starts(tmp_path):
+    r = cli("sweep", "--set", "controller.mas_est=1", cwd=tmp_path)
+    assert r.returncode == 2 and "did you mean controller.mass_est" in r.stderr
+
+
+def test_sweep_without_dask_says_which_install_line_fixes_it(tmp_path):
+    stub = tmp_path / "stub" / "dask"
+    stub.mkdir(parents=True)
+    (stub / "__init__.py").write_text("raise ImportError('no dask here')\n")
+    r = cli("sweep", "--grid", "controller.m=1,2", cwd=tmp_path,
+            env={"PYTHONPATH": f"{tmp_path / 'stub'}{os.pathsep}{ROOT}"})
+    assert r.returncode == 4 and 'pip install ".[sweep]"' in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "build").exists()
+
+
+def test_bench_needs_no_test_suite(tmp_path):
+    code = ("import sys, harness.tools.bench, harness.tools.reference_solver\n"
+            "assert not [m for m in sys.modules if m.startswith(('test_', 'conftest', 'reference_solver'))]\n"
+            "assert all('tests' not in Path(p).parts[-1:] for p in sys.path)\n")
+    r = subprocess.run([sys.executable, "-c", "from pathlib import Path\n" + code], cwd=tmp_path,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+# --- FMUs: reused, the user's run, nothing of the user's overwritten ------------------------------
+def test_a_users_file_in_the_fmu_folder_is_not_overwritten(tmp_path):
+    fmu_dir = tmp_path / "fmus"
+    fmu_dir.mkdir()
+    mine = fmu_dir / "PneumaticPlant.fmu"
+    mine.write_bytes(b"my own plant")
+    r = cli("run", "contact", "--duration", "0.1", "--fmu-dir", str(fmu_dir), cwd=tmp_path)
+    assert r.returncode == 2 and "not overwritten" in r.stderr
+    assert mine.read_bytes() == b"my own plant"
+
+
+@pytest.mark.fmu
+def test_fmus_are_built_once_and_reused_while_the_sources_are_unchanged(tmp_path):
+    fmu_dir = tmp_path / "fmus"
+    assert cli("build", "--fmu-dir", str(fmu_dir), cwd=tmp_path).returncode == 0
+    stamp = {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")}
+    assert len(stamp) == 3
+    r = cli("run", "pressure", "--duration", "0.05", "--fmu-dir", str(fmu_dir), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "reusing the FMUs" in r.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")} == stamp
+
+
+# --- runs: settings used, windows from the run, failures and trips -----------------------------------
+@pytest.mark.fmu
+def test_a_run_with_set_names_the_settings_used_and_takes_its_window_from_the_run(fmus, tmp_path):
+    r = cli("run", "contact", "--duration", "1.5", "--wall-position", "0.04", "--set", "controller.psum=5e5",
+            *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "wall at 40.0 mm" in r.stdout and "Psum = 500 kPa" in r.stdout
+    assert str(fmus["plant"]) in r.stdout                   # the user's FMUs ran
+    assert not (tmp_path / "build").exists()                # and nothing was built
+    doc = json.loads((tmp_path / "results" / "contact.json").read_text())
+    assert doc["scenario_settings"]["plant.wall_position"] == 0.04
+    assert doc["scenario_settings"]["controller.psum"] == 5e5
+    plant = doc["settings"]["parameters"]["plant"]          # what the master set: the start follows Psum
+    assert plant["pa0"] + plant["pb0"] == pytest.approx(5e5) and plant["wall_position"] == 0.04
+    s = doc["summary"]
+    # the wall at 40 mm is met during the ramp (from 20 mm at 30 mm/s after 0.5 s): the tracking
+    # window ends at the first contact, not at a fixed time
+    assert 0.5 + 0.019 / 0.03 < s["contact_time_s"] < 0.5 + 0.021 / 0.03
+    assert s["tracking_window_s"][1] == s["contact_time_s"]
+    assert s["tracking_rms_m"] < 1e-3
+    assert (tmp_path / "results" / "contact.png").stat().st_size > 1000
+
+
+@pytest.mark.fmu
+def test_a_failed_run_exits_1_and_leaves_no_stale_figure(fmus, tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    for ext in (".png", ".svg"):
+        (out / f"contact{ext}").write_bytes(b"figure of an earlier run")
+    r = cli("run", "contact", "--duration", "0.2", "--set", "plant.max_internal_steps=1", *user_fmus(fmus),
+            cwd=tmp_path)
+    assert r.returncode == 1
+    assert "run failed" in r.stderr and "Traceback" not in r.stderr
+    assert "plant: discard:" in r.stderr                    # the FMU's message, streamed as it came
+    assert not (out / "contact.png").exists() and not (out / "contact.svg").exists()
+    assert json.loads((out / "contact.json").read_text())["summary"]["completed"] is False
+
+
+@pytest.mark.fmu
+def test_a_trip_to_the_safe_state_is_reported_and_exits_3(fmus, tmp_path):
+    # a position spike of +100 mm at 0.1 s is out of the plausible range: the monitor trips
+    r = cli("run", "contact", "--duration", "0.3", "--set", "plant.fault_x_spike_time=0.1", *user_fmus(fmus),
+            cwd=tmp_path)
+    assert r.returncode == 3, r.stderr
+    assert "controller: warning:" in r.stderr               # the controller's own message
+    assert "safe state at t = 0.1" in r.stderr
+    s = json.loads((tmp_path / "results" / "contact.json").read_text())["summary"]
+    assert s["fault_code"] == 2 and 0.1 <= s["trip_time_s"] <= 0.102
+
+
+@pytest.mark.fmu
+def test_faults_show_progress_and_expect_their_trips(fmus, tmp_path):
+    r = cli("faults", "--duration", "0.2", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "faults 8/8" in r.stderr and "faults 1/8" in r.stderr
+    assert (tmp_path / "results" / "faults.md").is_file()
+
+
+@pytest.mark.fmu
+def test_a_sweep_with_a_tripped_case_says_so_and_exits_non_zero(fmus, tmp_path):
+    pytest.importorskip("dask.distributed")
+    r = cli("sweep", "--grid", "plant.fault_x_spike_time=0.1,1e9", "--duration", "0.3", "--workers", "1",
+            *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 3, r.stdout + r.stderr
+    assert "0 failed, 1 with a monitor trip" in r.stdout
+    assert "sweep 2/2" in r.stderr
+    header = (tmp_path / "results" / "sweep" / "sweep.csv").read_text().splitlines()[0].split(",")
+    assert {"fault_code", "trip_time_s"} <= set(header)
+
+
+@pytest.mark.fmu
+def test_the_envelope_command_on_a_small_grid(fmus, tmp_path):
+    pytest.importorskip("dask.distributed")
+    from harness.tools.sweep import read_table
+    r = cli("envelope", "--masses", "0.5", "--stiffnesses", "800", "--centres", "0.075", "--walls", "0.075",
+            "--couplings", "gauss-seidel", "--workers", "1", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = read_table(tmp_path / "results" / "envelope" / "envelope.csv")
+    assert len(rows) == 2 and {r["envelope.contact"] for r in rows} == {0.0, 1.0}
+    for row in rows:                      # every row says whether and why, with its fault columns
+        assert row["stable"] in (0.0, 1.0) and row["fault_code"] in (0.0, 1.0, 2.0, 3.0, 4.0)
+        no_reason = row["reason"] != row["reason"]          # an empty cell reads as NaN
+        assert (row["stable"] == 1.0) == no_reason
+    assert (tmp_path / "results" / "envelope" / "envelope.png").stat().st_size > 1000
