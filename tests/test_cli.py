@@ -172,9 +172,9 @@ def test_a_failed_run_exits_1_and_leaves_no_stale_figure(fmus, tmp_path):
 
 @pytest.mark.fmu
 def test_a_trip_to_the_safe_state_is_reported_and_exits_3(fmus, tmp_path):
-    # a position spike of +100 mm at 0.1 s is out of the plausible range: the monitor trips
-    r = cli("run", "contact", "--duration", "0.3", "--set", "plant.fault_x_spike_time=0.1", *user_fmus(fmus),
-            cwd=tmp_path)
+    # a position reading 200 mm too far at 0.1 s is beyond the stroke: the monitor trips
+    r = cli("run", "contact", "--duration", "0.3", "--set", "plant.fault_x_spike_time=0.1",
+            "--set", "plant.fault_x_spike=0.2", *user_fmus(fmus), cwd=tmp_path)
     assert r.returncode == 3, r.stderr
     assert "controller: warning:" in r.stderr               # the controller's own message
     assert "safe state at t = 0.1" in r.stderr
@@ -193,8 +193,8 @@ def test_faults_show_progress_and_expect_their_trips(fmus, tmp_path):
 @pytest.mark.fmu
 def test_a_sweep_with_a_tripped_case_says_so_and_exits_non_zero(fmus, tmp_path):
     pytest.importorskip("dask.distributed")
-    r = cli("sweep", "--grid", "plant.fault_x_spike_time=0.1,1e9", "--duration", "0.3", "--workers", "1",
-            *user_fmus(fmus), cwd=tmp_path)
+    r = cli("sweep", "--grid", "plant.fault_x_spike_time=0.1,1e9", "--set", "plant.fault_x_spike=0.2",
+            "--duration", "0.3", "--workers", "1", *user_fmus(fmus), cwd=tmp_path)
     assert r.returncode == 3, r.stdout + r.stderr
     assert "0 failed, 1 with a monitor trip" in r.stdout
     assert "sweep 2/2" in r.stderr

@@ -1,4 +1,6 @@
 """Every scenario runs through both FMUs and produces its figures and the report."""
+import re
+
 import pytest
 
 from harness.paper.study import run_study
@@ -19,9 +21,27 @@ def test_the_study_writes_every_figure_data_file_and_the_report(fmus, tmp_path):
         ours = runs[f"contact_{fig}"]["summary"]["peak_contact_force_N"]
         assert f"{peak} N | {ours:.1f} N" in md          # the paper's peak beside ours
     assert html.count("data:image/png;base64,") == md.count("![")
+    assert md.index("## Contents") < md.index("## Targets") and "- [Targets](#targets)" in md
+    assert '<h2 id="targets">' in html
+    assert "% below" in md or "% above" in md
+    assert not re.search(r"-\d+-\d+ % below", md)           # each set's difference stated on its own
+    assert (tmp_path / "data" / "freespace_estimates_x0.8.csv").is_file()   # the name keeps its dot
+    assert "../shared" not in md
     assert (tmp_path / "data" / "contact_fig7.csv").read_text().startswith("time,")
     # the paper's qualitative result: the peak contact force grows with the target inertia
     peaks = [runs[f"contact_{f}"]["summary"]["peak_contact_force_N"] for f in ("fig6", "fig7", "fig8")]
     assert peaks[0] < peaks[1] < peaks[2]
     p = runs["pressure"]["summary"]
     assert p["pressure_rms_error_Pa"] < 5e3 and p["phase_lag_deg"] < 10.0
+
+
+def test_the_report_includes_an_envelope_table_with_its_counts():
+    from harness.paper.report import envelope_section
+    rows = [{"master.coupling": c, "envelope.contact": 1.0, "envelope.position": 0.075, "controller.m": m,
+             "controller.k": 800.0, "stable": float(c == "gauss-seidel" or m == 0.5), "reason": "", "error": ""}
+            for c in ("gauss-seidel", "jacobi") for m in (0.5, 2.0)]
+    md = "\n".join(envelope_section((rows, "figures/envelope.png")))
+    assert "| gauss-seidel | contact | 75 | 2 of 2 | (0.5, 800) (2, 800) |" in md
+    assert "| jacobi | contact | 75 | 1 of 2 | (0.5, 800) |" in md
+    assert "![envelope](figures/envelope.png)" in md
+    assert "Not measured" in "\n".join(envelope_section(None))
