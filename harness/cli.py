@@ -331,15 +331,18 @@ def check_fmu_file(option: str, path: Path) -> None:
 
 
 def check_wall(scenario) -> None:
-    """A wall between the start position and the end of the stroke."""
+    """A wall after the start position (on it for the pressure experiment, which presses the
+    piston onto it) and within the stroke."""
     wall = scenario.wall_position()
     if wall is None:
         return
     x0 = scenario.reference(0.0)[0]
     stroke = scenario.merged("plant")["stroke"]
-    if not x0 < wall <= stroke:
+    on_it = scenario.pressure_demand is not None
+    if not (x0 <= wall if on_it else x0 < wall) or wall > stroke:
         raise UsageError(f"--wall-position / plant.wall_position {wall:g} m: the wall must lie in "
-                         f"({x0:g}, {stroke:g}] m, after the start position and within the stroke")
+                         f"{'[' if on_it else '('}{x0:g}, {stroke:g}] m, after the start position and "
+                         "within the stroke")
 
 
 def scenario_from(args, name: str):
@@ -379,7 +382,8 @@ def _fmu_checks(args, need_fmu_dir: bool = True) -> None:
         path = getattr(args, option, None)
         if path is not None:
             check_fmu_file(f"--{option}", path)
-    if need_fmu_dir:
+    user_all = getattr(args, "plant", None) is not None and getattr(args, "controller", None) is not None
+    if need_fmu_dir and not user_all:         # with both FMUs the user's, nothing is built
         check_output("--fmu-dir", args.fmu_dir)
 
 

@@ -49,12 +49,14 @@ def envelope_section(envelope) -> list:
                 "Not measured in this run: `python -m harness envelope` measures it and writes "
                 "`envelope/envelope.csv`; `all` then includes it.", ""]
     rows, figure = envelope
-    from ..tools.envelope import summary_rows
+    from ..tools.envelope import damping_ratio, summary_rows
     head, table = summary_rows(rows)
     md = ["## Stability envelope", "",
           "Which target impedances this actuator and controller render stably (no monitor trip, no sustained "
           "oscillation, in contact a steady actuator force within 0.5 N + 3 % of k dx), measured per case "
-          "by `python -m harness envelope` under both master kinds; damping ratio as in the table.", "",
+          "by `python -m harness envelope` under both master kinds, at damping ratio "
+          f"{damping_ratio(rows):.3g}. Free motion: a 1.5 Hz sine about each position; contact: a ramp onto a "
+          "wall at each position.", "",
           _table(head, table), ""]
     if figure:
         md += [f"![envelope]({figure})", ""]

@@ -129,11 +129,17 @@ def _cells(rows: list, coupling: str, contact: bool):
     return ms, ks, cells
 
 
+def damping_ratio(rows: list) -> float:
+    """The damping ratio b / (2 sqrt(k m)) of the table's cases (NaN if none)."""
+    r = next(iter(rows), None)
+    return math.nan if r is None else r["controller.b"] / (2 * math.sqrt(r["controller.k"] * r["controller.m"]))
+
+
 def summary_rows(rows: list) -> tuple:
     """(head, rows) of the envelope's table: per master kind and condition, the stable cases
     and the impedances stable at every position."""
-    head = ["master", "condition", "positions (mm)", "stable cases", "(m, k) stable at every position",
-            "first failure"]
+    head = ["master", "condition", "positions (mm)", "stable cases",
+            "stiffest k (N/m) stable at every position, per m (kg)", "first failure"]
     out = []
     for coupling in COUPLINGS:
         for contact in (False, True):
@@ -141,7 +147,10 @@ def summary_rows(rows: list) -> tuple:
             if not sel:
                 continue
             ms, ks, cells = _cells(rows, coupling, contact)
-            everywhere = [f"({m:g}, {k:g})" for (m, k), (ok, n) in sorted(cells.items()) if ok == n]
+            everywhere = []
+            for m in ms:
+                good = [k for k in ks if cells.get((m, k), (0, 1))[0] == cells.get((m, k), (0, 1))[1]]
+                everywhere.append(f"{m:g}: {max(good):g}" if good else f"{m:g}: none")
             bad = next((r for r in sorted(sel, key=lambda r: (r["controller.m"], r["controller.k"]))
                         if r["stable"] != 1.0), None)
             first = ("none" if bad is None else
@@ -150,7 +159,7 @@ def summary_rows(rows: list) -> tuple:
             out.append([coupling, "contact" if contact else "free motion",
                         ", ".join(f"{p * 1e3:.0f}" for p in sorted({r["envelope.position"] for r in sel})),
                         f"{sum(r['stable'] == 1.0 for r in sel)} of {len(sel)}",
-                        " ".join(everywhere) or "none", first])
+                        "; ".join(everywhere), first])
     return head, out
 
 
