@@ -49,8 +49,15 @@ class UsageError(ValueError):
 
 
 # --- parsing ------------------------------------------------------------------------------
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    pass
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Help with each option's default where it has one worth showing."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        d = action.default
+        if "default" in text or d in (None, False, [], argparse.SUPPRESS) or not action.option_strings:
+            return text
+        return f"{text} (default: {d})"
 
 
 def _version() -> str:
