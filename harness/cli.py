@@ -247,16 +247,18 @@ def check_name(option: str, key: str, scenario=None) -> tuple:
     return fmu, name
 
 
-def parse_value(option: str, key: str, text: str):
-    """``text`` as the declared type of ``key`` (FMU.NAME), range-checked."""
+def parse_value(option: str, key: str, text: str, shown: str = ""):
+    """``text`` as the declared type of ``key`` (FMU.NAME), range-checked; errors name
+    ``option`` and ``shown`` (default: key=text)."""
     from fmu_src.pneumatic_impedance.declarations import RangeError
+    shown = shown or f"{key}={text}"
     fmu, name = key.split(".", 1)
     var = _declarations(fmu)[name]
     raw = text.strip()
     if var.type == "Boolean":
         low = raw.lower()
         if low not in ("true", "false", "1", "0", "on", "off", "yes", "no"):
-            raise UsageError(f"{option} {key}={text}: a Boolean is true or false")
+            raise UsageError(f"{option} {shown}: a Boolean is true or false")
         value = low in ("true", "1", "on", "yes")
     elif var.labels and raw in var.labels:
         value = var.labels.index(raw) + 1
@@ -265,12 +267,12 @@ def parse_value(option: str, key: str, text: str):
             value = float(raw)
         except ValueError:
             kinds = f" or one of {', '.join(var.labels)}" if var.labels else ""
-            raise UsageError(f"{option} {key}={text}: not a number{kinds}; allowed {var.range_text()} {var.unit}") \
+            raise UsageError(f"{option} {shown}: not a number{kinds}; allowed {var.range_text()} {var.unit}") \
                 from None
     try:
         return var.check(value)
     except RangeError as e:
-        raise UsageError(f"{option} {key}={text}: {e}") from None
+        raise UsageError(f"{option} {shown}: {e}") from None
 
 
 def parse_settings(option: str, items, scenario=None) -> dict:
@@ -360,7 +362,7 @@ def scenario_from(args, name: str):
     for short, key in SHORTHANDS.items():
         value = getattr(args, short, None)
         if value is not None:
-            settings[key] = parse_value(f"--{short.replace('_', '-')}", key, repr(value))
+            settings[key] = parse_value(f"--{short.replace('_', '-')}", key, repr(value), f"{value:g}")
     plant, controller, reference = split_settings(settings)
     scenario = scenario.with_settings(plant, controller, reference)
     _unused_shorthands(args, scenario)
@@ -552,7 +554,7 @@ def cmd_all(args) -> int:
     from .paper.study import run_study, study_plan
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
     runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
-                     progress=lambda key, n, total: bar(n, key), envelope_table=table)
+                     progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer())
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
     print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
@@ -690,7 +692,7 @@ def cmd_envelope(args) -> int:
                          "reference and the wall (--centres, --walls) itself")
     for key in ("controller.m", "controller.k"):
         for v in masses if key.endswith("m") else stiffs:
-            parse_value("--masses" if key.endswith("m") else "--stiffnesses", key, repr(v))
+            parse_value("--masses" if key.endswith("m") else "--stiffnesses", key, repr(v), f"{v:g}")
     stroke = CONTACT.with_settings(*_split_base(base)).merged("plant")["stroke"]
     centres = _numbers("--centres", args.centres)
     walls = _numbers("--walls", args.walls)
@@ -747,7 +749,7 @@ def cmd_faults(args) -> int:
     from .paper.faults import FAULTS, run_faults
     bar = Progress("faults", len(FAULTS))
     rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
-                      progress=lambda name, n, total: bar(n, name), log=None)
+                      progress=lambda name, n, total: bar(n, name), log=log_printer())
     done = sum(r["completed"] for r in rows)
     print(f"wrote {args.out / 'faults.md'}: {done}/{len(rows)} fault runs completed "
           f"(monitor trips are expected here: {sum(bool(r['fault_code']) for r in rows)} runs tripped)")

@@ -53,11 +53,12 @@ LABELS = {"fig6": "Fig. 6 set (m = 0.5 kg)", "fig7": "Fig. 7 set (m = 1 kg)", "f
 
 
 def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitivity: bool = True,
-              envelope_table: Path | None = None) -> dict:
+              envelope_table: Path | None = None, log=None) -> dict:
     """Run everything, write ``out/data/*.csv|json``, ``out/figures/*`` and ``out/report.{md,html}``.
 
     ``progress(key, n, total)`` is called before each run.  ``envelope_table``: an envelope
-    table (``python -m harness envelope``) to include in the report, if it exists."""
+    table (``python -m harness envelope``) to include in the report, if it exists; ``log``:
+    the master's message callback (FMU warnings as they come)."""
     out = Path(out)
     data, figs = out / "data", out / "figures"
     runs: dict = {}
@@ -66,7 +67,7 @@ def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitiv
     def go(key, scenario, figure: str = "", title: str = ""):
         if progress:
             progress(key, len(runs) + 1, len(plan))
-        result, summary = run_scenario(scenario, fmus, data, name=key, step=step)
+        result, summary = run_scenario(scenario, fmus, data, name=key, step=step, log=log)
         runs[key] = {"result": result, "summary": summary, "scenario": scenario}
         if figure:
             if result.error or len(result.time) < 2:
