@@ -56,8 +56,10 @@ def heat_map(rows: list, path: Path, x="controller.m", y="controller.k", z="peak
         for i, v in enumerate(row):
             bad = marks.get((i, j), "")
             shade = 0.0 if math.isnan(v) or hi == lo else (v - lo) / (hi - lo)
-            color = "#101010" if shade > 0.55 else "white"          # dark text on the light (yellow) cells
-            text = "failed" if math.isnan(v) else f"{v:.3g}" + (" (trip)" if bad == "trip" else "")
+            light = math.isnan(v) or shade > 0.55                   # blank (NaN) and yellow cells
+            color = "#101010" if light else "white"                 # dark text on light cells
+            text = ("failed" if bad == "failed" else "no value") if math.isnan(v) else \
+                f"{v:.3g}" + {"trip": " (trip)", "failed": " (failed)"}.get(bad, "")
             ax.text(i, j, text, ha="center", va="center", color=color, fontsize=8)
     fig.colorbar(im, ax=ax, label=label(z))
     return _save(fig, Path(path))
