@@ -9,17 +9,17 @@ expected, 4 an optional dependency is missing.
 from __future__ import annotations
 
 import argparse
-import difflib
-import math
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from .cli_input import (FMU_KINDS, UsageError, declarations_of, number_list, check_fmu_file, check_name,
+                        check_output, check_positive, check_timing, check_wall, parse_settings, parse_value)
+from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary
 from .paper.scenarios import SCENARIOS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING = 0, 1, 2, 3, 4
-FMU_KINDS = ("plant", "controller", "reference")
 SHORTHANDS = {"m": "controller.m", "b": "controller.b", "k": "controller.k",
               "wall_position": "plant.wall_position", "wall_stiffness": "plant.wall_stiffness"}
 """``run``'s short options and the setting each stands for."""
@@ -42,10 +42,6 @@ examples:
 
 Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
 """
-
-
-class UsageError(ValueError):
-    """A user's mistake on the command line: reported in one line, exit code 2."""
 
 
 # --- parsing ------------------------------------------------------------------------------
@@ -211,149 +207,6 @@ def main(argv=None) -> int:
         return EXIT_MISSING
 
 
-# --- checks (all before anything is built or run) ---------------------------------------------
-def _declarations(fmu: str):
-    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
-    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
-    from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
-    return {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES, "reference": TRAJECTORY_VARIABLES}[fmu]
-
-
-def _settable(fmu: str) -> list:
-    return _declarations(fmu).names("parameter")
-
-
-def check_name(option: str, key: str, scenario=None) -> tuple:
-    """(fmu, name) of ``FMU.NAME``, or UsageError with the nearest names."""
-    fmu, dot, name = key.partition(".")
-    if not dot or fmu not in FMU_KINDS or not name:
-        close = difflib.get_close_matches(key, [f"{f}.{n}" for f in FMU_KINDS for n in _settable(f)], 3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise UsageError(f"{option} {key!r}: a name is FMU.NAME with FMU one of plant, controller, reference{hint}")
-    decls = _declarations(fmu)
-    if name not in decls.by_name or decls[name].causality != "parameter":
-        if name in decls.by_name:
-            raise UsageError(f"{option} {key}: {name} is a {decls[name].causality} of the {fmu}, not a parameter "
-                             f"(`python -m harness params {fmu}` lists the parameters)")
-        close = difflib.get_close_matches(name, _settable(fmu), 3)
-        hint = f"; did you mean {', '.join(f'{fmu}.{c}' for c in close)}?" if close else \
-            f"; `python -m harness params {fmu}` lists them"
-        raise UsageError(f"{option} {key}: the {fmu} has no parameter {name!r}{hint}")
-    if fmu == "reference" and scenario is not None:
-        allowed = list(scenario.reference_settings())
-        if name not in allowed:
-            raise UsageError(f"{option} {key}: the {scenario.name} scenario's reference takes "
-                             f"{', '.join('reference.' + a for a in allowed)}")
-    return fmu, name
-
-
-def parse_value(option: str, key: str, text: str, shown: str = ""):
-    """``text`` as the declared type of ``key`` (FMU.NAME), range-checked; errors name
-    ``option`` and ``shown`` (default: key=text)."""
-    from fmu_src.pneumatic_impedance.declarations import RangeError
-    shown = shown or f"{key}={text}"
-    fmu, name = key.split(".", 1)
-    var = _declarations(fmu)[name]
-    raw = text.strip()
-    if var.type == "Boolean":
-        low = raw.lower()
-        if low not in ("true", "false", "1", "0", "on", "off", "yes", "no"):
-            raise UsageError(f"{option} {shown}: a Boolean is true or false")
-        value = low in ("true", "1", "on", "yes")
-    elif var.labels and raw in var.labels:
-        value = var.labels.index(raw) + 1
-    else:
-        try:
-            value = float(raw)
-        except ValueError:
-            kinds = f" or one of {', '.join(var.labels)}" if var.labels else ""
-            raise UsageError(f"{option} {shown}: not a number{kinds}; allowed {var.range_text()} {var.unit}") \
-                from None
-    try:
-        return var.check(value)
-    except RangeError as e:
-        raise UsageError(f"{option} {shown}: {e}") from None
-
-
-def parse_settings(option: str, items, scenario=None) -> dict:
-    """``["plant.p_supply=7e5", ...]`` -> {"plant.p_supply": 7e5, ...}, every name and value checked."""
-    out = {}
-    for item in items:
-        key, eq, text = item.partition("=")
-        if not eq or not text.strip():
-            raise UsageError(f"{option} {item!r}: write FMU.NAME=VALUE, e.g. controller.psum=5e5")
-        fmu, name = check_name(option, key.strip(), scenario)
-        out[f"{fmu}.{name}"] = parse_value(option, f"{fmu}.{name}", text)
-    return out
-
-
-def _numbers(option: str, text: str, positive: bool = False) -> list:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise UsageError(f"{option} {text!r}: a comma-separated list of numbers, e.g. 0.5,1,2") from None
-    if not values or not all(math.isfinite(v) and (v > 0 or not positive) for v in values):
-        raise UsageError(f"{option} {text!r}: a comma-separated list of {'positive ' if positive else ''}numbers")
-    return values
-
-
-def check_positive(option: str, value, integer: bool = False, allow_zero: bool = False) -> None:
-    if value is None:
-        return
-    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        raise UsageError(f"{option} {value:g}: must be {'>= 0' if allow_zero else '> 0'}")
-
-
-def check_timing(step: float, duration: float) -> None:
-    check_positive("--step", step)
-    check_positive("--duration", duration)
-    n = round(duration / step)
-    if n < 1 or abs(n * step - duration) > 1e-9 * duration:
-        raise UsageError(f"--step {step:g}: must divide the duration {duration:g} s into whole steps "
-                         f"(e.g. --step {duration / max(1, math.ceil(duration / step)):g})")
-
-
-def check_output(option: str, folder: Path) -> None:
-    """``folder`` exists (created if need be) and a file can be written in it."""
-    import tempfile
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise UsageError(f"{option} {folder}: is a file, not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=folder):
-            pass
-    except OSError as e:
-        raise UsageError(f"{option} {folder}: cannot write there ({e.strerror or e})") from None
-
-
-def check_fmu_file(option: str, path: Path) -> None:
-    import zipfile
-    if not path.is_file():
-        raise UsageError(f"{option} {path}: no such file")
-    try:
-        with zipfile.ZipFile(path) as z:
-            z.getinfo("modelDescription.xml")
-    except (zipfile.BadZipFile, KeyError):
-        raise UsageError(f"{option} {path}: not an FMU (a zip with modelDescription.xml)") from None
-
-
-def check_wall(scenario) -> None:
-    """A wall after the start position (on it for the pressure experiment, which presses the
-    piston onto it) and within the stroke."""
-    wall = scenario.wall_position()
-    if wall is None:
-        return
-    x0 = scenario.reference(0.0)[0]
-    stroke = scenario.merged("plant")["stroke"]
-    on_it = scenario.pressure_demand is not None
-    if not (x0 <= wall if on_it else x0 < wall) or wall > stroke:
-        raise UsageError(f"--wall-position / plant.wall_position {wall:g} m: the wall must lie in "
-                         f"{'[' if on_it else '('}{x0:g}, {stroke:g}] m, after the start position and "
-                         "within the stroke")
-
-
 def scenario_from(args, name: str):
     """The scenario of ``name`` with every setting of the command line merged in, checked."""
     from .tools.sweep import split_settings
@@ -412,97 +265,6 @@ def fmus_for(args, roles=("plant", "controller")) -> dict:
     return {**{r: built[r] for r in built}, **{r: Path(p) for r, p in user.items()}}
 
 
-# --- progress and messages ------------------------------------------------------------------
-class Progress:
-    """n/N and elapsed time on stderr: a bar redrawn in place on a terminal, one line per
-    item otherwise (logs)."""
-
-    def __init__(self, label: str, total: int, stream=None):
-        self.label, self.total, self.stream = label, max(int(total), 1), stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.perf_counter()
-        self.done = 0
-
-    def __call__(self, n: int, what: str = "") -> None:
-        self.done = n
-        elapsed = time.perf_counter() - self.t0
-        if self.tty:
-            width = 30
-            fill = int(width * min(n, self.total) / self.total)
-            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {n}/{self.total} "
-                              f"{elapsed:6.1f} s {what[:40]:40s}")
-            if n >= self.total:
-                self.stream.write("\n")
-        else:
-            self.stream.write(f"{self.label} {n}/{self.total} {elapsed:.1f} s {what}\n")
-        self.stream.flush()
-
-
-def _run_progress(label: str):
-    """The master's progress(i, n) as a bar, on a terminal only (a single run is short)."""
-    if not sys.stderr.isatty():
-        return None
-    bar = Progress(label, 100)
-    return lambda i, n: bar(int(100 * i / max(n, 1)))
-
-
-def log_printer(stream=None):
-    """A master ``log`` callback: FMU warnings and errors to stderr as they come; a message
-    repeated at once is counted, not reprinted."""
-    stream = stream or sys.stderr
-    last = {"key": None, "n": 0}
-
-    def show(instance, status, category, message):
-        if status == "ok":
-            return
-        key = (instance, status, message)
-        if key == last["key"]:
-            last["n"] += 1
-            if last["n"] in (10, 100, 1000):
-                stream.write(f"{instance}: {status}: (the same message {last['n']} times)\n")
-            return
-        last.update(key=key, n=1)
-        stream.write(f"{instance}: {status}: {message}\n")
-        stream.flush()
-    return show
-
-
-SUMMARY_LINES = (
-    ("tracking_rms_m", "tracking error, RMS", 1e3, "mm"),
-    ("tracking_max_m", "tracking error, max", 1e3, "mm"),
-    ("pressure_rms_error_Pa", "pressure error of chamber a, RMS", 1e-3, "kPa"),
-    ("phase_lag_deg", "phase lag of chamber a", 1, "deg"),
-    ("amplitude_ratio", "amplitude ratio of chamber a", 1, ""),
-    ("pb_rms_error_Pa", "pressure error of chamber b, RMS", 1e-3, "kPa"),
-    ("contact_time_s", "first contact at", 1, "s"),
-    ("peak_contact_force_N", "peak contact force", 1, "N"),
-    ("steady_contact_force_N", "steady contact force (last 0.5 s)", 1, "N"),
-    ("steady_actuator_force_N", "steady actuator force (last 0.5 s)", 1, "N"),
-    ("k_times_dx_N", "k dx (ramp end - wall)", 1, "N"),
-    ("settling_time_s", "contact force settles within 0.5 N after", 1, "s"),
-    ("max_chamber_pressure_Pa", "highest chamber pressure", 1e-3, "kPa"),
-)
-
-
-def print_summary(summary: dict, stream=None) -> None:
-    stream = stream or sys.stdout
-    if "tracking_window_s" in summary:
-        a, b = summary["tracking_window_s"]
-        stream.write(f"  tracking window {a:.3f} .. {b:.3f} s (after the start transient, before contact)\n")
-    for key, label, scale, unit in SUMMARY_LINES:
-        v = summary.get(key)
-        if v is not None and not (isinstance(v, float) and math.isnan(v)):
-            stream.write(f"  {label:42s} {v * scale:10.4g} {unit}\n")
-    if summary.get("fault_code"):
-        stream.write(f"  controller safe state since {summary['trip_time_s']:.4f} s "
-                     f"(monitor code {summary['fault_code']}: {_fault_name(summary['fault_code'])})\n")
-
-
-def _fault_name(code: int) -> str:
-    from .paper.figures import FAULT_NAMES
-    return FAULT_NAMES.get(int(code), f"code {code}")
-
-
 # --- commands -----------------------------------------------------------------------------------
 def cmd_run(args) -> int:
     scenario, settings = scenario_from(args, args.scenario)
@@ -522,7 +284,7 @@ def cmd_run(args) -> int:
     print(f"  step {args.step:g} s, {args.coupling} master; FMUs: {fmus['plant']}, {fmus['controller']}")
     figure = args.out / name
     figures.remove_figures(figure)          # never leave a previous run's figure beside this run's data
-    result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=_run_progress(name),
+    result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=run_progress(name),
                                    retry_discard=args.retry_discard, coupling=args.coupling, log=log_printer())
     for t, fmu, n in result.retries:
         print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
@@ -536,7 +298,7 @@ def cmd_run(args) -> int:
         return EXIT_FAILED
     if summary.get("fault_code"):
         print(f"{name}: the controller went to its safe state at t = {summary['trip_time_s']:.4f} s "
-              f"({_fault_name(summary['fault_code'])})", file=sys.stderr)
+              f"({fault_name(summary['fault_code'])})", file=sys.stderr)
         return EXIT_TRIPPED
     return EXIT_OK
 
@@ -564,7 +326,7 @@ def cmd_all(args) -> int:
         print(f"  {k}: failed: {runs[k]['result'].error}", file=sys.stderr)
     for k in tripped:
         s = runs[k]["summary"]
-        print(f"  {k}: safe state at {s['trip_time_s']:.3f} s ({_fault_name(s['fault_code'])})", file=sys.stderr)
+        print(f"  {k}: safe state at {s['trip_time_s']:.3f} s ({fault_name(s['fault_code'])})", file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_TRIPPED if tripped else EXIT_OK
 
 
@@ -669,7 +431,7 @@ def _report_cases(counts: dict) -> int:
         print(f"  case {_case_text(r)}: failed: {r['error'][:200]}", file=sys.stderr)
     for r in counts["tripped"][:10]:
         print(f"  case {_case_text(r)}: safe state at {r['trip_time_s']:.3f} s "
-              f"({_fault_name(r['fault_code'])})", file=sys.stderr)
+              f"({fault_name(r['fault_code'])})", file=sys.stderr)
     return EXIT_FAILED if counts["failed"] else EXIT_TRIPPED if counts["tripped"] else EXIT_OK
 
 
@@ -681,8 +443,8 @@ def _case_text(row: dict) -> str:
 def cmd_envelope(args) -> int:
     from .paper.scenarios import CONTACT, PAPER_SETS
     from .tools import envelope as env
-    masses = _numbers("--masses", args.masses, positive=True)
-    stiffs = _numbers("--stiffnesses", args.stiffnesses, positive=True)
+    masses = number_list("--masses", args.masses, positive=True)
+    stiffs = number_list("--stiffnesses", args.stiffnesses, positive=True)
     check_positive("--zeta", args.zeta)
     check_timing(args.step, args.duration)
     base = parse_settings("--set", args.settings, CONTACT)
@@ -694,8 +456,8 @@ def cmd_envelope(args) -> int:
         for v in masses if key.endswith("m") else stiffs:
             parse_value("--masses" if key.endswith("m") else "--stiffnesses", key, repr(v), f"{v:g}")
     stroke = CONTACT.with_settings(*_split_base(base)).merged("plant")["stroke"]
-    centres = _numbers("--centres", args.centres)
-    walls = _numbers("--walls", args.walls)
+    centres = number_list("--centres", args.centres)
+    walls = number_list("--walls", args.walls)
     for option, values, lo, hi, why in (
             ("--centres", centres, env.END_MARGIN, stroke - env.END_MARGIN, "the sine stays off the end stops"),
             ("--walls", walls, env.APPROACH, stroke - env.DEPTH,
@@ -755,7 +517,7 @@ def cmd_faults(args) -> int:
           f"(monitor trips are expected here: {sum(bool(r['fault_code']) for r in rows)} runs tripped)")
     for r in rows:
         state = ("failed: " + r["error"][:120]) if not r["completed"] else \
-            (f"safe state at {r['trip_time_s']:.3f} s ({_fault_name(r['fault_code'])})" if r["fault_code"] else "no trip")
+            (f"safe state at {r['trip_time_s']:.3f} s ({fault_name(r['fault_code'])})" if r["fault_code"] else "no trip")
         print(f"  {r['fault']:26s} {state}")
     return EXIT_OK if done == len(rows) else EXIT_FAILED
 
@@ -795,7 +557,7 @@ def cmd_build(args) -> int:
 
 def cmd_params(args) -> int:
     for fmu in ([args.fmu] if args.fmu else FMU_KINDS):
-        decls = _declarations(fmu)
+        decls = declarations_of(fmu)
         print(f"{fmu} parameters (--set {fmu}.NAME=VALUE):")
         rows = []
         for v in decls:

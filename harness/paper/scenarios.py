@@ -6,7 +6,7 @@ overrides are merged: the plant's initial state (:func:`rest_state`), the descri
 the figure's title and the metrics' windows."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable, Dict, Mapping, Optional
 
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES, MODES

@@ -1,0 +1,97 @@
+"""What the command line shows while it works: progress (n/N, elapsed time), the FMUs'
+messages as they come, a run's headline figures in words."""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+
+class Progress:
+    """n/N and elapsed time on stderr: a bar redrawn in place on a terminal, one line per
+    item otherwise (logs)."""
+
+    def __init__(self, label: str, total: int, stream=None):
+        self.label, self.total, self.stream = label, max(int(total), 1), stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.done = 0
+
+    def __call__(self, n: int, what: str = "") -> None:
+        self.done = n
+        elapsed = time.perf_counter() - self.t0
+        if self.tty:
+            width = 30
+            fill = int(width * min(n, self.total) / self.total)
+            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {n}/{self.total} "
+                              f"{elapsed:6.1f} s {what[:40]:40s}")
+            if n >= self.total:
+                self.stream.write("\n")
+        else:
+            self.stream.write(f"{self.label} {n}/{self.total} {elapsed:.1f} s {what}\n")
+        self.stream.flush()
+
+
+def run_progress(label: str):
+    """The master's progress(i, n) as a bar, on a terminal only (a single run is short)."""
+    if not sys.stderr.isatty():
+        return None
+    bar = Progress(label, 100)
+    return lambda i, n: bar(int(100 * i / max(n, 1)))
+
+
+def log_printer(stream=None):
+    """A master ``log`` callback: FMU warnings and errors to stderr as they come; a message
+    repeated at once is counted, not reprinted."""
+    stream = stream or sys.stderr
+    last = {"key": None, "n": 0}
+
+    def show(instance, status, category, message):
+        if status == "ok":
+            return
+        key = (instance, status, message)
+        if key == last["key"]:
+            last["n"] += 1
+            if last["n"] in (10, 100, 1000):
+                stream.write(f"{instance}: {status}: (the same message {last['n']} times)\n")
+            return
+        last.update(key=key, n=1)
+        stream.write(f"{instance}: {status}: {message}\n")
+        stream.flush()
+    return show
+
+
+SUMMARY_LINES = (
+    ("tracking_rms_m", "tracking error, RMS", 1e3, "mm"),
+    ("tracking_max_m", "tracking error, max", 1e3, "mm"),
+    ("pressure_rms_error_Pa", "pressure error of chamber a, RMS", 1e-3, "kPa"),
+    ("phase_lag_deg", "phase lag of chamber a", 1, "deg"),
+    ("amplitude_ratio", "amplitude ratio of chamber a", 1, ""),
+    ("pb_rms_error_Pa", "pressure error of chamber b, RMS", 1e-3, "kPa"),
+    ("contact_time_s", "first contact at", 1, "s"),
+    ("peak_contact_force_N", "peak contact force", 1, "N"),
+    ("steady_contact_force_N", "steady contact force (last 0.5 s)", 1, "N"),
+    ("steady_actuator_force_N", "steady actuator force (last 0.5 s)", 1, "N"),
+    ("k_times_dx_N", "k dx (ramp end - wall)", 1, "N"),
+    ("settling_time_s", "contact force settles within 0.5 N after", 1, "s"),
+    ("max_chamber_pressure_Pa", "highest chamber pressure", 1e-3, "kPa"),
+)
+
+
+def print_summary(summary: dict, stream=None) -> None:
+    stream = stream or sys.stdout
+    if "tracking_window_s" in summary:
+        a, b = summary["tracking_window_s"]
+        stream.write(f"  tracking window {a:.3f} .. {b:.3f} s (after the start transient, before contact)\n")
+    for key, label, scale, unit in SUMMARY_LINES:
+        v = summary.get(key)
+        if v is not None and not (isinstance(v, float) and math.isnan(v)):
+            stream.write(f"  {label:42s} {v * scale:10.4g} {unit}\n")
+    if summary.get("fault_code"):
+        stream.write(f"  controller safe state since {summary['trip_time_s']:.4f} s "
+                     f"(monitor code {summary['fault_code']}: {fault_name(summary['fault_code'])})\n")
+
+
+def fault_name(code: int) -> str:
+    from .paper.figures import FAULT_NAMES
+    return FAULT_NAMES.get(int(code), f"code {code}")
