@@ -132,6 +132,46 @@ def plant_accuracy() -> dict:
             "max_dpa_Pa": float(np.max(np.abs(np.array(ps) - y[:, 2])))}
 
 
+def table(f: dict, duration: float, h: float) -> str:
+    """The figures as a table: quantity, median, min..max (or the single value)."""
+    def stat(triple, unit, scale=1.0, digits=2):
+        med, lo, hi = (x * scale for x in triple)
+        return f"{med:.{digits}f} {unit}".strip(), f"{lo:.{digits}f} .. {hi:.{digits}f}"
+
+    rows = [("whole run, fmpy master", *stat(f["wall_s"], "s")),
+            ("real-time factor", *stat(f["rtf"], "", digits=1)),
+            ("start-up (unpack, load, initialise)", *stat(f["start_up_s"], "s")),
+            ("whole run, recording 2 signals", *stat(f["lean_wall_s"], "s"))]
+    rows += [(f"per step: {k}", *stat(v, "us", digits=1)) for k, v in f["per_step_us"].items()]
+    rows += [(f"per step, monolithic: {k}", f"{v:.1f} us", "") for k, v in f["monolithic_per_step_us"].items()]
+    rows += [("FMI cost per step (32 signals recorded)", *stat(f["fmi_cost_per_step_us"], "us", digits=1)),
+             ("FMI cost per step (2 signals recorded)", *stat(f["fmi_cost_lean_per_step_us"], "us", digits=1)),
+             ("monolithic run (no FMI)", *stat(f["monolithic_s"], "s")),
+             ("co-simulation / monolithic (whole run, loop)",
+              f"{f['cosim_over_monolithic']:.2f}, {f['cosim_loop_over_monolithic']:.2f}", "")]
+    rig = f["controller_alone_per_sample"]
+    rows += [(f"controller FMU alone per {h * 1e3:g} ms sample: median, 99 %, 99.9 %, max",
+              f"{rig['median_us']:.1f}, {rig['p99_us']:.1f}, {rig['p999_us']:.1f}, {rig['max_us']:.0f} us", ""),
+             ("real-time margin at 99 %, 99.9 %", f"{rig['margin_p99']:.0f}x, {rig['margin_p999']:.1f}x", "")]
+    if f["ecos_s"]:
+        rows += [("same SSP under Ecos (computational delay on)", *stat(f["ecos_s"], "s")),
+                 ("same SSP under the fmpy master", *stat(f["fmpy_ssp_s"], "s")),
+                 ("fmpy master / Ecos", f"{f['fmpy_over_ecos']:.2f}", "")]
+    else:
+        rows.append(("Ecos", "not usable here (needs libtbb12)", ""))
+    rows += [(f"wall time of a {d:g} s run", f"{w:.2f} s", f"{w / d:.3f} s per s") for d, w in f["wall_vs_duration_s"].items()]
+    rows += [(f"wall time with a {st * 1e3:g} ms step ({duration:g} s)", f"{w:.2f} s", "")
+             for st, w in f["wall_vs_step_s"].items()]
+    rows += [(f"peak memory, fresh process, {d:g} s run", f"{m:.0f} MB", "") for d, m in f["peak_memory_MB"].items()]
+    acc = f["plant_accuracy"]
+    rows += [("plant at 1 ms vs DOP853 rtol 1e-11: max |dx|", f"{acc['max_dx_m'] * 1e6:.2f} um", ""),
+             ("plant at 1 ms vs DOP853 rtol 1e-11: max |dpa|", f"{acc['max_dpa_Pa']:.2f} Pa", "")]
+    w = [max(len(r[i]) for r in rows + [("quantity", "median", "range or note")]) for i in range(3)]
+    lines = [f"  {'quantity':{w[0]}}  {'median':>{w[1]}}  range or note", "  " + "-" * (sum(w) + 4)]
+    lines += [f"  {a:{w[0]}}  {b:>{w[1]}}  {c}" for a, b, c in rows]
+    return "\n".join(lines)
+
+
 PROFILE_GROUPS = (
     ("plant physics (plant/, ode, gas, cylinder)", ("/plant/", "/ode.py", "/gas.py", "/cylinder.py")),
     ("controller (controller/)", ("/controller/",)),
@@ -248,36 +288,8 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
         "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
         "controller_alone_per_sample": rig, "wall_vs_duration_s": scaling, "wall_vs_step_s": steps, "peak_memory_MB": mem,
         "plant_accuracy": acc}
-    print(f"contact experiment, {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions "
-          "(median, min..max)")
-    print(f"  fmpy master, whole run     {_fmt(walls, 's')}   real-time factor {_fmt([duration / w for w in walls], '', 1, 1)}"
-          f"   (of which start-up: unpacking, loading, initialisation {_fmt([w - lp for w, lp in zip(walls, loops)], 's')})")
-    print(f"  recording 2 signals         {_fmt(lean_walls, 's')}   real-time factor "
-          f"{_fmt([duration / w for w in lean_walls], '', 1, 1)}")
-    print("  per macro step (all 32 signals recorded): " + ", ".join(
-        f"{k} {_fmt(v, 'us', 1, 1)}" for k, v in per_step.items()))
-    print("    (the controller's sample at the instant runs inside fmi2GetReal: it is part of the exchange)")
-    print("  the same physics monolithically, per step: " + ", ".join(
-        f"{k} {v:.1f} us" for k, v in mono_split.items()))
-    print(f"  FMI cost per macro step (co-simulation loop - monolithic run): {_fmt(fmi_cost, 'us', 1, 1)} "
-          f"recording 32 signals, {_fmt(lean_fmi_cost, 'us', 1, 1)} recording 2")
-    print(f"  monolithic (fmu_src, no FMI) {_fmt(mono, 's')}   co-simulation / monolithic "
-          f"{figures['cosim_over_monolithic']:.2f} (whole run), {figures['cosim_loop_over_monolithic']:.2f} (stepping loop)")
-    print(f"  controller FMU alone, as a real-time rig calls it (set inputs, get commands, doStep), per "
-          f"{h * 1e3:g} ms sample: median {rig['median_us']:.1f} us, 99 % {rig['p99_us']:.1f} us, "
-          f"99.9 % {rig['p999_us']:.1f} us, max {rig['max_us']:.0f} us; margin {rig['margin_p99']:.0f}x at 99 %, "
-          f"{rig['margin_p999']:.1f}x at 99.9 %")
-    if ecos:
-        print(f"  same .ssp (computational_delay on): Ecos {_fmt(ecos, 's')}, fmpy master {_fmt(fmpy_ssp, 's')}, "
-              f"fmpy master / Ecos {figures['fmpy_over_ecos']:.2f}")
-    else:
-        print("  Ecos: ecospy not usable here (needs libtbb12)")
-    print("  wall time vs duration: " + ", ".join(f"{d:g} s -> {w:.2f} s ({w / d:.3f} s per s)" for d, w in scaling.items()))
-    print("  wall time vs communication step (4 s; the controller samples at 1 ms throughout): "
-          + ", ".join(f"{s * 1e3:g} ms -> {w:.2f} s" for s, w in steps.items()))
-    print("  peak memory of a fresh process: " + ", ".join(f"{d:g} s run -> {m:.0f} MB" for d, m in mem.items()))
-    print(f"  plant accuracy at 1 ms vs DOP853 rtol 1e-11: max |dx| {acc['max_dx_m'] * 1e6:.2f} um, "
-          f"max |dpa| {acc['max_dpa_Pa']:.2f} Pa")
+    print(f"contact experiment (Fig. 7 set), {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions")
+    print(table(figures, duration, h))
     if with_profile:
         figures["profile_shares"] = profile(lean)
     if out is not None:
