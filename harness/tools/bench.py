@@ -30,11 +30,6 @@ def _stats(xs):
     return statistics.median(xs), min(xs), max(xs)
 
 
-def _fmt(xs, unit="", scale=1.0, digits=2):
-    med, lo, hi = _stats([x * scale for x in xs])
-    return f"{med:.{digits}f} {unit} ({lo:.{digits}f}..{hi:.{digits}f})"
-
-
 def monolithic(setup, split: dict | None = None) -> float:
     """The same physics called directly (fmu_src, no FMI), same order; returns wall seconds.
     With ``split`` (a dict), also adds the seconds of source, controller and plant to it
