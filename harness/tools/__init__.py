@@ -1,2 +1,3 @@
-"""Tools around the master: the benchmark, the real-time budget, Dask sweeps, the SSP
-archive and foreign hosts."""
+"""Tools around the master: the benchmark, the real-time budget, Dask sweeps and the
+stability envelope on them, the plant's independent reference solver, the SSP archive
+and foreign hosts."""
