@@ -1,9 +1,9 @@
-"""Benchmark of the closed loop: prints figures, asserts nothing.
+"""Benchmark of the closed loop: prints a table of figures and writes them as JSON, asserts nothing.
 
-    python -m harness bench [--reps 5] [--profile]
+    python -m harness bench [--reps 5] [--profile] [--out results]
 
 Contact experiment (Fig. 7 set), 4 s simulated, 1 ms communication step, the plant at
-its default rtol (the accuracy of tests/test_step_size.py).  All figures are medians
+its default rtol (the accuracy the step-size test states).  All figures are medians
 over the repetitions, with min..max; ratios are taken within this one run, since the
 machine is shared and noisy.
 """
@@ -28,11 +28,6 @@ from ..paper.scenarios import CONTACT
 
 def _stats(xs):
     return statistics.median(xs), min(xs), max(xs)
-
-
-def _fmt(xs, unit="", scale=1.0, digits=2):
-    med, lo, hi = _stats([x * scale for x in xs])
-    return f"{med:.{digits}f} {unit} ({lo:.{digits}f}..{hi:.{digits}f})"
 
 
 def monolithic(setup, split: dict | None = None) -> float:
@@ -102,12 +97,13 @@ def fmpy_ssp_run(ssp: Path, duration: float) -> float:
     return time.perf_counter() - t0
 
 
-def peak_memory(fmu_dir: Path, duration: float) -> float:
+def peak_memory(fmus: dict, duration: float) -> float:
     """Peak resident memory (MB) of a fresh process running the contact loop for ``duration``."""
+    paths = {k: str(v) for k, v in fmus.items()}
     code = (f"import resource, sys; sys.path[:0] = {sys.path!r}\n"
-            "import build_fmu\nfrom harness.paper.experiment import setup_for\nfrom harness.cosim.master import run\n"
+            "from harness.paper.experiment import setup_for\nfrom harness.cosim.master import run\n"
             "from harness.paper.scenarios import CONTACT\n"
-            f"fmus = build_fmu.build({str(fmu_dir)!r})\n"
+            f"fmus = {paths!r}\n"
             f"r = run(setup_for(CONTACT, fmus, duration={duration}))\n"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -115,16 +111,9 @@ def peak_memory(fmu_dir: Path, duration: float) -> float:
 
 
 def plant_accuracy() -> dict:
-    """Plant error against the scipy DOP853 reference of tests/test_step_size.py, at 1 ms."""
-    root = Path(__file__).resolve().parents[1] / "tests"
-    if not (root / "reference_solver.py").exists():   # an installed copy without the tests
-        return {"max_dx_m": float("nan"), "max_dpa_Pa": float("nan")}
-    sys.path.insert(0, str(root))
-    try:
-        from reference_solver import reference_run
-        from test_step_size import DURATION, HOLD, PLANT, commands
-    finally:
-        sys.path.remove(str(root))
+    """Plant error against the independent scipy DOP853 solution (``reference_solver``) on
+    the step-size test's case, at 1 ms."""
+    from .reference_solver import DURATION, HOLD, PLANT, commands, reference_run
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
     t, y = reference_run(PLANT, commands, HOLD, DURATION, rtol=1e-11, method="DOP853")
     sim = PlantSimulator(PLANT)
@@ -136,6 +125,46 @@ def plant_accuracy() -> dict:
             ps.append(sim.outputs["pa"])
     return {"max_dx_m": float(np.max(np.abs(np.array(xs) - y[:, 0]))),
             "max_dpa_Pa": float(np.max(np.abs(np.array(ps) - y[:, 2])))}
+
+
+def table(f: dict, duration: float, h: float) -> str:
+    """The figures as a table: quantity, median, min..max (or the single value)."""
+    def stat(triple, unit, scale=1.0, digits=2):
+        med, lo, hi = (x * scale for x in triple)
+        return f"{med:.{digits}f} {unit}".strip(), f"{lo:.{digits}f} .. {hi:.{digits}f}"
+
+    rows = [("whole run, fmpy master", *stat(f["wall_s"], "s")),
+            ("real-time factor", *stat(f["rtf"], "", digits=1)),
+            ("start-up (unpack, load, initialise)", *stat(f["start_up_s"], "s")),
+            ("whole run, recording 2 signals", *stat(f["lean_wall_s"], "s"))]
+    rows += [(f"per step: {k}", *stat(v, "us", digits=1)) for k, v in f["per_step_us"].items()]
+    rows += [(f"per step, monolithic: {k}", f"{v:.1f} us", "") for k, v in f["monolithic_per_step_us"].items()]
+    rows += [("FMI cost per step (32 signals recorded)", *stat(f["fmi_cost_per_step_us"], "us", digits=1)),
+             ("FMI cost per step (2 signals recorded)", *stat(f["fmi_cost_lean_per_step_us"], "us", digits=1)),
+             ("monolithic run (no FMI)", *stat(f["monolithic_s"], "s")),
+             ("co-simulation / monolithic (whole run, loop)",
+              f"{f['cosim_over_monolithic']:.2f}, {f['cosim_loop_over_monolithic']:.2f}", "")]
+    rig = f["controller_alone_per_sample"]
+    rows += [(f"controller FMU alone per {h * 1e3:g} ms sample: median, 99 %, 99.9 %, max",
+              f"{rig['median_us']:.1f}, {rig['p99_us']:.1f}, {rig['p999_us']:.1f}, {rig['max_us']:.0f} us", ""),
+             ("real-time margin at 99 %, 99.9 %", f"{rig['margin_p99']:.0f}x, {rig['margin_p999']:.1f}x", "")]
+    if f["ecos_s"]:
+        rows += [("same SSP under Ecos (computational delay on)", *stat(f["ecos_s"], "s")),
+                 ("same SSP under the fmpy master", *stat(f["fmpy_ssp_s"], "s")),
+                 ("fmpy master / Ecos", f"{f['fmpy_over_ecos']:.2f}", "")]
+    else:
+        rows.append(("Ecos", "not usable here (needs libtbb12)", ""))
+    rows += [(f"wall time of a {d:g} s run", f"{w:.2f} s", f"{w / d:.3f} s per s") for d, w in f["wall_vs_duration_s"].items()]
+    rows += [(f"wall time with a {st * 1e3:g} ms step ({duration:g} s)", f"{w:.2f} s", "")
+             for st, w in f["wall_vs_step_s"].items()]
+    rows += [(f"peak memory, fresh process, {d:g} s run", f"{m:.0f} MB", "") for d, m in f["peak_memory_MB"].items()]
+    acc = f["plant_accuracy"]
+    rows += [("plant at 1 ms vs DOP853 rtol 1e-11: max |dx|", f"{acc['max_dx_m'] * 1e6:.2f} um", ""),
+             ("plant at 1 ms vs DOP853 rtol 1e-11: max |dpa|", f"{acc['max_dpa_Pa']:.2f} Pa", "")]
+    w = [max(len(r[i]) for r in rows + [("quantity", "median", "range or note")]) for i in range(3)]
+    lines = [f"  {'quantity':{w[0]}}  {'median':>{w[1]}}  range or note", "  " + "-" * (sum(w) + 4)]
+    lines += [f"  {a:{w[0]}}  {b:>{w[1]}}  {c}" for a, b, c in rows]
+    return "\n".join(lines)
 
 
 PROFILE_GROUPS = (
@@ -175,10 +204,23 @@ def profile(setup, top: int = 12) -> dict:
     return {name: own / total for name, own in groups.items()}
 
 
-def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False) -> dict:
-    import build_fmu
-    fmu_dir = Path(fmu_dir or tempfile.mkdtemp(prefix="bench_fmus_"))
-    fmus = build_fmu.build(fmu_dir)
+STAGES = ("repetitions", "controller alone", "other masters", "duration and step", "memory", "accuracy")
+
+
+def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, progress=None,
+         out: Path | None = None) -> dict:
+    """Run the benchmark on ``fmus`` (built into a temporary folder if None); print a table;
+    write the figures to ``out`` (JSON) if given.  ``progress(n, stage)`` after each stage,
+    with ``progress.total`` set to the number of stages."""
+    if fmus is None:
+        import build_fmu
+        fmus = build_fmu.build(Path(tempfile.mkdtemp(prefix="bench_fmus_")))
+    if progress is not None:
+        progress.total = len(STAGES)
+
+    def stage(name):
+        if progress is not None:
+            progress(STAGES.index(name) + 1, name)
     duration, h = 4.0, 1e-3
     n = int(round(duration / h))
     base = replace(setup_for(CONTACT, fmus, duration=duration), timing=True)
@@ -200,6 +242,7 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
                                    ("master loop, rest", other)):
                     per_step.setdefault(key, []).append(value / n * 1e6)
         mono.append(monolithic(base))
+    stage("repetitions")
     split: dict = {}
     monolithic(base, split)
     mono_split = {k: v / n * 1e6 for k, v in split.items()}
@@ -207,9 +250,11 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
     lean_fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(lean_loops, mono)]
     rig = budget(np.concatenate([controller_samples(fmus["controller"], recorded, base.parameters["controller"], h)[0]
                                  for _ in range(max(1, reps // 2))]), h)
+    stage("controller alone")
     ssp = ssp_for_masters(fmus)
     ecos = [e for e in (ecos_run(ssp, duration) for _ in range(max(1, reps // 2))) if e is not None]
     fmpy_ssp = [fmpy_ssp_run(ssp, duration) for _ in range(max(1, reps // 2))] if ecos else []
+    stage("other masters")
     scaling = {d: _stats([run(setup_for(CONTACT, fmus, duration=d)).wall_time for _ in range(2)])[0]
                for d in (1.0, 4.0, 16.0)}
     steps = {}
@@ -218,8 +263,11 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
         if any(r.error for r in res):
             raise RuntimeError(res[0].error)
         steps[s] = _stats([r.wall_time for r in res])[0]
-    mem = {d: peak_memory(fmu_dir, d) for d in (15.0, 60.0)}
+    stage("duration and step")
+    mem = {d: peak_memory(fmus, d) for d in (15.0, 60.0)}
+    stage("memory")
     acc = plant_accuracy()
+    stage("accuracy")
     figures = {
         "wall_s": _stats(walls), "rtf": _stats([duration / w for w in walls]),
         "lean_wall_s": _stats(lean_walls), "lean_rtf": _stats([duration / w for w in lean_walls]),
@@ -235,37 +283,13 @@ def main(reps: int = 5, fmu_dir: Path | None = None, with_profile: bool = False)
         "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
         "controller_alone_per_sample": rig, "wall_vs_duration_s": scaling, "wall_vs_step_s": steps, "peak_memory_MB": mem,
         "plant_accuracy": acc}
-    print(f"contact experiment, {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions "
-          "(median, min..max)")
-    print(f"  fmpy master, whole run     {_fmt(walls, 's')}   real-time factor {_fmt([duration / w for w in walls], '', 1, 1)}"
-          f"   (of which start-up: unpacking, loading, initialisation {_fmt([w - lp for w, lp in zip(walls, loops)], 's')})")
-    print(f"  recording 2 signals         {_fmt(lean_walls, 's')}   real-time factor "
-          f"{_fmt([duration / w for w in lean_walls], '', 1, 1)}")
-    print("  per macro step (all 32 signals recorded): " + ", ".join(
-        f"{k} {_fmt(v, 'us', 1, 1)}" for k, v in per_step.items()))
-    print("    (the controller's sample at the instant runs inside fmi2GetReal: it is part of the exchange)")
-    print("  the same physics monolithically, per step: " + ", ".join(
-        f"{k} {v:.1f} us" for k, v in mono_split.items()))
-    print(f"  FMI cost per macro step (co-simulation loop - monolithic run): {_fmt(fmi_cost, 'us', 1, 1)} "
-          f"recording 32 signals, {_fmt(lean_fmi_cost, 'us', 1, 1)} recording 2")
-    print(f"  monolithic (fmu_src, no FMI) {_fmt(mono, 's')}   co-simulation / monolithic "
-          f"{figures['cosim_over_monolithic']:.2f} (whole run), {figures['cosim_loop_over_monolithic']:.2f} (stepping loop)")
-    print(f"  controller FMU alone, as a real-time rig calls it (set inputs, get commands, doStep), per "
-          f"{h * 1e3:g} ms sample: median {rig['median_us']:.1f} us, 99 % {rig['p99_us']:.1f} us, "
-          f"99.9 % {rig['p999_us']:.1f} us, max {rig['max_us']:.0f} us; margin {rig['margin_p99']:.0f}x at 99 %, "
-          f"{rig['margin_p999']:.1f}x at 99.9 %")
-    if ecos:
-        print(f"  same .ssp (computational_delay on): Ecos {_fmt(ecos, 's')}, fmpy master {_fmt(fmpy_ssp, 's')}, "
-              f"fmpy master / Ecos {figures['fmpy_over_ecos']:.2f}")
-    else:
-        print("  Ecos: ecospy not usable here (needs libtbb12)")
-    print("  wall time vs duration: " + ", ".join(f"{d:g} s -> {w:.2f} s ({w / d:.3f} s per s)" for d, w in scaling.items()))
-    print("  wall time vs communication step (4 s; the controller samples at 1 ms throughout): "
-          + ", ".join(f"{s * 1e3:g} ms -> {w:.2f} s" for s, w in steps.items()))
-    print("  peak memory of a fresh process: " + ", ".join(f"{d:g} s run -> {m:.0f} MB" for d, m in mem.items()))
-    print(f"  plant accuracy at 1 ms vs DOP853 rtol 1e-11: max |dx| {acc['max_dx_m'] * 1e6:.2f} um, "
-          f"max |dpa| {acc['max_dpa_Pa']:.2f} Pa")
+    print(f"contact experiment (Fig. 7 set), {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions")
+    print(table(figures, duration, h))
     if with_profile:
         figures["profile_shares"] = profile(lean)
-    print(json.dumps(figures, default=str))
+    if out is not None:
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(figures, indent=2, default=str) + "\n")
+        print(f"wrote {out}")
     return figures

@@ -1,0 +1,196 @@
+"""The stability envelope: which target impedances (m, k at a fixed damping ratio) the
+actuator and controller render stably, at several stroke positions, in free motion and in
+contact, under both master kinds (in the spirit of a Z-width plot).
+
+Every case is one co-simulation on the Dask sweep (``sweep.py``), one of the paper's
+scenarios moved to the case's position:
+
+- free motion about a centre c (the Fig. 5 scenario): a 1.5 Hz sine about c, amplitude
+  25 mm or what the stroke allows (5 mm from an end stop), after 0.2 s at rest, no wall;
+- contact with a wall at w (the Figs. 6-8 scenario): hold w - 20 mm, ramp at 30 mm/s to
+  w + 4.4 mm (the paper's depth), hold.
+
+A case is stable when it completes, the controller's monitor does not trip, and there is
+no sustained oscillation over the last ``WINDOW`` seconds: in free motion the tracking
+error stays within ``ERR_MAX``; in contact the piston is at rest (peak-to-peak position
+below ``X_PP``, chamber pressures below ``P_PP``) and the steady actuator force is within
+0.5 N + 3 % of k dx (dx = the reference's end minus the piston's steady position).
+The figures are measured, never adjusted: an unstable case is shown as one.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+WINDOW = 0.7
+"""Seconds at the end of a run over which oscillation and steady force are measured (at
+least one period of the free-motion sine)."""
+ERR_MAX = 3e-3
+"""Free motion: largest tracking error |x - xd| (m) over the window that is not a sustained
+oscillation (the paper's tracking is about 1 mm RMS)."""
+FREQUENCY, AMPLITUDE, END_MARGIN = 1.5, 0.025, 0.005
+"""Free motion: sine frequency (Hz), largest amplitude (m), closest approach to an end stop (m)."""
+X_PP = 0.5e-3
+"""Largest peak-to-peak position (m) over the window that counts as at rest."""
+P_PP = 20e3
+"""Largest peak-to-peak chamber pressure (Pa) over the window that counts as at rest."""
+FORCE_ABS, FORCE_REL = 0.5, 0.03
+"""Steady actuator force within FORCE_ABS + FORCE_REL |k dx| of k dx (N, 1)."""
+APPROACH, SPEED, T_START, DEPTH = 0.020, 0.030, 0.2, 0.0044
+"""Reference: start APPROACH before the target, ramp at SPEED from T_START; contact depth."""
+COUPLINGS = ("gauss-seidel", "jacobi")
+MEASURES = ("stable", "x_err_max_m", "x_pp_m", "p_pp_Pa", "force_error_N", "reason")
+"""Columns the envelope adds to a sweep row."""
+
+
+def position_settings(contact: bool, position: float, stroke: float) -> dict:
+    """The scenario and reference settings that put a case at ``position``."""
+    if contact:
+        return {"master.scenario": "contact", "plant.wall_position": position,
+                "reference.x_start": position - APPROACH, "reference.x_end": position + DEPTH,
+                "reference.speed": SPEED, "reference.t_start": T_START}
+    amplitude = max(0.0, min(AMPLITUDE, position - END_MARGIN, stroke - END_MARGIN - position))
+    return {"master.scenario": "freespace", "reference.centre": position, "reference.amplitude": amplitude,
+            "reference.frequency": FREQUENCY, "reference.t_start": T_START}
+
+
+def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS, stroke: float = 0.150) -> list:
+    """Sweep cases (settings dicts) for every impedance, position and master kind."""
+    out = []
+    for coupling in couplings:
+        for contact, positions in ((False, centres), (True, walls)):
+            for pos in positions:
+                for m in masses:
+                    for k in stiffnesses:
+                        out.append({"master.coupling": coupling, "envelope.contact": float(contact),
+                                    "envelope.position": pos, "controller.m": m, "controller.k": k,
+                                    "controller.b": 2 * zeta * math.sqrt(k * m),
+                                    **position_settings(contact, pos, stroke)})
+    return out
+
+
+def measure(scenario, result, summary) -> dict:
+    """The stability columns of one run (module level: the sweep ships it to the workers)."""
+    row = {"stable": 0.0, "x_err_max_m": math.nan, "x_pp_m": math.nan, "p_pp_Pa": math.nan,
+           "force_error_N": math.nan, "reason": ""}
+    t = result.time
+    if result.error or len(t) < 2:
+        row["reason"] = "failed"
+        return row
+    last = t >= t[-1] - WINDOW
+    x = result["x"][last]
+    row["x_err_max_m"] = float(np.max(np.abs(x - result["xd"][last])))
+    row["x_pp_m"] = float(np.ptp(x))
+    row["p_pp_Pa"] = float(max(np.ptp(result["pa"][last]), np.ptp(result["pb"][last])))
+    reasons = []
+    if summary["fault_code"]:
+        reasons.append(f"monitor trip (code {summary['fault_code']}) at {summary['trip_time_s']:.2f} s")
+    contact = scenario.wall_position() is not None
+    if not contact and row["x_err_max_m"] > ERR_MAX:
+        reasons.append(f"tracking error {row['x_err_max_m'] * 1e3:.3g} mm at the end")
+    if contact and (row["x_pp_m"] > X_PP or row["p_pp_Pa"] > P_PP):
+        reasons.append(f"oscillation {row['x_pp_m'] * 1e3:.2g} mm / {row['p_pp_Pa'] / 1e3:.3g} kPa peak to peak")
+    if contact:
+        k = scenario.merged("controller")["k"]
+        kdx = k * (scenario.reference(t[-1])[0] - float(np.mean(x)))
+        err = float(np.mean(result["f_act"][last])) - kdx
+        row["force_error_N"] = err
+        if abs(err) > FORCE_ABS + FORCE_REL * abs(kdx):
+            reasons.append(f"steady force {err:+.1f} N off k dx = {kdx:.1f} N")
+    row["stable"] = float(not reasons)
+    row["reason"] = "; ".join(reasons)
+    return row
+
+
+def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,
+                 couplings=COUPLINGS, duration: float = 2.5, step: float = 1e-3, base=None,
+                 workers=None, scheduler=None, progress=None) -> dict:
+    """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts."""
+    from .sweep import sweep
+    from ..paper.scenarios import CONTACT
+    from .sweep import split_settings
+    stroke = CONTACT.with_settings(*split_settings(base or {})).merged("plant")["stroke"]
+    return sweep("contact", cases(masses, stiffnesses, zeta, centres, walls, couplings, stroke), table, fmus,
+                 scheduler=scheduler, workers=workers, step=step, duration=duration, progress=progress,
+                 base=base, extra=measure, columns=MEASURES)
+
+
+def _cells(rows: list, coupling: str, contact: bool):
+    sel = [r for r in rows if r["master.coupling"] == coupling and bool(r["envelope.contact"]) == contact]
+    ms = sorted({r["controller.m"] for r in sel})
+    ks = sorted({r["controller.k"] for r in sel})
+    cells = {}
+    for r in sel:
+        key = (r["controller.m"], r["controller.k"])
+        ok, n = cells.get(key, (0, 0))
+        cells[key] = (ok + (r["stable"] == 1.0), n + 1)
+    return ms, ks, cells
+
+
+def damping_ratio(rows: list) -> float:
+    """The damping ratio b / (2 sqrt(k m)) of the table's cases (NaN if none)."""
+    r = next(iter(rows), None)
+    return math.nan if r is None else r["controller.b"] / (2 * math.sqrt(r["controller.k"] * r["controller.m"]))
+
+
+def summary_rows(rows: list) -> tuple:
+    """(head, rows) of the envelope's table: per master kind and condition, the stable cases
+    and the impedances stable at every position."""
+    head = ["master", "condition", "positions (mm)", "stable cases",
+            "stiffest k (N/m) stable at every position, per m (kg)", "first failure"]
+    out = []
+    for coupling in COUPLINGS:
+        for contact in (False, True):
+            sel = [r for r in rows if r["master.coupling"] == coupling and bool(r["envelope.contact"]) == contact]
+            if not sel:
+                continue
+            ms, ks, cells = _cells(rows, coupling, contact)
+            everywhere = []
+            for m in ms:
+                good = [k for k in ks if cells.get((m, k), (0, 1))[0] == cells.get((m, k), (0, 1))[1]]
+                everywhere.append(f"{m:g}: {max(good):g}" if good else f"{m:g}: none")
+            bad = next((r for r in sorted(sel, key=lambda r: (r["controller.m"], r["controller.k"]))
+                        if r["stable"] != 1.0), None)
+            first = ("none" if bad is None else
+                     f"m = {bad['controller.m']:g} kg, k = {bad['controller.k']:g} N/m at "
+                     f"{bad['envelope.position'] * 1e3:.0f} mm: {bad['reason'] or bad['error'][:80]}")
+            out.append([coupling, "contact" if contact else "free motion",
+                        ", ".join(f"{p * 1e3:.0f}" for p in sorted({r["envelope.position"] for r in sel})),
+                        f"{sum(r['stable'] == 1.0 for r in sel)} of {len(sel)}",
+                        "; ".join(everywhere), first])
+    return head, out
+
+
+def plot(rows: list, path: Path, zeta: float, paper_sets: dict) -> list:
+    """One panel per master kind and condition: m (x) against k (y), each cell the share of
+    the positions at which the impedance is stable; the paper's three sets marked."""
+    from matplotlib.colors import LinearSegmentedColormap
+
+    from ..paper.figures import _save, _title, plt
+    couplings = [c for c in COUPLINGS if any(r["master.coupling"] == c for r in rows)]
+    fig, axes = plt.subplots(len(couplings), 2, figsize=(9, 3.9 * len(couplings) + 0.8), squeeze=False)
+    cmap = LinearSegmentedColormap.from_list("stable", ["#e8a0a0", "#f4f4c0", "#a8d8a0"])
+    for ax, (coupling, contact) in zip(axes.flat, [(c, x) for c in couplings for x in (False, True)]):
+        if not any(r["master.coupling"] == coupling and bool(r["envelope.contact"]) == contact for r in rows):
+            ax.set_axis_off()
+            continue
+        ms, ks, cells = _cells(rows, coupling, contact)
+        grid = np.full((len(ks), len(ms)), np.nan)
+        for (m, k), (ok, n) in cells.items():
+            grid[ks.index(k), ms.index(m)] = ok / n
+        ax.imshow(grid, origin="lower", cmap=cmap, vmin=0, vmax=1, aspect="auto")
+        for (m, k), (ok, n) in cells.items():
+            ax.text(ms.index(m), ks.index(k), f"{ok}/{n}", ha="center", va="center", fontsize=8, color="#202020")
+        for name, imp in paper_sets.items():
+            if imp["m"] in ms and imp["k"] in ks:
+                ax.plot(ms.index(imp["m"]), ks.index(imp["k"]), marker="o", ms=18, mfc="none", mec="k", mew=1.5)
+        ax.set_xticks(range(len(ms)), [f"{m:g}" for m in ms])
+        ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
+        ax.set(xlabel="target inertia m (kg)", ylabel="target stiffness k (N/m)")
+        ax.set_title(f"{'contact' if contact else 'free motion'}, {coupling} master", fontsize=9)
+    _title(fig, f"Stability envelope at damping ratio {zeta:g}: stable positions / positions tried for each "
+                "impedance (green: all, red: none); circles: the paper's Figs. 6-8 sets", 95)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return _save(fig, Path(path))
