@@ -51,15 +51,17 @@ def test_overriding_psum_or_the_bore_starts_without_a_jump(fmus, settings):
     setup = setup_for(CONTACT.with_settings(**settings), fmus, duration=0.02)
     res = run(setup)
     assert res.error is None
-    # the chambers start at the controller's own demands ...
-    assert abs(res["pa"][0] - res["pad"][0]) < 1.0 and abs(res["pb"][0] - res["pbd"][0]) < 1.0
+    # the chambers start at the controller's own demands (those of the sample at t = 0, which
+    # the computational delay publishes one sample period later) ...
+    assert abs(res["pa"][0] - res["pad"][1]) < 1.0 and abs(res["pb"][0] - res["pbd"][1]) < 1.0
     # ... so the piston stays put in the first milliseconds and the pressures stay near their
     # demands (only the valves' leakage moves them; a start from the defaults' 191/209 kPa
     # split would begin 90 kPa off with Psum = 600 kPa)
     first = res.time <= 0.005
     assert np.max(np.abs(res["x"][first] - res["x"][0])) < 1e-6
-    for p, d in (("pa", "pad"), ("pb", "pbd")):
-        assert np.max(np.abs(res[p][first] - res[d][first])) < 10e3
+    n = int(first.sum())
+    for p, d in (("pa", "pad"), ("pb", "pbd")):        # each reading against the demand it gave
+        assert np.max(np.abs(res[p][:n - 1] - res[d][1:n])) < 10e3
 
 
 def _fake(t, x, xd, scenario):

@@ -50,14 +50,15 @@ def test_no_symbol_of_the_binaries_needs_a_glibc_newer_than_2_17(fmus, tmp_path)
         pytest.skip("no objdump")
     library, _, _ = unpacked(fmus["plant"], tmp_path)
     libraries = sorted(library.parent.glob("*.so"))
-    assert len(libraries) == 2                           # the loader and the runtime
+    assert len(libraries) == 3                           # the loader, the runtime, the plant's step
     for lib in libraries:
         table = subprocess.run([objdump, "-T", str(lib)], capture_output=True, text=True, check=True).stdout
         versions = {tuple(map(int, v.split("."))) for v in re.findall(r"GLIBC_([0-9.]+)\)?\s", table)}
         assert versions and max(versions) <= GLIBC_FLOOR, (lib.name, sorted(versions))
         assert re.search(r"\(GLIBC_2\.2\.5\)\s+dlopen", table) or "dlopen" not in table
-        needed = subprocess.run([objdump, "-p", str(lib)], capture_output=True, text=True, check=True).stdout
-        assert "libdl.so.2" in needed                    # where an old glibc has the dl* functions
+        if "dlopen" in table:
+            needed = subprocess.run([objdump, "-p", str(lib)], capture_output=True, text=True, check=True).stdout
+            assert "libdl.so.2" in needed                # where an old glibc has the dl* functions
 
 
 @pytest.mark.parametrize("library", OTHERS or [None], ids=OTHERS or ["none"])
