@@ -138,18 +138,25 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
     md += [f"![{f}](figures/{f}_contact.png)" for f in PAPER_SETS] + ["", "![overlay](figures/contact_overlay.png)", ""]
 
     # comparisons
-    comp = [("impedance, load-cell free (20), Fig. 7 set", "contact_fig7"),
+    comp = [("impedance, load-cell free: (19) as a reference model, (20) through the motion loop, Fig. 7 set",
+             "contact_fig7"),
+            ("the paper's law (20) applied directly, Fig. 7 set", "contact_direct_law"),
             ("impedance with load cell (3)-(4), Fig. 7 set", "contact_loadcell"),
             ("stiff position control (m = M~, b = 300, k = 20000)", "contact_stiff_position"),
-            ("paper's controller without spool compensation", "contact_no_spool_compensation")]
+            ("without the spool compensation, Fig. 7 set", "contact_no_spool_compensation")]
+
+    def trip(k):
+        t = s[k].get("trip_time_s")
+        return "none" if t is None or t != t else f"fault {s[k].get('fault_code')} at {t:.3f} s"
     md += ["## What the load-cell-free method buys", "",
-           "The same contact experiment with the classic force-feedback law (3)-(4) (load cell "
-           "in the loop), with a plain stiff position controller through the same pressure loops, and "
-           "with our spool compensation switched off:", "",
-           _table(["controller", "peak contact force", "steady contact force", "tracking RMS before contact"],
+           "The same contact experiment through the paper's law (20) applied directly, with the classic "
+           "force-feedback law (3)-(4) (load cell in the loop), with a plain stiff position controller "
+           "through the same pressure loops, and with the spool compensation switched off:", "",
+           _table(["controller", "peak contact force", "steady contact force", "tracking RMS before contact",
+                   "monitor trip"],
                   [[label, f"{s[k].get('peak_contact_force_N', float('nan')):.1f} N",
                     f"{s[k].get('steady_contact_force_N', float('nan')):.1f} N",
-                    f"{s[k].get('tracking_rms_m', float('nan')) * 1e3:.2f} mm"] for label, k in comp]), ""]
+                    f"{s[k].get('tracking_rms_m', float('nan')) * 1e3:.2f} mm", trip(k)] for label, k in comp]), ""]
     md += [f"![{k}](figures/{k}.png)" for _, k in comp[1:]] + [""]
     md += envelope_section(envelope)
 
@@ -175,10 +182,17 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
            "- Peak contact forces: " + "; ".join(diffs) + ". The paper's wall "
            "stiffness, moving mass and friction are unknown; the sensitivity table shows how they move the peak.",
            "- The steady contact force is not k dx: static friction holds part of the wall's push (above).",
-           "- The controller carries a spool-dynamics compensation that the paper does not have: without it "
-           "the m = 1 and m = 2 sets oscillate in this model (the comparison table shows the Fig. 7 set). "
-           "The active damping b - B~ needs a force loop faster than the 95 Hz spool allows at 1 kHz sampling.",
-           "- The controller computes each sample from that instant's measurements (no extra sample of delay).", ""]
+           "- The target impedance (19) is realised as a reference model driven by the environment force "
+           "that the chamber pressures and (18) give, tracked by a motion loop of fixed bandwidth; where it "
+           "tracks, its force is (20). Applied directly, (20) feeds the velocity back with b - B~ onto the "
+           "bare slide wherever the 30 Hz acceleration estimate no longer renders the inertia, beyond what "
+           "the force loop delivers through a sample of delay and the 95 Hz spool: the comparison table "
+           "shows the Fig. 7 set, `python -m harness.tools.linearise` the margins over the stroke.",
+           "- The controller has one sample of computational delay, as a rig has (A/D, computation, D/A), "
+           "so every master gets the same trajectory.",
+           "- The controller carries a spool-dynamics compensation that the paper does not have (the "
+           "comparison table shows the Fig. 7 set without it).",
+           "- Its safe state vents both chambers instead of holding them closed.", ""]
 
     # parameters
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES

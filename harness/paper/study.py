@@ -45,8 +45,10 @@ COMPARISONS = {
     "contact_loadcell": ("Contact with the classic load-cell law (3)-(4), Fig. 7 set", {"mode": 3}),
     "contact_stiff_position": ("Contact under stiff position control (m = M~, b = 300 N s/m, k = 20 kN/m)",
                                STIFF_POSITION),
-    "contact_no_spool_compensation": ("Contact without the spool compensation (the paper's law as printed), "
-                                      "Fig. 7 set", {"valve_compensation": False}),
+    "contact_direct_law": ("Contact through the paper's law (20) applied directly (no reference model), "
+                           "Fig. 7 set", {"reference_model": False}),
+    "contact_no_spool_compensation": ("Contact without the spool compensation, Fig. 7 set",
+                                      {"valve_compensation": False}),
 }
 """The comparisons the paper argues for: run key -> (title in words, controller overrides)."""
 LABELS = {"fig6": "Fig. 6 set (m = 0.5 kg)", "fig7": "Fig. 7 set (m = 1 kg)", "fig8": "Fig. 8 set (m = 2 kg)"}
