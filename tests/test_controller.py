@@ -142,9 +142,8 @@ def test_samples_fall_on_the_sample_grid_however_the_master_cuts_time():
 
 
 def _without_reports(state):
-    state = dict(state, own=dict(state["own"]))
-    del state["own"]["long_step_reported"]
-    return state
+    """The state but for the flags that a warning was given."""
+    return dict(state, own={k: v for k, v in state["own"].items() if not k.endswith("_reported")})
 
 
 def test_between_sample_instants_the_outputs_hold_the_last_sample():
@@ -189,11 +188,15 @@ def test_a_late_input_redoes_the_instant_and_the_delay_option_removes_feedthroug
                 f_loadcell=0.0, pa_demand=2e5, pb_demand=2e5)
     late, direct = (ImpedanceController({"computational_delay": False}),
                     ImpedanceController({"computational_delay": False}))
+    for c in (late, direct):                  # past the start (a redo at the first instant is
+        c.output_at(base)                     # part of a master's initialisation)
+        c.advance(1e-3, base)
     late.output_at(base)                      # outputs read before the instant's input came
     late.advance(1e-3, dict(base, x_meas=0.051))
     direct.output_at(dict(base, x_meas=0.051))
     direct.advance(1e-3, dict(base, x_meas=0.051))
-    assert late.get_state() == direct.get_state()   # each measurement enters the state once
+    assert _without_reports(late.get_state()) == _without_reports(direct.get_state())   # each measurement once
+    assert len(late.messages) == 1 and "Jacobi" in late.messages[0] and direct.messages == []
     delayed = ImpedanceController({"computational_delay": True})
     before = dict(delayed.output_at(base))
     assert delayed.output_at(dict(base, x_meas=0.06)) == before   # no feedthrough

@@ -78,6 +78,7 @@ class ControllerState:
     outputs: dict = field(default_factory=_initial_outputs)
     saturation_reported: bool = False
     long_step_reported: bool = False
+    late_inputs_reported: bool = False
 
 
 class ImpedanceController(ModelDefaults):
@@ -211,6 +212,13 @@ class ImpedanceController(ModelDefaults):
             self.params.update(tuned)
             del self.messages[n_messages:]        # the redone sample reports for itself
             st = self.state
+            if st.n_samples and not st.late_inputs_reported:   # past the start: a Jacobi master
+                st.late_inputs_reported = True
+                self.messages.append(
+                    "the inputs of an instant were set after its outputs had been read (a Jacobi "
+                    "master): with computational_delay = false the plant then gets commands computed "
+                    "from the previous instant's measurements, which destabilises the loop; set "
+                    "computational_delay = true for such a master; reported once")
         st.before_sample = [self.get_state(), len(self.messages)]
         self.sample(u)
         st.sampled_now, st.sample_inputs = True, dict(u)
