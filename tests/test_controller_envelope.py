@@ -148,3 +148,23 @@ def test_the_boundary_layer_keeps_its_pole_at_every_chamber_volume(volume):
     loop.update(3e5, 3e5, volume, 0.0)
     b = 1.2 * 287.0 * 293.15 / volume
     assert loop.k_switch * b / loop.phi == pytest.approx(200.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("psum", [150e3, 400e3, 1.5e6])
+def test_the_split_gives_every_force_the_chambers_allow_and_saturates_beyond(psum):
+    """(22)-(24) with the demands inside [Patm, Ps]: any force in the range exactly, holding
+    Psum where both demands fit; beyond the range the chambers' extreme and the sign."""
+    from fmu_src.pneumatic_impedance.controller.impedance_loop import split_within_limits
+    p_atm, p_supply = PLANT["p_atm"], PLANT["p_supply"]
+    f_min, f_max = force_range(CYLINDER, p_atm, p_supply)
+    for fd in np.linspace(f_min - 50.0, f_max + 50.0, 61):
+        pa, pb, saturation = split_within_limits(fd, psum, CYLINDER, p_atm, p_supply)
+        assert p_atm <= pa <= p_supply and p_atm <= pb <= p_supply
+        if f_min <= fd <= f_max:
+            assert saturation == 0 and CYLINDER.force(pa, pb, p_atm) == pytest.approx(fd, abs=1e-9)   # (23)
+            fits = pressure_split(fd, psum, CYLINDER, p_atm)
+            if all(p_atm <= p <= p_supply for p in fits):
+                assert (pa, pb) == fits                                                           # (24)
+        else:
+            assert saturation == (1 if fd > f_max else -1)
+            assert CYLINDER.force(pa, pb, p_atm) == pytest.approx(f_max if fd > 0 else f_min)

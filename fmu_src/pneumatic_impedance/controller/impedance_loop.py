@@ -65,17 +65,13 @@ def split_within_limits(fd: float, psum: float, cyl: Cylinder, p_atm: float, p_s
 
     def clamp(p):
         return lo if p < lo else (hi if p > hi else p)
-    tries = []
     if not lo <= pbd <= hi:      # hold pbd at its limit, pad from (23)
-        tries.append(("b", clamp(pbd)))
+        pa, pb = (fd + clamp(pbd) * ab + p_atm * ar) / aa, clamp(pbd)                     # (23)
+        if lo <= pa <= hi:
+            return pa, pb, 0
     if not lo <= pad <= hi:      # hold pad at its limit, pbd from (23)
-        tries.append(("a", clamp(pad)))
-    for held, value in tries + [t for t in (("b", clamp(pbd)), ("a", clamp(pad))) if t not in tries]:
-        if held == "b":
-            pa, pb = (fd + value * ab + p_atm * ar) / aa, value                          # (23)
-        else:
-            pa, pb = value, (value * aa - p_atm * ar - fd) / ab                          # (23)
-        if lo <= pa <= hi and lo <= pb <= hi:
+        pa, pb = clamp(pad), (clamp(pad) * aa - p_atm * ar - fd) / ab                     # (23)
+        if lo <= pb <= hi:
             return pa, pb, 0
     pa, pb = (hi, lo) if fd > 0.0 else (lo, hi)    # the force the chambers can give at most
     return pa, pb, (1 if fd > 0.0 else -1)

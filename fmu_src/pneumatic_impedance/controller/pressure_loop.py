@@ -46,7 +46,9 @@ class SlidingModePressureLoop:
         self.s = 0.0
 
     def sat(self, s: float) -> float:
-        """sgn(s), smoothed to s/phi inside the boundary layer |s| < phi."""
+        """sgn(s), smoothed to s/phi inside the boundary layer |s| < phi (no layer, K = 0: 0)."""
+        if self.phi <= 0.0:
+            return 0.0
         r = s / self.phi
         return -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
 
