@@ -199,6 +199,9 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     try:
         return args.func(args)
+    except BrokenPipeError:                 # the reader went away (| head): not an error of ours
+        sys.stdout = None
+        return EXIT_OK
     except UsageError as e:
         print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -82,7 +82,11 @@ def print_summary(summary: dict, stream=None) -> None:
     stream = stream or sys.stdout
     if "tracking_window_s" in summary:
         a, b = summary["tracking_window_s"]
-        stream.write(f"  tracking window {a:.3f} .. {b:.3f} s (after the start transient, before contact)\n")
+        if b > a:
+            stream.write(f"  tracking window {a:.3f} .. {b:.3f} s (after the start transient, before contact)\n")
+        else:
+            stream.write(f"  no tracking window: the run ends at {b:.3f} s, before the start transient "
+                         f"is over ({a:.3f} s)\n")
     for key, label, scale, unit in SUMMARY_LINES:
         v = summary.get(key)
         if v is not None and not (isinstance(v, float) and math.isnan(v)):

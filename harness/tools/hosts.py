@@ -283,10 +283,16 @@ def compare_masters(fmus: dict, workdir: Path, stop_time: float = 4.0, step: flo
     return out
 
 
-def main() -> None:
+def main(argv=None) -> None:
     """Print the Fig. 7 peak contact force and the largest |x| difference from our Jacobi
     master, master by master."""
+    import argparse
     import tempfile
+    argparse.ArgumentParser(prog="python -m harness.tools.hosts", description=(
+        "The Fig. 7 contact experiment (computational_delay on) in every master installed here "
+        "(the fmpy master in each coupling and order, Ecos, libcosim, fmu-manipulation-toolbox "
+        "containers): its peak contact force and its largest |x| difference from the fmpy "
+        "master's Jacobi run.")).parse_args(argv)
     import numpy as np
     import build_fmu
     with tempfile.TemporaryDirectory(prefix="hosts_") as tmp:
