@@ -85,8 +85,9 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
         if budget is not None:
             budget[0] -= 1
             if budget[0] < 0:
-                raise TooManySteps(f"the internal step budget ran out at t = {t:.9g} s "
-                                   f"(step size {h:.3g} s): the plant is too stiff for these parameters")
+                raise TooManySteps(f"the internal step budget ran out at t = {t:.9g} s with the "
+                                   f"internal step at {h:.3g} s: the plant is too stiff for these "
+                                   f"parameters at this communication step")
         remaining = t_end - t
         last = h >= remaining * (1.0 - 1e-12)
         h_try = remaining if last else h
