@@ -26,6 +26,7 @@ import math
 from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
+from ..limits import check_samples
 from .filters import DifferentiatingFilter
 from .monitor import MeasurementMonitor
 from .impedance_loop import (clamp_demands, friction_compensation, impedance_force,
@@ -172,6 +173,7 @@ class ImpedanceController:
         """Run the samples of the communication step [t, t+h) with held inputs ``u``."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
+        check_samples(h, self.ts, self._phase)   # bounded work per call, refused before any change
         if self._phase == 0.0:                    # t is a sample instant
             if self._sampled_now and not _same(u, self._sample_inputs):
                 self.output_at(u)                 # its inputs changed after its outputs were read

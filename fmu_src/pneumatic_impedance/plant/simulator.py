@@ -9,6 +9,7 @@ their closed-form response (``spool``), evaluated at every stage.
 from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
+from ..limits import check_internal_steps
 from ..ode import integrate
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
@@ -67,6 +68,7 @@ class PlantSimulator:
         left as it was before the call, so a host can retry with smaller steps."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
+        check_internal_steps(h, self.h_max, self.max_steps)   # a budget sure to run out: refused now
         saved = (self.t, list(self.y), list(self.spools), self.mode, list(self.z_cmd), self.h, self.f_ext,
                  self.n_events, self.model.ps, self._last_rates)
         try:
