@@ -41,11 +41,25 @@ from .model_description import extend_model_description
 OK, WARNING, DISCARD, ERROR = (int(Fmi2Status.ok), int(Fmi2Status.warning),
                                int(Fmi2Status.discard), int(Fmi2Status.error))
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+TIME_TOLERANCE = 1e-9
+"""A doStep's current time may differ from the FMU's time by this fraction of the FMU's
+time (a master that adds up steps drifts by rounding); never by a fraction of the step."""
+PLAN_CACHE_SIZE = 256
+"""Value-reference arrays whose read/write plans each FMU keeps per type (a host cycles
+through a few; one that sends ever new arrays must not grow the FMU's memory)."""
 _GLOBALS_REFS = []
 """pythonfmu 0.7.0's loader (findClass) releases a reference to the slave script's
 module dict that it never took, once per fmi2Instantiate; after two or three
 instances in one process the dict is freed and the host crashes.  Each instance
 takes one reference here to balance it (see tests/test_fmus.py, many instances)."""
+
+
+def _remember(cache: dict, key, value) -> None:
+    """Put ``key`` into a plan cache of at most ``PLAN_CACHE_SIZE`` entries, dropping the
+    oldest one (dicts keep insertion order; the hot path stays a plain dict lookup)."""
+    if len(cache) >= PLAN_CACHE_SIZE:
+        del cache[next(iter(cache))]
+    cache[key] = value
 
 
 class FmiCallError(Exception):
@@ -227,7 +241,7 @@ class DeclaredSlave(Fmi2Slave):
                 names = [n for _, n in items]
                 pick = operator.itemgetter(*names) if len(names) > 1 else (lambda d, n=names[0]: (d[n],))
             plan = (any(s == "out" for s, _ in items), any(s != "value" for s, _ in items), items, pick)
-            self._read_plans[fmi_type][vrs] = plan
+            _remember(self._read_plans[fmi_type], vrs, plan)
         return plan
 
     def _variable(self, vr, fmi_type):
@@ -290,7 +304,7 @@ class DeclaredSlave(Fmi2Slave):
                     plan.append((var, *var.closed_range()))
                 else:
                     plan.append((var, None, None))
-            self._write_plans[fmi_type][vrs] = plan
+            _remember(self._write_plans[fmi_type], vrs, plan)
         return plan
 
     def _set_many(self, call, vrs, values, fmi_type) -> int:
@@ -359,7 +373,7 @@ class DeclaredSlave(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size > 0 and math.isfinite(current_time)):
             return self._refuse(f"fmi2DoStep at t = {current_time!r} s: the communication step "
                                 f"{step_size!r} s must be positive and finite")
-        if abs(current_time - self.fmi2_time) > 1e-9 * max(abs(current_time), step_size):
+        if abs(current_time - self.fmi2_time) > TIME_TOLERANCE * abs(self.fmi2_time):   # relative to t only
             return self._refuse(f"fmi2DoStep at t = {current_time:.12g} s, but the FMU is at t = "
                                 f"{self.fmi2_time:.12g} s: a step must start where the last one ended "
                                 f"(or at a state restored with fmi2SetFMUstate)")
