@@ -252,15 +252,16 @@ def test_a_serialized_state_restores_into_a_state_the_host_passes_for_reuse(fmus
         h.fmu.freeFMUstate(again)
 
 
-STIFF = {"moving_mass": 1e-6, "max_internal_steps": 2000}
-"""A 1 mg piston: far too stiff for 1 ms steps of the explicit integrator within 2000 steps."""
+STIFF = {"moving_mass": 1e-3, "viscous_friction": 1e5, "max_internal_steps": 5000}
+"""A 1 g piston under 1e5 N s/m of viscous friction (a time constant of 10 ns): far too stiff
+for 1 ms steps of the explicit integrator within 5000 internal steps."""
 
 
 def test_a_step_the_plant_cannot_integrate_is_discarded_with_a_message_and_rolled_back(fmus):
     with FmuHandle("plant", fmus["plant"]) as h:
         h.call("setup", h.fmu.setupExperiment, startTime=0.0)
         h.call("enter", h.fmu.enterInitializationMode)
-        h.set({**STIFF, "moving_mass": 1e-9, "end_stop_stiffness": 1e10})
+        h.set(STIFF)
         h.call("exit", h.fmu.exitInitializationMode)
         h.set({"u_valve_a": 10.0, "u_valve_b": 0.0})
         names = ["x", "v", "pa", "pb", "spool_a"]

@@ -33,7 +33,7 @@ from .impedance_loop import (clamp_demands, friction_compensation, impedance_for
                              loadcell_impedance_force, pressure_split)
 from .pressure_loop import SlidingModePressureLoop
 from .spool_compensation import SpoolCompensator
-from .variables import CONTROLLER_VARIABLES, MODES
+from .variables import CONTROLLER_VARIABLES, MODES, check_combination
 
 IMPEDANCE, PRESSURE, IMPEDANCE_LOADCELL = (MODES.index(m) + 1 for m in MODES)
 GRID_TOL = 1e-6
@@ -53,6 +53,7 @@ class ImpedanceController:
     def __init__(self, params: dict | None = None):
         self.params = CONTROLLER_VARIABLES.checked(params or {}, "parameter")
         p = self.params
+        check_combination(p)
         self.mode = p["mode"]
         self.delayed = bool(p["computational_delay"])
         self.ts = p["sample_period"]

@@ -16,29 +16,29 @@ CONTROLLER_VARIABLES = Declarations((
         "pa_demand/pb_demand (Fig. 4); 3 = impedance_loadcell: classic law (3)-(4) with the load cell",
         1, type="Integer", labels=MODES, group="mode"),
     # --- target impedance (19) ---
-    Var("m", P, "kg", "Target inertia m of (19)", 1.0, 0.0, 1e3, strict_min=True, group="impedance", variability="tunable"),
+    Var("m", P, "kg", "Target inertia m of (19)", 1.0, 1e-3, 1e3, group="impedance", variability="tunable"),
     Var("b", P, "N.s/m", "Target damping b of (19)", 400.0, 0.0, 1e6, group="impedance", variability="tunable"),
     Var("k", P, "N/m", "Target stiffness k of (19)", 1600.0, 0.0, 1e7, group="impedance", variability="tunable"),
-    Var("psum", P, "Pa", "Sum of the chamber pressure demands (22): sets the open-loop compliance", 400e3, 0.0, 4e6, strict_min=True, nominal=1e5, group="impedance", variability="tunable"),
+    Var("psum", P, "Pa", "Sum of the chamber pressure demands (22): sets the open-loop compliance", 400e3, 1e4, 4e6, nominal=1e5, group="impedance", variability="tunable"),
     # --- plant estimates (20), (25)-(26) ---
     Var("mass_est", P, "kg", "Estimate M~ of the moving mass", 0.6, 0.0, 1e3, group="estimates"),
     Var("viscous_est", P, "N.s/m", "Estimate B~ of the viscous friction", 30.0, 0.0, 1e5, group="estimates"),
     Var("fc_pos_est", P, "N", "Coulomb friction compensated while xd' > 0 (25)-(26); the paper used 0", 3.0, 0.0, 1e4, group="estimates"),
     Var("fc_neg_est", P, "N", "Coulomb friction compensated while xd' < 0 (25)-(26)", 8.0, 0.0, 1e4, group="estimates"),
     # --- geometry and gas estimates (6)-(7), (13)-(17), (23)-(24) ---
-    Var("bore", P, "m", "Cylinder bore", 0.020, 0.0, 1.0, strict_min=True, group="model"),
+    Var("bore", P, "m", "Cylinder bore; at least 1 mm", 0.020, 1e-3, 1.0, group="model"),
     Var("rod_diameter", P, "m", "Piston rod diameter", 0.008, 0.0, 1.0, strict_min=True, group="model"),
-    Var("stroke", P, "m", "Stroke", 0.150, 0.0, 10.0, strict_min=True, group="model"),
-    Var("dead_volume_a", P, "m3", "Dead volume of chamber a", 5e-6, 0.0, 1e-2, strict_min=True, group="model"),
-    Var("dead_volume_b", P, "m3", "Dead volume of chamber b", 5e-6, 0.0, 1e-2, strict_min=True, group="model"),
-    Var("p_supply", P, "Pa", "Supply pressure, absolute", 620e3, 0.0, 2e6, strict_min=True, nominal=1e5, group="model"),
-    Var("p_atm", P, "Pa", "Atmospheric pressure, absolute", 101325.0, 0.0, 2e5, strict_min=True, nominal=1e5, group="model"),
-    Var("kappa", P, "1", "Ratio of specific heats k of (15)-(16)", 1.4, 1.0, 2.0, strict_min=True, group="model"),
-    Var("gas_r", P, "J/(kg.K)", "Gas constant R", 287.0, 0.0, 1e4, strict_min=True, group="model"),
-    Var("gas_temperature", P, "K", "Air temperature T", 293.15, 0.0, 1000.0, strict_min=True, group="model"),
+    Var("stroke", P, "m", "Stroke; at least 1 mm", 0.150, 1e-3, 10.0, group="model"),
+    Var("dead_volume_a", P, "m3", "Dead volume of chamber a", 5e-6, 1e-7, 1e-2, group="model"),
+    Var("dead_volume_b", P, "m3", "Dead volume of chamber b", 5e-6, 1e-7, 1e-2, group="model"),
+    Var("p_supply", P, "Pa", "Supply pressure, absolute", 620e3, 2e4, 2e6, nominal=1e5, group="model"),
+    Var("p_atm", P, "Pa", "Atmospheric pressure, absolute", 101325.0, 1e4, 2e5, nominal=1e5, group="model"),
+    Var("kappa", P, "1", "Ratio of specific heats k of (15)-(16)", 1.4, 1.05, 1.7, group="model"),
+    Var("gas_r", P, "J/(kg.K)", "Gas constant R", 287.0, 50.0, 5000.0, group="model"),
+    Var("gas_temperature", P, "K", "Air temperature T", 293.15, 150.0, 600.0, group="model"),
     Var("r_poly", P, "1", "Thermal coefficient r of (6)-(7) in the controller", 1.2, 1.0, 2.0, group="model"),
     Var("flow_linear_ratio", P, "1", "Pressure ratio above which Psi is linearised (as in the plant)", 0.995, 0.9, 1.0, strict_max=True, group="model"),
-    Var("valve_area_max", P, "m2", "Maximum effective valve area Cf*A used by the inversion (17)", 6.3e-6, 0.0, 1e-3, strict_min=True, nominal=1e-6, group="model"),
+    Var("valve_area_max", P, "m2", "Maximum effective valve area Cf*A used by the inversion (17)", 6.3e-6, 1e-9, 1e-3, nominal=1e-6, group="model"),
     # --- sliding-mode pressure loop (8)-(12) ---
     Var("lam", P, "rad/s", "lambda of the sliding surface (8)", 40.0, 0.0, 1e5, group="pressure_loop"),
     Var("K", P, "kg/s", "Switching gain K of (12) (a mass flow)", 1e-4, 0.0, 1.0, group="pressure_loop"),
@@ -46,14 +46,14 @@ CONTROLLER_VARIABLES = Declarations((
     Var("demand_rate_cutoff", P, "Hz", "Cut-off of the differentiating filter that gives Pd' from the demand", 300.0, 0.0, 1e5, strict_min=True, group="pressure_loop"),
     # --- valve spool compensation (an addition to the paper; see spool_compensation.py) ---
     Var("valve_compensation", P, "1", "Cancel the estimated spool dynamics with a faster 2nd-order model (not in the paper; false = the paper's controller as printed)", True, type="Boolean", group="valve_compensation"),
-    Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve_compensation"),
-    Var("valve_damping_est", P, "1", "Estimated spool damping ratio", 0.7, 0.0, 10.0, strict_min=True, group="valve_compensation"),
-    Var("valve_compensation_frequency", P, "Hz", "Natural frequency the compensated valve is given (below the Nyquist frequency)", 300.0, 0.0, 1e5, strict_min=True, group="valve_compensation"),
+    Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz; at least 1 Hz)", 95.0, 1.0, 1e4, group="valve_compensation"),
+    Var("valve_damping_est", P, "1", "Estimated spool damping ratio", 0.7, 0.01, 10.0, group="valve_compensation"),
+    Var("valve_compensation_frequency", P, "Hz", "Natural frequency the compensated valve is given (below the Nyquist frequency)", 300.0, 1.0, 1e5, group="valve_compensation"),
     # --- signal processing ---
     Var("velocity_cutoff", P, "Hz", "Roll-off of the differentiating filter position -> velocity (paper: 100 Hz)", 100.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("computational_delay", P, "1", "false: each sample's valve commands are written at its own instant (direct feedthrough; needs a master that honours the declared dependencies, e.g. Gauss-Seidel); true: one sample of computational delay, outputs independent of the instant's inputs (for Jacobi masters such as Ecos; costs phase: the paper's m = 2 set then oscillates)", False, type="Boolean", group="timing"),
-    Var("sample_period", P, "s", "Controller sample period; samples fall on this grid from the start time, whatever the communication step (inputs held between communication points)", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
+    Var("sample_period", P, "s", "Controller sample period; samples fall on this grid from the start time, whatever the communication step (inputs held between communication points); at least 10 us (100 kHz, far beyond the valves' bandwidth)", 1e-3, 1e-5, 1.0, group="timing"),
     # --- plausibility monitor and safe state (monitor.py) ---
     Var("monitor_on", P, "1", "Watch the measurements; on an implausible one close both valves (5 V), latched", True, type="Boolean", group="monitor"),
     Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
@@ -83,3 +83,10 @@ CONTROLLER_VARIABLES = Declarations((
     Var("s_b", O, "Pa", "Sliding surface (8) of chamber b", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
     Var("fault", O, "1", "0 ok; safe state since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost", None, 0, 4, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
 ))
+
+
+def check_combination(p: dict) -> None:
+    """Refuse parameters each in range but inconsistent together (one line naming the cause;
+    the controller itself refuses a rod as wide as the bore)."""
+    if p["p_supply"] <= p["p_atm"]:
+        raise ValueError(f"p_supply = {p['p_supply']:g} Pa must exceed p_atm = {p['p_atm']:g} Pa")

@@ -13,7 +13,7 @@ from ..limits import check_internal_steps
 from ..ode import integrate
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
-from .variables import PLANT_VARIABLES
+from .variables import PLANT_VARIABLES, check_combination
 
 
 def play(previous: float, command: float, width: float) -> float:
@@ -36,6 +36,7 @@ class PlantSimulator:
     def __init__(self, params: dict | None = None):
         self.params = PLANT_VARIABLES.checked(params or {}, "parameter")
         p = self.params
+        check_combination(p)
         self.model = PlantModel(p)
         self.sensors = Sensors(p)
         self.rtol = p["rtol"]
