@@ -44,9 +44,12 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 TIME_TOLERANCE = 1e-9
 """A doStep's current time may differ from the FMU's time by this fraction of the FMU's
 time (a master that adds up steps drifts by rounding); never by a fraction of the step."""
-PLAN_CACHE_SIZE = 256
+PLAN_CACHE_SIZE = 128
 """Value-reference arrays whose read/write plans each FMU keeps per type (a host cycles
 through a few; one that sends ever new arrays must not grow the FMU's memory)."""
+PLAN_CACHE_LENGTH = 64
+"""... each of at most this many value references (longer ones are planned at every call),
+so that the caches of one FMU hold at most a few 100 kB."""
 _GLOBALS_REFS = []
 """pythonfmu 0.7.0's loader (findClass) releases a reference to the slave script's
 module dict that it never took, once per fmi2Instantiate; after two or three
@@ -57,6 +60,8 @@ takes one reference here to balance it (see tests/test_fmus.py, many instances).
 def _remember(cache: dict, key, value) -> None:
     """Put ``key`` into a plan cache of at most ``PLAN_CACHE_SIZE`` entries, dropping the
     oldest one (dicts keep insertion order; the hot path stays a plain dict lookup)."""
+    if len(key) > PLAN_CACHE_LENGTH:
+        return
     if len(cache) >= PLAN_CACHE_SIZE:
         del cache[next(iter(cache))]
     cache[key] = value
