@@ -46,6 +46,10 @@ class Setup:
     """"gauss-seidel": outputs read in data-flow order, so a direct-feedthrough FMU sees the
     current instant's inputs; "jacobi": every output read before any input is set (as
     parallel masters such as Ecos do), which delays feedthrough paths by one step."""
+    sink: Optional[object] = None
+    """Receives the recorded rows as the run goes: ``begin(names)`` once ("time" first), then
+    ``rows(times, block)`` for each block of complete rows, the last ones also when the run
+    ends early (``results.RunFiles`` streams them to disk)."""
 
 
 @dataclass
@@ -122,7 +126,9 @@ def run(setup: Setup) -> Result:
             **{n: hd.names("output") for n, hd in handles.items()},
             **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
         columns = _column_names(record)
-        data = _Rows(n_steps + 1, len(columns))
+        if setup.sink is not None:
+            setup.sink.begin(["time", *columns.values()])
+        data = _Rows(n_steps + 1, len(columns), _sink_rows(setup, n_steps))
         order = data_flow_order(handles, setup.connections)
         plan = Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
         exchange = plan.exchange
@@ -178,6 +184,8 @@ def run(setup: Setup) -> Result:
     finally:
         for hd in handles.values():
             hd.close()
+        if data is not None:
+            data.table()            # the rows recorded so far reach the sink, also on an interrupt
     rows = ~np.isnan(times)
     table = data.table() if data is not None else None
     cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(columns.values())}
@@ -195,10 +203,11 @@ class _Rows:
 
     BLOCK = 1024
 
-    def __init__(self, n_rows: int, n_cols: int):
+    def __init__(self, n_rows: int, n_cols: int, sink=None):
         self.array = np.full((n_rows, n_cols), np.nan)
         self.pending: list = []
         self.filled = 0
+        self.sink = sink
 
     def append(self, row: list) -> None:
         self.pending.append(row)
@@ -207,13 +216,23 @@ class _Rows:
 
     def _flush(self) -> None:
         if self.pending:
-            self.array[self.filled:self.filled + len(self.pending)] = self.pending
-            self.filled += len(self.pending)
+            start, self.filled = self.filled, self.filled + len(self.pending)
+            self.array[start:self.filled] = self.pending
             self.pending = []
+            if self.sink is not None:
+                self.sink(start, self.array[start:self.filled])
 
     def table(self) -> np.ndarray:
         self._flush()
         return self.array
+
+
+def _sink_rows(setup: Setup, n_steps: int):
+    """``_Rows``' block callback for ``setup.sink``: the block with its times t0 + i h."""
+    if setup.sink is None:
+        return None
+    times = setup.start_time + np.arange(n_steps + 1) * setup.step   # as the loop's t0 + i * h
+    return lambda start, block: setup.sink.rows(times[start:start + len(block)], block)
 
 
 def _step_with_retry(handles, t: float, h: float, levels: int, retries: list) -> None:

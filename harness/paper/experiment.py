@@ -1,6 +1,7 @@
 """Run a scenario through both FMUs and summarise it."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
@@ -9,7 +10,7 @@ from ..cosim.master import Result, Setup, run
 import numpy as np
 
 from .metrics import rms, sine_fit, steady_value, window
-from ..cosim.results import write_csv, write_json
+from ..cosim.results import RunFiles, interrupts_raised
 from .scenarios import Scenario
 
 
@@ -56,13 +57,22 @@ def summarise(scenario: Scenario, result: Result, setup: Setup) -> dict:
 def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None, name: str = "",
                  **kw) -> tuple:
     """Co-simulate, write ``<out>/<name>.csv`` and ``.json`` (name: the scenario's by default);
-    returns (result, summary)."""
+    returns (result, summary).  The CSV is streamed as the run goes; the JSON says
+    ``"complete": false`` and why, if the run ended early (an FMU error, Ctrl-C, SIGTERM)."""
     setup = setup_for(scenario, fmus, **kw)
-    result = run(setup)
+    if out_dir is None:
+        result = run(setup)
+        return result, summarise(scenario, result, setup)
+    files = RunFiles(Path(out_dir) / (name or scenario.name),
+                     {"scenario": scenario.name, "description": scenario.description})
+    setup, result = replace(setup, sink=files), None
+    try:
+        with interrupts_raised() as caught:
+            result = run(setup)
+            caught.reraise()              # an interrupt an FMU turned into a failed call
+    except BaseException as e:
+        files.finish(result, reason=f"{type(e).__name__}: {e}".rstrip(": "))
+        raise
     summary = summarise(scenario, result, setup)
-    if out_dir is not None:
-        stem = Path(out_dir) / (name or scenario.name)
-        write_csv(result, stem.with_suffix(".csv"))
-        write_json(result, stem.with_suffix(".json"),
-                   {"scenario": scenario.name, "description": scenario.description, "summary": summary})
+    files.finish(result, extra={"summary": summary})
     return result, summary
