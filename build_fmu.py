@@ -13,6 +13,7 @@ Python 3 loaded (see README, "Using the controller FMU in your own system model"
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -79,7 +80,8 @@ def _build_into(dest: Path, out: dict, runtime: str) -> None:
     from pythonfmu.builder import FmuBuilder
     from fmu_src.fmi2_runtime import install
 
-    with tempfile.TemporaryDirectory(prefix="zb_fmu_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="zb_fmu_") as tmp, \
+            tempfile.TemporaryDirectory(dir=dest, prefix=".building-") as staging:
         library = _native_runtime(Path(tmp), runtime)
         # copy the package without caches, so the FMU holds sources only
         pkg = Path(tmp) / PACKAGE.name
@@ -87,10 +89,14 @@ def _build_into(dest: Path, out: dict, runtime: str) -> None:
         for role, script in FMUS.items():
             docs = Path(tmp) / f"doc_{role}"
             write_documentation(script, docs)
-            out[role] = Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg],
-                                                  documentation_folder=docs, **OPTIONS))
+            # built and finished beside the destination, then renamed into place: a build
+            # that is killed never leaves a broken .fmu where a host would load it
+            built = Path(FmuBuilder.build_FMU(script, dest=staging, project_files=[pkg],
+                                              documentation_folder=docs, **OPTIONS))
             if library is not None:
-                install(out[role], library)
+                install(built, library)
+            out[role] = dest / built.name
+            os.replace(built, out[role])
 
 
 def _declarations() -> dict:

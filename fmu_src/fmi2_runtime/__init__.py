@@ -22,6 +22,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -87,7 +88,19 @@ def install(fmu: Path, built: Path) -> None:
     """Replace the FMU's linux64 binary (pythonfmu's) by the loader and the runtime that
     ``compile_runtime`` built into the folder ``built``, in place."""
     fmu, built = Path(fmu), Path(built)
-    tmp = fmu.with_suffix(".tmp")
+    fd, name = tempfile.mkstemp(dir=fmu.parent, prefix=f".{fmu.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(name)                  # beside the FMU, renamed over it once complete
+    tmp.chmod(0o644)
+    try:
+        _install_into(fmu, built, tmp)
+        tmp.replace(fmu)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _install_into(fmu: Path, built: Path, tmp: Path) -> None:
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
         targets = [i.filename for i in src.infolist() if i.filename.startswith("binaries/linux64/")
                    and i.filename.endswith(".so")]
@@ -105,7 +118,6 @@ def install(fmu: Path, built: Path) -> None:
                 dst.writestr(info, text.encode("utf-8"))
             else:
                 dst.writestr(info, src.read(info.filename))
-    tmp.replace(fmu)
 
 
 def has_native_runtime(fmu) -> bool:
