@@ -303,8 +303,8 @@ class Sequence:
             inst.time = t + h
 
     def _other_state(self, inst: Instance):
-        """A state of another instance (of this FMU or another), or None."""
-        others = [s for o in self.instances if o is not inst for s, _ in o.states]
+        """(state, what was saved with it) of another instance (of this FMU or another), or None."""
+        others = [(s, saved, o.fmu is inst.fmu) for o in self.instances if o is not inst for s, saved in o.states]
         return self.rng.choice(others) if others else None
 
     def do_state(self, inst: Instance) -> None:
@@ -325,15 +325,19 @@ class Sequence:
         elif choice < 0.9:
             self.status("SetFMUstate", inst, f["SetFMUstate"](inst.c, None))
         elif self.foreign:
-            other = self._other_state(inst)
-            if other is not None:
+            picked = self._other_state(inst)
+            if picked is not None:
+                other, (snap, phase, error, time), same_fmu = picked
                 if r.random() < 0.5:
                     st = f["SetFMUstate"](inst.c, other)
                     self.status("SetFMUstate", inst, st)
                     if st <= WARNING:      # taken: states portable between instances of one FMU
-                        inst.error = False
-                        inst.phase = "stepping" if inst.phase == "stepping" else inst.phase
-                        inst.states = inst.states
+                        if not same_fmu:
+                            self.fail(f"fmi2SetFMUstate on {inst.fmu.role} took a state of another FMU")
+                        inst.phase, inst.error, inst.time = phase, error, time
+                        if snap is not None and self.all_reals(inst) != snap:
+                            self.fail(f"fmi2SetFMUstate on {inst.fmu.role} of another instance's state "
+                                      "did not give the values read when it was saved")
                 else:
                     holder = P(other)
                     self.status("FreeFMUstate", inst, f["FreeFMUstate"](inst.c, C.byref(holder)))
@@ -431,11 +435,14 @@ def run_batch(folders: dict, seed: int, first: int, count: int, length: int, for
 
 
 def fuzz(fmus: dict, seed: int, sequences: int, batch: int = 50, length: int = 120,
-         timeout: float = 120.0, foreign: bool = True, echo=None) -> dict:
-    """Run ``sequences`` sequences in child processes of ``batch`` each; returns the figures."""
+         timeout: float = 120.0, foreign: bool = True, echo=None, prepare=None) -> dict:
+    """Run ``sequences`` sequences in child processes of ``batch`` each; returns the figures.
+    ``prepare(folders)`` may change the unpacked FMUs first (the tests plant defects)."""
     figures = {"sequences": 0, "calls": 0, "crashes": [], "hangs": [], "contradictions": []}
     with tempfile.TemporaryDirectory(prefix="fmi_fuzz_") as tmp:
         folders = unpack(fmus, Path(tmp))
+        if prepare is not None:
+            prepare(folders)
         for first in range(0, sequences, batch):
             count = min(batch, sequences - first)
             cmd = [sys.executable, "-m", "harness.tools.fuzz", "--child", json.dumps(folders), str(seed),
