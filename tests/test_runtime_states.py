@@ -17,8 +17,8 @@ from harness.cosim.fmu_handle import FmuHandle
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 INPUTS = dict(x_meas=0.05, pa_meas=2.5e5, pb_meas=2.2e5, xd=0.06, pa_demand=2e5, pb_demand=2e5)
 OUTPUTS = ["u_valve_a", "u_valve_b", "fd", "pad", "pbd"]
-STIFF = {"moving_mass": 1e-9, "end_stop_stiffness": 1e10, "max_internal_steps": 2000}
-"""A 1 ug piston: the plant's 1 ms step is discarded (tests/test_illegal_calls.py)."""
+STIFF = {"moving_mass": 1e-3, "viscous_friction": 1e5, "max_internal_steps": 5000}
+"""A 1 g piston under 1e5 N s/m: the plant's 1 ms step is discarded (tests/test_illegal_calls.py)."""
 
 
 def _stepping(fmus, role, name=None):

@@ -130,6 +130,7 @@ class Instance:
         self.fmu, self.c, self.name = fmu, c, name
         self.phase, self.error, self.time = "instantiated", False, 0.0
         self.states = []          # [(state pointer, snapshot of all Real values or None)]
+        self.discarded = None     # (time, step) of the last discarded doStep
 
 
 def _arr(ctype, values):
@@ -169,8 +170,7 @@ class Sequence:
     def all_reals(self, inst: Instance):
         vrs = [v.valueReference for v in inst.fmu.reals]
         out = _arr(C.c_double, [0.0] * len(vrs))
-        st = inst.fmu.f["GetReal"](inst.c, _arr(C.c_uint, vrs), len(vrs), out)
-        self.calls += 1
+        st = self.status("GetReal", inst, inst.fmu.f["GetReal"](inst.c, _arr(C.c_uint, vrs), len(vrs), out))
         return [_bits(x) for x in out[:len(vrs)]] if st <= WARNING else None
 
     # --- the calls -------------------------------------------------------------------
@@ -229,7 +229,10 @@ class Sequence:
                     inst.phase = "terminated"
                 return
             h = r.choice((1e-3, 1e-3, 5e-4, 2.5e-3))
+            if inst.discarded is not None and inst.discarded[0] == inst.time:
+                h = inst.discarded[1] / 4            # a careful host does not repeat a discarded step
             st = self.status("DoStep", inst, f["DoStep"](inst.c, inst.time, h, 1), True)
+            inst.discarded = (inst.time, h) if st == DISCARD else None
             if st <= WARNING:
                 inst.time += h
         else:
@@ -274,8 +277,7 @@ class Sequence:
     def _read_one(self, inst: Instance, var):
         kind = "Integer" if var.type == "Enumeration" else var.type
         out = _arr(C.c_double if kind == "Real" else C.c_int, [0])
-        st = inst.fmu.f["Get" + kind](inst.c, _arr(C.c_uint, [var.valueReference]), 1, out)
-        self.calls += 1
+        st = self.status("Get" + kind, inst, inst.fmu.f["Get" + kind](inst.c, _arr(C.c_uint, [var.valueReference]), 1, out))
         return (_bits(out[0]) if kind == "Real" else out[0]) if st <= WARNING else None
 
     def do_get(self, inst: Instance) -> None:
@@ -290,7 +292,7 @@ class Sequence:
         good = all(vr < fmu.n and (fmu.vars[vr].type == kind or (kind == "Integer" and fmu.vars[vr].type == "Enumeration"))
                    for vr in vrs) and kind != "String"
         st = self.status(fn, inst, fmu.f[fn](inst.c, _arr(C.c_uint, vrs), n, out),
-                         careful=good and inst.phase != "instantiated")
+                         careful=good and inst.phase == "stepping")   # before: the parameters may not fit
         if st <= WARNING and kind != "String":
             self.trace.append(tuple(_bits(x) if kind == "Real" else x for x in out[:n]))
 
