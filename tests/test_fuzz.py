@@ -68,3 +68,10 @@ def test_a_crash_is_a_signal_and_a_hang_a_timeout(fmus):
     hang = _plant(step, step + "        while step_size == 10.0:\n            pass\n")
     figures = fuzz(fmus, seed=7, sequences=15, batch=15, timeout=5, prepare=hang)   # any slowness is a hang here too
     assert figures["hangs"] and "no answer within 5 s" in figures["hangs"][0]
+
+
+def test_an_unexpected_exception_is_a_contradiction_by_its_traceback(fmus):
+    get = "    def _get(self, vrs, fmi_type):\n"
+    bug = _plant(get, get + "        if len(vrs) == 40:\n            1 / 0\n")
+    figures = fuzz(fmus, seed=7, sequences=15, batch=15, timeout=300, prepare=bug)
+    assert any("logged a traceback" in c for c in figures["contradictions"]), figures["contradictions"][:3]

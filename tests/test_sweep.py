@@ -3,6 +3,7 @@ import math
 
 import pytest
 
+from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
 from harness.tools import sweep as sw
 
 pytestmark = pytest.mark.fmu
@@ -24,14 +25,15 @@ def test_settling_time():
 
 def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
     cases = [{"controller.m": 0.5}, {"controller.m": 1.0}, {"controller.m": 2.0},
-             {"controller.m": 0.0}]                      # the last is illegal: m must be > 0
+             {"controller.m": 0.0}]                      # the last is illegal: m must be at least 1 g
     table = tmp_path / "sweep.csv"
     roles = {k: fmus[k] for k in ("plant", "controller")}
     stats = sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)
     assert stats == {"cases": 4, "skipped": 0, "failed": 1, "ran": 4}
     rows = {r["controller.m"]: r for r in sw.read_table(table)}
     assert set(rows) == {0.5, 1.0, 2.0, 0.0}
-    assert "m = 0 kg is outside the allowed range (0, 1000] kg" in rows[0.0]["error"]
+    allowed = CONTROLLER_VARIABLES["m"].range_text()
+    assert f"m = 0 kg is outside the allowed range {allowed} kg" in rows[0.0]["error"]
     for m in (0.5, 1.0, 2.0):
         assert rows[m]["error"] == ""
         assert all(math.isfinite(rows[m][k]) for k in ("peak_contact_force_N", "max_chamber_pressure_Pa"))

@@ -11,7 +11,8 @@ steps, NULL states, states of another instance and of another FMU, serialized st
 short, calls out of sequence.  Every pointer passed is valid (a host that passes dangling
 pointers cannot be defended against).  Checked (a breach is a *contradiction*):
 
-- no call returns fmi2Fatal (or a status that is not one of FMI's);
+- no call returns fmi2Fatal (or a status that is not one of FMI's), none logs a traceback
+  (an unexpected exception: an expected refusal is one line naming its cause);
 - a call refused with fmi2Error leaves the FMU in its error state: the calls that change
   it are refused until fmi2Reset or fmi2SetFMUstate restores it;
 - a value refused at fmi2SetXXX is not stored;
@@ -60,7 +61,8 @@ _LOG: list = []
 
 
 def _log(env, name, status, category, message):
-    _LOG.append((status, (message or b"")[:300]))
+    message = message or b""
+    _LOG.append((status, message[:300], b"Traceback" in message))
 
 
 CALLBACKS = _Callbacks(_LOGGER(_log), _ALLOC(lambda n, s: _libc.calloc(n, s)), _FREE(_libc.free), None, None)
@@ -147,6 +149,7 @@ class Sequence:
     def __init__(self, fmus: dict, seed: str, length: int, foreign: bool):
         self.fmus, self.rng, self.length, self.foreign = fmus, random.Random(seed), length, foreign
         self.trace, self.contradictions, self.calls = [], [], 0
+        self._seen = len(_LOG)       # log entries already judged
         self.instances: list = []
 
     def fail(self, what: str) -> None:
@@ -155,6 +158,9 @@ class Sequence:
     def status(self, call: str, inst: Instance, st: int, careful: bool = False) -> int:
         self.calls += 1
         self.trace.append((call, st))
+        if any(traceback for _, _, traceback in _LOG[self._seen:]):
+            self.fail(f"fmi2{call} on {inst.fmu.role} logged a traceback (an unexpected exception)")
+        self._seen = len(_LOG)
         if st not in (OK, WARNING, DISCARD, ERROR):
             self.fail(f"fmi2{call} on {inst.fmu.role} returned status {st} (fmi2Fatal or not a status)")
         if inst.error and call in CHANGING and st != ERROR:
