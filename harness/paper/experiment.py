@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..cosim.master import Setup, run
-from ..cosim.results import write_csv, write_json
+from ..cosim.results import RunFiles, interrupts_raised
 from .metrics import summarise
 from .scenarios import Scenario
 from .wiring import CLOSED_LOOP
@@ -39,16 +39,26 @@ def settled(scenario: Scenario, plant: Optional[dict] = None, controller: Option
 
 def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None, name: str = "",
                  **kw) -> tuple:
-    """Co-simulate, write ``<out>/<name>.csv`` and ``.json`` (name: the scenario's by default);
-    returns (result, summary).  The JSON names every setting the run used."""
+    """Co-simulate; with ``out_dir``, stream ``<out>/<name>.csv`` as the run goes and write
+    ``.json`` (name: the scenario's by default); returns (result, summary).  The JSON names
+    every setting the run used; it says ``"complete": false`` and why if the run ended
+    early (an FMU error, Ctrl-C, SIGTERM), the CSV then holding the rows up to then."""
     scenario = settled(scenario, kw.pop("plant", None), kw.pop("controller", None), kw.pop("duration", None))
     setup = setup_for(scenario, fmus, **kw)
-    result = run(setup)
+    if out_dir is None:
+        result = run(setup)
+        return result, summarise(scenario, result)
+    files = RunFiles(Path(out_dir) / (name or scenario.name), run_record(scenario, {}))
+    setup, result = replace(setup, sink=files), None
+    try:
+        with interrupts_raised() as caught:
+            result = run(setup)
+            caught.reraise()              # an interrupt an FMU turned into a failed call
+    except BaseException as e:
+        files.finish(result, reason=f"{type(e).__name__}: {e}".rstrip(": "))
+        raise
     summary = summarise(scenario, result)
-    if out_dir is not None:
-        stem = name or scenario.name      # appended, not with_suffix: "x0.8" keeps its dot
-        write_csv(result, Path(out_dir) / f"{stem}.csv")
-        write_json(result, Path(out_dir) / f"{stem}.json", run_record(scenario, summary))
+    files.finish(result, extra=run_record(scenario, summary))
     return result, summary
 
 

@@ -28,6 +28,7 @@ from typing import Optional
 from ..conventions import opening_to_volts, VALVE_CENTRE_VOLTS, VALVE_MIN_VOLTS
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
+from ..limits import check_samples
 from ..model_protocol import ModelDefaults
 from .filters import DifferentiatingFilter, LowPassFilter
 from .monitor import MeasurementMonitor
@@ -36,7 +37,7 @@ from .impedance_loop import (clamp_demands, environment_force, force_range, fric
 from .pressure_loop import SlidingModePressureLoop
 from .reference_model import MotionLoop, ReferenceModel
 from .spool_compensation import SpoolCompensator
-from .variables import CONTROLLER_VARIABLES, MODES
+from .variables import CONTROLLER_VARIABLES, MODES, check_combination
 
 IMPEDANCE, PRESSURE, IMPEDANCE_LOADCELL = (MODES.index(m) + 1 for m in MODES)
 GRID_TOL = 1e-6
@@ -87,6 +88,7 @@ class ImpedanceController(ModelDefaults):
     def __init__(self, params: dict | None = None):
         self.params = CONTROLLER_VARIABLES.checked(params or {}, "parameter")
         p = self.params
+        check_combination(p)
         self.mode = p["mode"]
         self.delayed = bool(p["computational_delay"])
         self.ts = p["sample_period"]
@@ -245,6 +247,7 @@ class ImpedanceController(ModelDefaults):
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
         st = self.state
+        check_samples(h, self.ts, st.phase)      # bounded work per call, refused before any change
         if h > self.ts * (1.0 + GRID_TOL) and not st.long_step_reported:
             st.long_step_reported = True
             self.messages.append(

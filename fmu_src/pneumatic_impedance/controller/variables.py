@@ -26,10 +26,10 @@ CONTROLLER_VARIABLES = Declarations((
         "pa_demand/pb_demand (Fig. 4); 3 = impedance_loadcell: classic law (3)-(4) with the load cell",
         1, type="Integer", labels=MODES, group="mode"),
     # --- target impedance (19) ---
-    Var("m", P, "kg", "Target inertia m of (19)", 1.0, 0.0, 1e3, strict_min=True, group="impedance", variability="tunable"),
+    Var("m", P, "kg", "Target inertia m of (19)", 1.0, 1e-3, 1e3, group="impedance", variability="tunable"),
     Var("b", P, "N.s/m", "Target damping b of (19)", 400.0, 0.0, 1e6, group="impedance", variability="tunable"),
     Var("k", P, "N/m", "Target stiffness k of (19)", 1600.0, 0.0, 1e7, group="impedance", variability="tunable"),
-    Var("psum", P, "Pa", "Sum of the chamber pressure demands (22): sets the open-loop compliance", 400e3, 0.0, 4e6, strict_min=True, nominal=1e5, group="impedance", variability="tunable"),
+    Var("psum", P, "Pa", "Sum of the chamber pressure demands (22): sets the open-loop compliance", 400e3, 1e4, 4e6, nominal=1e5, group="impedance", variability="tunable"),
     # --- plant estimates (20), (25)-(26) ---
     Var("mass_est", P, "kg", "Estimate M~ of the moving mass", 0.6, 0.0, 1e3, group="estimates"),
     Var("viscous_est", P, "N.s/m", "Estimate B~ of the viscous friction", 30.0, 0.0, 1e5, group="estimates"),
@@ -60,14 +60,14 @@ CONTROLLER_VARIABLES = Declarations((
     Var("force_estimate_cutoff", P, "Hz", "Low-pass cut-off of the environment-force estimate that drives the reference model. The estimate closes a loop of gain mass_est / m through the force loop (piston held by friction or a wall): this cut-off keeps that gain below one where the force loop's phase reaches -180 degrees (about 140 Hz) for targets down to m of about mass_est / 7", 20.0, 0.0, 1e3, strict_min=True, group="impedance"),
     # --- valve spool compensation (an addition to the paper; see spool_compensation.py) ---
     Var("valve_compensation", P, "1", "Cancel the estimated spool dynamics with a faster 2nd-order model (not in the paper; false = the paper's controller as printed)", True, type="Boolean", group="valve_compensation"),
-    Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz)", 95.0, 0.0, 1e4, strict_min=True, group="valve_compensation"),
-    Var("valve_damping_est", P, "1", "Estimated spool damping ratio", 0.7, 0.0, 10.0, strict_min=True, group="valve_compensation"),
-    Var("valve_compensation_frequency", P, "Hz", "Natural frequency the compensated valve is given (below the Nyquist frequency)", 300.0, 0.0, 1e5, strict_min=True, group="valve_compensation"),
+    Var("valve_frequency_est", P, "Hz", "Estimated spool natural frequency (catalogue 95 Hz; at least 1 Hz)", 95.0, 1.0, 1e4, group="valve_compensation"),
+    Var("valve_damping_est", P, "1", "Estimated spool damping ratio", 0.7, 0.01, 10.0, group="valve_compensation"),
+    Var("valve_compensation_frequency", P, "Hz", "Natural frequency the compensated valve is given (below the Nyquist frequency)", 300.0, 1.0, 1e5, group="valve_compensation"),
     # --- signal processing ---
     Var("velocity_cutoff", P, "Hz", "Roll-off of the differentiating filter position -> velocity (paper: 100 Hz)", 100.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("acceleration_cutoff", P, "Hz", "Roll-off of the differentiating filter velocity -> acceleration (paper: 30 Hz)", 30.0, 0.0, 1e5, strict_min=True, group="filters"),
     Var("computational_delay", P, "1", "true: each sample's valve commands appear one sample period after its measurements, as on a rig (A/D, computation, D/A); outputs never depend on the inputs of the same instant, so every master (Jacobi or Gauss-Seidel, any order, outputs read right after doStep) gets the same trajectory. false: commands written at the sample's own instant (direct feedthrough), for a Gauss-Seidel master that honours the declared dependencies; under a Jacobi master that adds a stale sample", True, type="Boolean", group="timing"),
-    Var("sample_period", P, "s", "Controller sample period; samples fall on this grid from the start time, whatever the communication step (inputs held between communication points)", 1e-3, 0.0, 1.0, strict_min=True, group="timing"),
+    Var("sample_period", P, "s", "Controller sample period; samples fall on this grid from the start time, whatever the communication step (inputs held between communication points); at least 10 us (100 kHz, far beyond the valves' bandwidth)", 1e-3, 1e-5, 1.0, group="timing"),
     # --- plausibility monitor and safe state (monitor.py) ---
     Var("monitor_on", P, "1", "Watch the measurements; on an implausible one vent both chambers (valves at 0 V), latched", True, type="Boolean", group="monitor"),
     Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
@@ -98,3 +98,10 @@ CONTROLLER_VARIABLES = Declarations((
     Var("force_saturated", O, "1", "0: the force demand is within what the supply and the piston areas give; +1 / -1: it exceeds it in +x / -x and the actuator force saturates", None, -1, 1, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
     Var("fault", O, "1", "0 ok; safe state (both chambers vented) since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost", None, 0, 4, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
 ))
+
+
+def check_combination(p: dict) -> None:
+    """Refuse parameters each in range but inconsistent together (one line naming the cause;
+    the controller itself refuses a rod as wide as the bore)."""
+    if p["p_supply"] <= p["p_atm"]:
+        raise ValueError(f"p_supply = {p['p_supply']:g} Pa must exceed p_atm = {p['p_atm']:g} Pa")

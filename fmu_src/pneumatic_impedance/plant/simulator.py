@@ -10,13 +10,14 @@ step is at hand (``compiled``: same results bit for bit), else in Python.
 from __future__ import annotations
 
 from ..conventions import contact_force_magnitude, volts_to_opening
+from ..limits import check_internal_steps
 from ..model_protocol import ModelDefaults
 from ..ode import StepBudget, integrate
 from . import compiled
 from .dynamics import PA, PB, SLIDE_NEG, SLIDE_POS, STATE_NOMINALS, STUCK, V, X, PlantModel
 from .sensors import Sensors
 from .state import PlantState
-from .variables import PLANT_VARIABLES
+from .variables import PLANT_VARIABLES, check_combination
 
 FRICTION_EVENTS = ("break_away_pos", "break_away_neg", "velocity_zero")
 """Events after which the friction mode is decided anew."""
@@ -44,6 +45,7 @@ class PlantSimulator(ModelDefaults):
     def __init__(self, params: dict | None = None, library=compiled.library_in_fmu):
         self.params = PLANT_VARIABLES.checked(params or {}, "parameter")
         p = self.params
+        check_combination(p)
         self.model = PlantModel(p)
         self.sensors = Sensors(p)
         self.rtol = p["rtol"]
@@ -96,6 +98,7 @@ class PlantSimulator(ModelDefaults):
         with smaller steps; or anything else), the state is the one before the call."""
         if not h > 0.0:
             raise ValueError(f"communication step {h!r} s must be positive")
+        check_internal_steps(h, self.h_max, self.max_steps)   # a budget sure to run out: refused now
         before = self.state
         self.state = before.copy()
         try:
