@@ -33,7 +33,7 @@ def test_a_huge_controller_step_is_refused_at_once_naming_the_step_and_changing_
         c.advance(h, U)
     assert c.get_state() == before
     c.advance(1e-3, U)                       # and it goes on
-    assert c.n_samples == 2
+    assert c.state.n_samples == 2
 
 
 def test_at_the_smallest_sample_period_a_step_runs_its_samples_up_to_the_budget_and_no_more():
@@ -41,10 +41,10 @@ def test_at_the_smallest_sample_period_a_step_runs_its_samples_up_to_the_budget_
     assert ts == 1e-5 and CONTROLLER_VARIABLES["sample_period"].closed_range()[0] == ts
     c = ImpedanceController({"sample_period": ts, "valve_compensation_frequency": 300.0})
     c.advance(1e-3, U)
-    assert c.n_samples == 100                # 1 ms of 10 us samples, counted
+    assert c.state.n_samples == 100                # 1 ms of 10 us samples, counted
     with pytest.raises(WorkLimitExceeded, match="at most 100000 per doStep"):
         c.advance(ts * (MAX_SAMPLES_PER_STEP + 2), U)
-    assert c.n_samples == 100
+    assert c.state.n_samples == 100
 
 
 @pytest.mark.parametrize("h", [1e3, 1e30, math.inf])

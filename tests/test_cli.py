@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -48,7 +50,9 @@ def test_params_lists_name_unit_range_default_and_description(tmp_path):
     r = cli("params", "controller", cwd=tmp_path)
     assert r.returncode == 0
     line = next(l for l in r.stdout.splitlines() if l.split()[:1] == ["psum"])
-    assert "Pa" in line and "(0, 4e+06]" in line and "400000" in line and "Sum of the chamber pressure" in line
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    assert "Pa" in line and CONTROLLER_VARIABLES["psum"].range_text() in line and "400000" in line
+    assert "Sum of the chamber pressure" in line
     assert "plant parameters" not in r.stdout
     assert "p_supply" in cli("params", "plant", cwd=tmp_path).stdout
 
@@ -68,7 +72,8 @@ def test_params_lists_name_unit_range_default_and_description(tmp_path):
     (["pressure", "--m", "2"], ["--m", "pressure mode"]),
     (["run", "freespace", "--wall-position", "0.1"], ["--wall-position", "no wall"]),
     (["run", "contact", "--out", "README"], ["--out README", "is a file"]),
-    (["sweep", "--grid", "controller.m=abc"], ["--grid controller.m=abc", "not a number", "(0, 1000] kg"]),
+    (["sweep", "--grid", "controller.m=abc"], ["--grid controller.m=abc", "not a number",
+                                                CONTROLLER_VARIABLES["m"].range_text() + " kg"]),
     (["sweep", "--random", "plant.moving_mass=1.0"], ["--random", "LOW:HIGH"]),
     (["sweep", "--grid", "controller.mm=1,2"], ["controller.mm", "did you mean controller.m"]),
     (["envelope", "--masses", "1,x"], ["--masses", "numbers"]),

@@ -170,7 +170,7 @@ def test_the_acceleration_output_is_the_right_hand_side_at_the_end_of_each_step(
 
 def test_a_failed_step_leaves_the_state_object_it_started_from():
     from fmu_src.pneumatic_impedance.ode import TooManySteps
-    sim = PlantSimulator(dict(moving_mass=1e-9, end_stop_stiffness=1e10, max_internal_steps=2000))
+    sim = PlantSimulator(dict(moving_mass=1e-3, viscous_friction=1e5, max_internal_steps=500))
     with pytest.raises(TooManySteps):
         for _ in range(10):
             before, saved = sim.state, sim.get_state()

@@ -170,7 +170,7 @@ def test_the_random_cases_cover_end_stops_wall_and_every_spool_regime(library):
 
 
 def test_a_failing_step_fails_alike_and_both_roll_back(library):
-    twins = Twins(library, dict(moving_mass=1e-9, end_stop_stiffness=1e10, max_internal_steps=2000))
+    twins = Twins(library, dict(moving_mass=1e-3, viscous_friction=1e5, max_internal_steps=500))
     failed = None
     for _ in range(10):
         before = twins.c.get_state()
