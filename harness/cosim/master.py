@@ -49,6 +49,9 @@ class Setup:
     log: Optional[Callable[[str, str, str, str], None]] = None
     """Called with (instance, status, category, message) for every message an FMU logs, as it
     comes (e.g. to print warnings and errors on stderr); None: kept in the error text only."""
+    loop: str = "auto"
+    """The stepping loop: "c" (``stepping_loop``: the same calls from C, bit-identical, a
+    ValueError where it cannot run this setup), "python", or "auto" (C where it can)."""
 
 
 @dataclass
@@ -105,6 +108,8 @@ def run(setup: Setup) -> Result:
     """Co-simulate ``setup``; never raises for an FMU failure (see ``Result.error``)."""
     wall0 = _time.perf_counter()
     h = setup.step
+    if setup.loop not in ("auto", "c", "python"):
+        raise ValueError(f"loop {setup.loop!r}: choose auto, c or python")
     if setup.coupling not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"coupling {setup.coupling!r}: choose gauss-seidel or jacobi")
     n_steps = int(round((setup.stop_time - setup.start_time) / h))
@@ -118,6 +123,7 @@ def run(setup: Setup) -> Result:
     spent = None
     retries: list = []
     i = 0
+    loop = "python"
     try:
         for name, path in setup.fmus.items():
             handles[name] = FmuHandle(name, path, setup.log)
@@ -143,8 +149,12 @@ def run(setup: Setup) -> Result:
         clock = _time.perf_counter
         spent = {name: 0.0 for name in handles}
         spent.update(exchange=0.0, record=0.0)
+        compiled = _compiled_loop(setup, plan, handles, n_steps)
         loop0 = clock()
-        for i in range(n_steps + 1):
+        if compiled is not None:
+            loop = "c"
+            compiled.run(times, data.table(), spent if setup.timing else None, setup.progress)
+        for i in range(n_steps + 1 if compiled is None else 0):   # the Python loop
             t = t0 + i * h
             for hd in handles.values():
                 hd.time = t
@@ -187,9 +197,21 @@ def run(setup: Setup) -> Result:
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": h,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
-                "steps_done": int(rows.sum()) - 1}
+                "steps_done": int(rows.sum()) - 1, "loop": loop}
     return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
                   spent if setup.timing else None, retries)
+
+
+def _compiled_loop(setup: Setup, plan: Exchange, handles: dict, n_steps: int):
+    """The C stepping loop for this run (``stepping_loop``), or None: the Python loop runs."""
+    if setup.loop == "python":
+        return None
+    from . import stepping_loop
+    compiled, why = stepping_loop.plan(plan, handles, setup.sources, n_steps, setup.start_time, setup.step,
+                                       setup.retry_discard)
+    if compiled is None and setup.loop == "c":
+        raise ValueError(f"loop 'c': {why}")
+    return compiled
 
 
 class _Rows:

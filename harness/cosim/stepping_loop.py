@@ -1,0 +1,286 @@
+"""The master's stepping loop in C (``stepping_loop.c``) for a planned exchange.
+
+The Python loop in ``master.run`` costs a few microseconds of interpreter and ctypes work
+per FMI call; this loop makes the same calls, in the same order, with the same values,
+from C: the FMI functions fmpy loaded (their addresses), the ports' own value arrays of
+the ``Exchange``, rows written straight into the record's array.  Results are the Python
+loop's bit for bit.  A failing call stops it; the master then raises the same
+``CoSimulationError`` through the FMU's handle (``FmuHandle.failed``).  FMU log messages
+still reach the handle's logger as they come (the logger is a ctypes callback).
+
+Master-side sources are Python functions of time; the loop needs their values as a table,
+so they are evaluated at every communication point before the loop.  That is only the
+same as calling them during the loop because a source is a pure function of time (the
+scenarios' ``Scenario.source`` is).  Where the C loop cannot do what the Python loop does
+(``plan`` gives the reason), the master runs the Python loop: with ``retry_discard``, a
+source that fails or lacks a value at some point (the Python loop reports it where it
+happens), a value conversion C does not mirror (a Real into an Integer), or no C compiler.
+
+The library is compiled at first use with the machine's C compiler (``CC``, else cc or
+gcc) and kept, named by the digest of its source and flags, in the user's cache folder
+(``$XDG_CACHE_HOME`` or ``~/.cache``, ``pneumatic-impedance/``), else in a temporary one.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import tempfile
+from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_uint, c_void_p
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).resolve().parent / "stepping_loop.c"
+CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-fvisibility=hidden",
+          "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra")
+"""Pinned: no fused multiply-add, so t0 + i h rounds as in Python."""
+OP_FILL, OP_XFER = 0, 1
+KIND = {c_double: 0, c_int: 1}
+_LIBRARY: dict = {}
+"""The loaded library, or the reason it could not be built (once per process)."""
+
+
+class Xfer(ctypes.Structure):
+    _fields_ = [("fn", c_void_p), ("component", c_void_p), ("vr", POINTER(c_uint)), ("n", c_size_t),
+                ("values", c_void_p)]
+
+
+class Fill(ctypes.Structure):
+    _fields_ = [("dst", c_void_p), ("dst_kind", c_int), ("to_bool", c_int), ("src", c_void_p),
+                ("src_kind", c_int), ("src_index", c_long)]
+
+
+class Column(ctypes.Structure):
+    _fields_ = [("src", c_void_p), ("src_kind", c_int), ("src_index", c_long)]
+
+
+class Step(ctypes.Structure):
+    _fields_ = [("fn", c_void_p), ("component", c_void_p)]
+
+
+class Plan(ctypes.Structure):
+    _fields_ = [("ops", POINTER(c_int)), ("n_ops", c_long), ("fills", POINTER(Fill)), ("xfers", POINTER(Xfer)),
+                ("late", POINTER(c_long)), ("n_late", c_long), ("columns", POINTER(Column)),
+                ("n_columns", c_long), ("steps", POINTER(Step)), ("n_steps_fmu", c_long),
+                ("source", POINTER(c_double)), ("source_width", c_long), ("t0", c_double), ("h", c_double),
+                ("n_points", c_long)]
+
+
+class Failure(ctypes.Structure):
+    _fields_ = [("what", c_int), ("index", c_long), ("status", c_int)]
+
+
+def _compiler() -> list:
+    return shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
+
+
+def _cache_folder() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = Path(base) / "pneumatic-impedance"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if os.access(folder, os.W_OK):
+            return folder
+    except OSError:
+        pass
+    folder = Path(tempfile.gettempdir()) / f"pneumatic-impedance-{os.getuid()}"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+def build(folder: Path | None = None) -> Path:
+    """The compiled loop (built if this source and these flags were not built before);
+    RuntimeError if it cannot be built."""
+    cc = _compiler()
+    if not cc:
+        raise RuntimeError("no C compiler (cc or gcc) on PATH")
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
+    folder = Path(folder) if folder is not None else _cache_folder()
+    out = folder / f"stepping_loop-{digest}.so"
+    if out.is_file():
+        return out
+    tmp = folder / f".{out.name}.{os.getpid()}.tmp"        # concurrent builders (sweep workers) each their own
+    cmd = [*cc, *CFLAGS, str(SOURCE), "-o", str(tmp)]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as e:
+        raise RuntimeError(f"the C compiler {cc!r} could not be run: {e}") from None
+    if done.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
+    tmp.replace(out)                                         # atomic: a reader sees all or nothing
+    return out
+
+
+def library():
+    """The loaded loop library, or a str saying why there is none."""
+    if "lib" not in _LIBRARY:
+        try:
+            lib = ctypes.PyDLL(str(build()))     # PyDLL: the GIL stays held, so FMU calls need not take it again
+            sizes = (c_long * 6)()
+            lib.stepping_loop_sizes(sizes)
+            expected = [ctypes.sizeof(s) for s in (Plan, Fill, Xfer, Column, Step, Failure)]
+            if list(sizes) != expected:
+                raise RuntimeError(f"the compiled loop's layout {list(sizes)} is not {expected}")
+            lib.stepping_loop_run.argtypes = (POINTER(Plan), c_long, c_long, POINTER(c_double),
+                                              POINTER(c_double), POINTER(c_double), POINTER(Failure))
+            lib.stepping_loop_run.restype = c_long
+            _LIBRARY["lib"] = lib
+        except (RuntimeError, OSError) as e:
+            _LIBRARY["lib"] = f"the C stepping loop could not be built here: {e}"
+    return _LIBRARY["lib"]
+
+
+def _address(array, index: int = 0) -> int:
+    return ctypes.addressof(array) + index * ctypes.sizeof(array._type_)
+
+
+def _kind(array) -> int:
+    return KIND[array._type_]
+
+
+class CompiledLoop:
+    """The stepping loop of one run, planned from its ``Exchange``; ``run`` does the steps."""
+
+    def __init__(self, lib, exchange, handles: dict, sources: dict, n_steps: int, t0: float, h: float):
+        self._lib, self._handles = lib, list(handles.values())
+        keys = [(src, key) for src, k in exchange._source_keys.items() for key in k]
+        keys += [(inst, v) for arr, v, inst in exchange.columns if arr is None and (inst, v) not in keys]
+        column = {k: j for j, k in enumerate(keys)}
+        self._source = self._source_table(sources, exchange._source_keys, keys, n_steps + 1, t0, h)
+        ops, fills, xfers, self._ports = [], [], [], []
+
+        def xfer(port) -> int:
+            self._ports.append(port)
+            fn = port.handle.fmu._functions[port.call_name]
+            xfers.append(Xfer(ctypes.cast(fn, c_void_p).value, port.handle.fmu.component,
+                              ctypes.cast(port.vr, POINTER(c_uint)), port.n, _address(port.values)))
+            return len(xfers) - 1
+
+        def write(port, port_fills, _convert) -> None:
+            for j, arr, key, src in port_fills:
+                if src is not None:
+                    if port.kind != "Real":
+                        raise _Unsupported(f"a source value into the {port.kind} input {port.names[j]}")
+                    f = Fill(_address(port.values, j), 0, 0, None, 0, column[(src, key)])
+                else:
+                    if port.kind == "Integer" and _kind(arr) == 0:
+                        raise _Unsupported(f"a Real value into the Integer input {port.names[j]}")
+                    f = Fill(_address(port.values, j), _kind(port.values), port.kind == "Boolean",
+                             _address(arr), _kind(arr), key)
+                fills.append(f)
+                ops.extend((OP_FILL, len(fills) - 1))
+            ops.extend((OP_XFER, xfer(port)))
+
+        for writes, reads in exchange._steps:
+            for w in writes:
+                write(*w)
+            for port in reads:
+                ops.extend((OP_XFER, xfer(port)))
+        for w in exchange._late_writes:
+            write(*w)
+        late = [xfer(port) for port in exchange._late_reads]
+        columns = [Column(None, 0, column[(inst, key)]) if arr is None else Column(_address(arr), _kind(arr), key)
+                   for arr, key, inst in exchange.columns]
+        steps = [Step(ctypes.cast(hd._do_step, c_void_p).value, hd.fmu.component) for hd in self._handles]
+        self._arrays = [(c_int * max(1, len(ops)))(*ops), (Fill * max(1, len(fills)))(*fills),
+                        (Xfer * max(1, len(xfers)))(*xfers), (c_long * max(1, len(late)))(*late),
+                        (Column * max(1, len(columns)))(*columns), (Step * max(1, len(steps)))(*steps)]
+        a = self._arrays
+        src = self._source.ctypes.data_as(POINTER(c_double)) if self._source is not None else None
+        self._plan = Plan(a[0], len(ops) // 2, a[1], a[2], a[3], len(late), a[4], len(columns), a[5], len(steps),
+                          src, len(keys), t0, h, n_steps + 1)
+        self.n_columns, self.n_points = len(columns), n_steps + 1
+
+    @staticmethod
+    def _source_table(sources, source_keys, keys, n_points, t0, h):
+        """The sources' values at every point t0 + i h (they are pure functions of time)."""
+        if not keys:
+            return None
+        table = np.empty((n_points, len(keys)))
+        names = list(dict.fromkeys(src for src, _ in keys))
+        for i in range(n_points):
+            t = t0 + i * h
+            values = {}
+            for name in names:
+                try:
+                    values[name] = sources[name](t)
+                except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
+                    raise _Unsupported(f"source {name!r} failed at t = {t:g} s: {e}") from None
+                if any(k not in values[name] for k in source_keys.get(name, ())):
+                    raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s")
+            try:
+                table[i] = [_number(values[src][key]) for src, key in keys]
+            except (KeyError, TypeError, ValueError) as e:
+                raise _Unsupported(f"a source value that is no number at t = {t:g} s: {e}") from None
+        return table
+
+    def run(self, times: np.ndarray, rows: np.ndarray, spent: dict | None, progress=None) -> int:
+        """Every step: ``times`` and ``rows`` (C-contiguous float64, a row per point) are
+        filled as the Python loop fills them; ``spent`` (as ``Result.timing``) is added to.
+        Returns the number of complete rows; a failed call raises its CoSimulationError."""
+        assert rows.dtype == np.float64 and rows.flags.c_contiguous and rows.shape[1] == self.n_columns
+        assert times.dtype == np.float64 and len(times) >= self.n_points and len(rows) >= self.n_points
+        fmus = len(self._handles)
+        timing = (c_double * (fmus + 2))() if spent is not None else None
+        failure = Failure()
+        t_ptr, r_ptr = times.ctypes.data_as(POINTER(c_double)), rows.ctypes.data_as(POINTER(c_double))
+        bounds = [0, 1] + list(range(101, self.n_points, 100)) if progress is not None else [0]
+        bounds = sorted(set(b for b in bounds if b < self.n_points)) + [self.n_points]
+        done = 0
+        try:
+            for first, last in zip(bounds, bounds[1:]):
+                done = self._lib.stepping_loop_run(ctypes.byref(self._plan), first, last, t_ptr, r_ptr,
+                                                   timing, ctypes.byref(failure))
+                if failure.what:
+                    self._raise(failure, done)
+                if progress is not None and last < self.n_points:
+                    progress(last - 1, self.n_points - 1)
+            for hd in self._handles:
+                hd.time = self._plan.t0 + (self.n_points - 1) * self._plan.h
+        finally:
+            if spent is not None:
+                for k, hd in enumerate(self._handles):
+                    spent[hd.name] += timing[k]
+                spent["exchange"] += timing[fmus]
+                spent["record"] += timing[fmus + 1]
+        return done
+
+    def _raise(self, failure: Failure, done: int) -> None:
+        # the point of the failure: a failed exchange leaves its row incomplete (done = i),
+        # a failed doStep follows its complete row (done = i + 1)
+        i = done if failure.what == 1 else done - 1
+        t = self._plan.t0 + i * self._plan.h
+        for hd in self._handles:
+            hd.time = t
+        if failure.what == 1:
+            port = self._ports[failure.index]
+            port.handle.failed(port.call_name, failure.status)
+        self._handles[failure.index].failed("fmi2DoStep", failure.status)
+
+
+class _Unsupported(Exception):
+    """The run needs something only the Python loop does."""
+
+
+def _number(value) -> float:
+    if isinstance(value, (bool, int, float, np.number)):
+        return float(value)
+    raise TypeError(f"{value!r}")
+
+
+def plan(exchange, handles: dict, sources: dict, n_steps: int, t0: float, h: float, retry_discard: int = 0):
+    """(CompiledLoop, None) for this run, or (None, why the Python loop must run it)."""
+    if retry_discard:
+        return None, "retry_discard restores states and sub-steps in Python"
+    lib = library()
+    if isinstance(lib, str):
+        return None, lib
+    try:
+        return CompiledLoop(lib, exchange, handles, sources, n_steps, t0, h), None
+    except _Unsupported as e:
+        return None, str(e)
