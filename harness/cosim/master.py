@@ -66,7 +66,8 @@ class Result:
     timing: Optional[Dict[str, float]] = None
     """Seconds spent in each FMU's doStep, in the value exchange (``exchange``: sets and
     gets, which includes a feedthrough FMU's computation at the instant), in reading the
-    recorded values (``record``) and in the whole stepping loop (``loop``)."""
+    recorded values (``record``) and in the whole stepping loop (``loop``); with the C loop
+    also in each exchange call (``call K: FMU fmi2GetReal (names)``)."""
     retries: List[tuple] = field(default_factory=list)
     """(time, FMU, sub-steps) of every step redone after an fmi2Discard."""
 
@@ -153,7 +154,10 @@ def run(setup: Setup) -> Result:
         loop0 = clock()
         if compiled is not None:
             loop = "c"
-            compiled.run(times, data.table(), spent if setup.timing else None, setup.progress)
+            try:
+                compiled.run(times, data.table(), spent if setup.timing else None, setup.progress)
+            finally:
+                spent.update({f"call {k}": v for k, v in compiled.call_times.items()})
         for i in range(n_steps + 1 if compiled is None else 0):   # the Python loop
             t = t0 + i * h
             for hd in handles.values():

@@ -94,19 +94,27 @@ static void fill(const Fill *f, const double *source_row)
         ((int *)f->dst)[0] = ((const int *)f->src)[f->src_index];
 }
 
-static int xfer(const Xfer *x)
+/* One call; with timers (spent), its seconds are added to spent_call[index]. */
+static int xfer(const Plan *p, long index, double *spent_call)
 {
-    return ((Transfer)x->fn)(x->component, x->vr, x->n, x->values);
+    const Xfer *x = &p->xfers[index];
+    if (!spent_call) return ((Transfer)x->fn)(x->component, x->vr, x->n, x->values);
+    double c0 = now();
+    int status = ((Transfer)x->fn)(x->component, x->vr, x->n, x->values);
+    spent_call[index] += now() - c0;
+    return status;
 }
 
 /* Points first .. last - 1.  Rows go to rows[i * n_columns ...], times to times[i].  Returns
  * the number of complete rows so far (first + ...); *fail says why it stopped early.  spent
- * (or NULL): seconds added per FMU's doStep, then exchange, record (as Result.timing). */
+ * (or NULL): seconds added per FMU's doStep, then exchange, record (as Result.timing), then
+ * per call of xfers. */
 __attribute__((visibility("default")))
 long stepping_loop_run(const Plan *p, long first, long last, double *times, double *rows,
                        double *spent, Failure *fail)
 {
     fail->what = 0;
+    double *spent_call = spent ? spent + p->n_steps_fmu + 2 : NULL;
     for (long i = first; i < last; i++) {
         double t = p->t0 + (double)i * p->h;
         const double *source_row = p->source ? p->source + i * p->source_width : NULL;
@@ -116,7 +124,7 @@ long stepping_loop_run(const Plan *p, long first, long last, double *times, doub
             if (op == OP_FILL) {
                 fill(&p->fills[index], source_row);
             } else {
-                int status = xfer(&p->xfers[index]);
+                int status = xfer(p, index, spent_call);
                 if (status > 1) {
                     fail->what = 1, fail->index = index, fail->status = status;
                     return i;
@@ -125,7 +133,7 @@ long stepping_loop_run(const Plan *p, long first, long last, double *times, doub
         }
         double c1 = spent ? now() : 0.0;
         for (long k = 0; k < p->n_late; k++) {
-            int status = xfer(&p->xfers[p->late[k]]);
+            int status = xfer(p, p->late[k], spent_call);
             if (status > 1) {
                 fail->what = 1, fail->index = p->late[k], fail->status = status;
                 return i;

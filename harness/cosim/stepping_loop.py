@@ -195,29 +195,36 @@ class CompiledLoop:
         self._plan = Plan(a[0], len(ops) // 2, a[1], a[2], a[3], len(late), a[4], len(columns), a[5], len(steps),
                           src, len(keys), t0, h, n_steps + 1)
         self.n_columns, self.n_points = len(columns), n_steps + 1
+        self.call_times: dict = {}
+        """With timers: seconds spent in each exchange call (``"k: FMU fmi2GetReal (names)"``)."""
 
     @staticmethod
     def _source_table(sources, source_keys, keys, n_points, t0, h):
         """The sources' values at every point t0 + i h (they are pure functions of time)."""
         if not keys:
             return None
-        table = np.empty((n_points, len(keys)))
         names = list(dict.fromkeys(src for src, _ in keys))
+        checks = [(name, source_keys.get(name, ())) for name in names]
+        rows = []
         for i in range(n_points):
             t = t0 + i * h
             values = {}
-            for name in names:
+            for name, needed in checks:
                 try:
-                    values[name] = sources[name](t)
+                    got = values[name] = sources[name](t)
+                    missing = any(k not in got for k in needed)
                 except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
                     raise _Unsupported(f"source {name!r} failed at t = {t:g} s: {e}") from None
-                if any(k not in values[name] for k in source_keys.get(name, ())):
+                if missing:
                     raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s")
             try:
-                table[i] = [_number(values[src][key]) for src, key in keys]
-            except (KeyError, TypeError, ValueError) as e:
-                raise _Unsupported(f"a source value that is no number at t = {t:g} s: {e}") from None
-        return table
+                rows.append([values[src][key] for src, key in keys])
+            except KeyError as e:
+                raise _Unsupported(f"source {e} lacks a recorded value at t = {t:g} s") from None
+        try:
+            return np.array(rows, dtype=np.float64)           # float(v) for each, as the Python loop
+        except (TypeError, ValueError) as e:
+            raise _Unsupported(f"a source value that is no number: {e}") from None
 
     def run(self, times: np.ndarray, rows: np.ndarray, spent: dict | None, progress=None) -> int:
         """Every step: ``times`` and ``rows`` (C-contiguous float64, a row per point) are
@@ -226,7 +233,7 @@ class CompiledLoop:
         assert rows.dtype == np.float64 and rows.flags.c_contiguous and rows.shape[1] == self.n_columns
         assert times.dtype == np.float64 and len(times) >= self.n_points and len(rows) >= self.n_points
         fmus = len(self._handles)
-        timing = (c_double * (fmus + 2))() if spent is not None else None
+        timing = (c_double * (fmus + 2 + len(self._ports)))() if spent is not None else None
         failure = Failure()
         t_ptr, r_ptr = times.ctypes.data_as(POINTER(c_double)), rows.ctypes.data_as(POINTER(c_double))
         bounds = [0, 1] + list(range(101, self.n_points, 100)) if progress is not None else [0]
@@ -248,7 +255,12 @@ class CompiledLoop:
                     spent[hd.name] += timing[k]
                 spent["exchange"] += timing[fmus]
                 spent["record"] += timing[fmus + 1]
+                self.call_times = {self._label(k, port): timing[fmus + 2 + k] for k, port in enumerate(self._ports)}
         return done
+
+    @staticmethod
+    def _label(k: int, port) -> str:
+        return f"{k}: {port.handle.name} {port.call_name} ({', '.join(port.names)})"
 
     def _raise(self, failure: Failure, done: int) -> None:
         # the point of the failure: a failed exchange leaves its row incomplete (done = i),
@@ -265,12 +277,6 @@ class CompiledLoop:
 
 class _Unsupported(Exception):
     """The run needs something only the Python loop does."""
-
-
-def _number(value) -> float:
-    if isinstance(value, (bool, int, float, np.number)):
-        return float(value)
-    raise TypeError(f"{value!r}")
 
 
 def plan(exchange, handles: dict, sources: dict, n_steps: int, t0: float, h: float, retry_discard: int = 0):

@@ -15,7 +15,7 @@ from .wiring import CLOSED_LOOP
 
 def setup_for(scenario: Scenario, fmus: dict, step: float = 1e-3, duration: Optional[float] = None,
               plant: Optional[dict] = None, controller: Optional[dict] = None, progress=None,
-              retry_discard: int = 0, coupling: str = "gauss-seidel", log=None) -> Setup:
+              retry_discard: int = 0, coupling: str = "gauss-seidel", log=None, loop: str = "auto") -> Setup:
     """The co-simulation of ``scenario``.  ``plant``/``controller`` overrides and ``duration``
     are folded into the scenario first (``Scenario.with_settings``), so the initial state is
     derived from the merged settings: the scenario stays the one carrier of parameters."""
@@ -26,7 +26,7 @@ def setup_for(scenario: Scenario, fmus: dict, step: float = 1e-3, duration: Opti
         parameters={"plant": scenario.plant_parameters(), "controller": scenario.controller_parameters()},
         sources={"reference": scenario.source()},
         step=step, stop_time=scenario.duration, progress=progress, retry_discard=retry_discard,
-        coupling=coupling, log=log)
+        coupling=coupling, log=log, loop=loop)
 
 
 def settled(scenario: Scenario, plant: Optional[dict] = None, controller: Optional[dict] = None,

@@ -30,15 +30,17 @@ def _stats(xs):
     return statistics.median(xs), min(xs), max(xs)
 
 
-def monolithic(setup, split: dict | None = None) -> float:
+def monolithic(setup, split: dict | None = None, library=None) -> float:
     """The same physics called directly (fmu_src, no FMI), same order; returns wall seconds.
+    ``library``: the plant's compiled step (``compiled.library_from_fmu``), the one the
+    plant FMU runs, so that the FMI cost compares like with like; None: the Python step.
     With ``split`` (a dict), also adds the seconds of source, controller and plant to it
     (the clock calls then cost a little themselves)."""
     from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
     clock = time.perf_counter
     t0 = clock()
-    plant = PlantSimulator(setup.parameters["plant"])
+    plant = PlantSimulator(setup.parameters["plant"], library=library)
     ctrl = ImpedanceController(setup.parameters["controller"])
     source = setup.sources["reference"]
     h = setup.step
@@ -133,13 +135,20 @@ def table(f: dict, duration: float, h: float) -> str:
         med, lo, hi = (x * scale for x in triple)
         return f"{med:.{digits}f} {unit}".strip(), f"{lo:.{digits}f} .. {hi:.{digits}f}"
 
+    loops = f["loops"]
     rows = [("whole run, fmpy master", *stat(f["wall_s"], "s")),
             ("real-time factor", *stat(f["rtf"], "", digits=1)),
+            ("real-time factor on CPU time, C stepping loop", *stat(loops["c"]["cpu_rtf"], "", digits=1)),
+            ("real-time factor on CPU time, Python stepping loop", *stat(loops["python"]["cpu_rtf"], "", digits=1)),
+            ("C loop / Python loop (CPU time; wall time)",
+             f"{loops['cpu_ratio']:.2f}; {loops['wall_ratio']:.2f}", ""),
             ("start-up (unpack, load, initialise)", *stat(f["start_up_s"], "s")),
             ("whole run, recording 2 signals", *stat(f["lean_wall_s"], "s"))]
     rows += [(f"per step: {k}", *stat(v, "us", digits=1)) for k, v in f["per_step_us"].items()]
     rows += [(f"per step, monolithic: {k}", f"{v:.1f} us", "") for k, v in f["monolithic_per_step_us"].items()]
-    rows += [("FMI cost per step (32 signals recorded)", *stat(f["fmi_cost_per_step_us"], "us", digits=1)),
+    rows += [(f"per call, C loop: {k}", *stat(v, "us", digits=2)) for k, v in f["per_call_us"].items()]
+    rows += [(f"plant step in the monolithic run: {f['monolithic_plant_step']}", "", ""),
+             ("FMI cost per step (32 signals recorded)", *stat(f["fmi_cost_per_step_us"], "us", digits=1)),
              ("FMI cost per step (2 signals recorded)", *stat(f["fmi_cost_lean_per_step_us"], "us", digits=1)),
              ("monolithic run (no FMI)", *stat(f["monolithic_s"], "s")),
              ("co-simulation / monolithic (whole run, loop)",
@@ -223,10 +232,21 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
             progress(STAGES.index(name) + 1, name)
     duration, h = 4.0, 1e-3
     n = int(round(duration / h))
+    from fmu_src.pneumatic_impedance.plant import compiled
+    library = compiled.library_from_fmu(fmus["plant"], tempfile.mkdtemp(prefix="bench_lib_"))
     base = replace(setup_for(CONTACT, fmus, duration=duration), timing=True)
     lean = replace(base, record={"plant": ["x", "f_contact"]})
-    walls, lean_walls, loops, lean_loops, mono, per_step = [], [], [], [], [], {}
+    walls, lean_walls, loops, lean_loops, mono, per_step, per_call = [], [], [], [], [], {}, {}
+    by_loop = {k: {"cpu_rtf": [], "rtf": []} for k in ("c", "python")}
     for _ in range(reps):
+        for kind in by_loop:                 # the same run with either stepping loop, untimed
+            c0 = time.process_time()
+            r = run(replace(base, timing=False, loop=kind))
+            cpu = time.process_time() - c0
+            if r.error:
+                raise RuntimeError(r.error)
+            by_loop[kind]["cpu_rtf"].append(duration / cpu)
+            by_loop[kind]["rtf"].append(duration / r.wall_time)
         for setup, wall_list, loop_list in ((base, walls, loops), (lean, lean_walls, lean_loops)):
             r = run(setup)
             if r.error:
@@ -241,10 +261,13 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
                                    ("exchange (sets, gets)", t["exchange"]), ("recording", t["record"]),
                                    ("master loop, rest", other)):
                     per_step.setdefault(key, []).append(value / n * 1e6)
-        mono.append(monolithic(base))
+                for key, value in t.items():
+                    if key.startswith("call "):
+                        per_call.setdefault(key[5:], []).append(value / n * 1e6)
+        mono.append(monolithic(base, library=library))
     stage("repetitions")
     split: dict = {}
-    monolithic(base, split)
+    monolithic(base, split, library=library)
     mono_split = {k: v / n * 1e6 for k, v in split.items()}
     fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(loops, mono)]
     lean_fmi_cost = [(lp - m) / n * 1e6 for lp, m in zip(lean_loops, mono)]
@@ -273,6 +296,11 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
         "lean_wall_s": _stats(lean_walls), "lean_rtf": _stats([duration / w for w in lean_walls]),
         "loop_s": _stats(loops), "start_up_s": _stats([w - lp for w, lp in zip(walls, loops)]),
         "per_step_us": {k: _stats(v) for k, v in per_step.items()},
+        "per_call_us": {k: _stats(v) for k, v in per_call.items()},
+        "loops": {**{k: {q: _stats(v) for q, v in d.items()} for k, d in by_loop.items()},
+                  "cpu_ratio": statistics.median(by_loop["c"]["cpu_rtf"]) / statistics.median(by_loop["python"]["cpu_rtf"]),
+                  "wall_ratio": statistics.median(by_loop["c"]["rtf"]) / statistics.median(by_loop["python"]["rtf"])},
+        "monolithic_plant_step": "compiled" if library is not None else "python",
         "monolithic_per_step_us": mono_split,
         "fmi_cost_per_step_us": _stats(fmi_cost), "fmi_cost_lean_per_step_us": _stats(lean_fmi_cost),
         "monolithic_s": _stats(mono),

@@ -17,6 +17,7 @@ script checks too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import statistics
 import sys
@@ -31,6 +32,12 @@ import numpy as np
 from ..cosim.master import run
 from ..paper.experiment import setup_for
 from ..paper.scenarios import CONTACT
+
+
+CONFIGURATIONS = {"old": ("python", "python"), "compiled_python_loop": ("compiled", "python"),
+                  "new": ("compiled", "c")}
+"""Name -> (plant step, master's stepping loop): the Python plant in the Python loop (before
+the compiled step), the compiled step in the Python loop, the compiled step in the C loop."""
 
 
 def without_compiled_step(fmu: Path, dest: Path) -> Path:
@@ -98,12 +105,7 @@ def replay(library, commands, h: float = 1e-3):
 def reference_error(params: dict, commands, hold: float, duration: float, step: float = 1e-3) -> dict:
     """The plant (either step: they agree) against scipy's DOP853 at rtol 1e-11 for valve
     commands ``commands(t)`` held ``hold`` seconds; max |dx|, |dv|, |dpa|, |dpb|."""
-    root = Path(__file__).resolve().parents[2] / "tests"
-    sys.path.insert(0, str(root))
-    try:
-        from reference_solver import reference_run
-    finally:
-        sys.path.remove(str(root))
+    from .reference_solver import reference_run
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
     _, y = reference_run(params, commands, hold, duration, rtol=1e-11, method="DOP853")
     sim = PlantSimulator(params, library=None)
@@ -127,12 +129,7 @@ def closed_loop_error(duration: float = 4.0, h: float = 1e-3) -> dict:
     from fmu_src.pneumatic_impedance.plant.sensors import Sensors
     from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
     from fmu_src.pneumatic_impedance.conventions import contact_force_magnitude
-    root = Path(__file__).resolve().parents[2] / "tests"
-    sys.path.insert(0, str(root))
-    try:
-        from reference_solver import reference_run
-    finally:
-        sys.path.remove(str(root))
+    from .reference_solver import reference_run
     params = CONTACT.plant_parameters()
     p = PLANT_VARIABLES.checked(params, "parameter")
     model, sensors = PlantModel(p), Sensors(p)
@@ -163,6 +160,126 @@ def closed_loop_error(duration: float = 4.0, h: float = 1e-3) -> dict:
     return out
 
 
+@contextlib.contextmanager
+def fixed_controller():
+    """Within: the controller FMUs loaded in this process skip their law (``sample`` keeps
+    the outputs it has: fixed commands); FMI calls, adapter and bookkeeping stay as they are."""
+    classes = [m.ImpedanceController for name, m in list(sys.modules.items())
+               if name.startswith("_impedance_controller_fmu__") and name.endswith(".controller.controller")]
+    kept = [(c, c.sample) for c in classes]
+    for c in classes:
+        c.sample = lambda self, u: self.state.outputs
+    try:
+        yield len(classes)
+    finally:
+        for c, sample in kept:
+            c.sample = sample
+
+
+def fmu_parts(fmus: dict, reps: int) -> dict:
+    """Where a macro step of the closed loop goes in the C loop (its C timers; us per step,
+    medians): each FMU's doStep, each exchange call, and the real-time factor on CPU time;
+    once with the controller's law ("python law") and once with the stand-in of
+    ``fixed_controller`` ("stand-in"): the difference in the controller's share is the most a
+    compiled controller law could save."""
+    run(setup_for(CONTACT, fmus, duration=0.01))            # the controller's modules are loaded
+    runs = {"python law": [], "stand-in": []}
+    for _ in range(reps):
+        for kind, figures in runs.items():
+            with fixed_controller() if kind == "stand-in" else contextlib.nullcontext(1) as patched:
+                if not patched:
+                    raise RuntimeError("no controller FMU loaded in this process to stand in for")
+                c0 = time.process_time()
+                r = run(replace(setup_for(CONTACT, fmus), timing=True, loop="c"))
+                cpu = time.process_time() - c0
+            if r.error:
+                raise RuntimeError(r.error)
+            n = len(r.time) - 1
+            figures.append({"cpu_rtf": CONTACT.duration / cpu, "start_up_ms": (r.wall_time - r.timing["loop"]) * 1e3,
+                            **{k: v / n * 1e6 for k, v in r.timing.items()}})
+    out = {kind: {k: statistics.median(d[k] for d in ds) for k in ds[0]} for kind, ds in runs.items()}
+    out["call_split"] = call_split(fmus)
+    return out
+
+
+def call_split(fmus: dict, n: int = 2000) -> dict:
+    """Per exchange call of the closed loop (us, after 0.2 s of the contact run, repeated on
+    unchanged inputs): the FMI call from Python through ctypes, the adapter's method alone
+    (the slave called directly), and an FMI call that reaches no Python (no values: the
+    loader and the runtime's entry, GIL and ctypes).  Call - method - empty call is the C
+    runtime's own work (tuples, conversion, the log queue)."""
+    import gc
+    from ..cosim.exchange import Exchange
+    from ..cosim.fmu_handle import FmuHandle
+    from ..cosim.master import data_flow_order
+    setup = setup_for(CONTACT, fmus)
+    handles = {name: FmuHandle(name, path) for name, path in setup.fmus.items()}
+    clock = time.perf_counter
+    try:
+        for name, hd in handles.items():
+            hd.fmu.setupExperiment(startTime=0.0, stopTime=CONTACT.duration)
+            hd.fmu.enterInitializationMode()
+            hd.set(setup.parameters[name])
+        plan = Exchange(handles, setup.sources, setup.connections, data_flow_order(handles, setup.connections),
+                        "gauss-seidel", {name: hd.names("output") for name, hd in handles.items()})
+        plan.exchange(0.0)
+        plan.exchange(0.0)
+        for hd in handles.values():
+            hd.fmu.exitInitializationMode()
+        for i in range(200):
+            plan.exchange(i * 1e-3)
+            for hd in handles.values():
+                hd.step(i * 1e-3, 1e-3)
+        plan.exchange(0.2)
+        slaves = {o.instance_name: o for o in gc.get_objects()
+                  if hasattr(type(o), "fmi2_do_step") and getattr(o, "instance_name", None) in handles}
+        ports = [w[0] for writes, _ in plan._steps for w in writes] + [p for _, reads in plan._steps for p in reads]
+        ports += [w[0] for w in plan._late_writes]
+        out = {}
+        for port in ports:
+            slave, vrs, values = slaves[port.handle.name], tuple(port.vr), tuple(port.values)
+            method = {"fmi2GetReal": lambda: slave.fmi2_get_real(vrs),
+                      "fmi2GetInteger": lambda: slave.fmi2_get_integer(vrs),
+                      "fmi2SetReal": lambda: slave.fmi2_set_real(vrs, values)}[port.call_name]
+            c0 = clock()
+            for _ in range(n):
+                port.transfer()
+            c1 = clock()
+            for _ in range(n):
+                method()
+            c2 = clock()
+            out[f"{port.handle.name} {port.call_name} ({port.n} values)"] = {
+                "fmi_call_us": (c1 - c0) / n * 1e6, "adapter_method_us": (c2 - c1) / n * 1e6}
+        for name, hd in handles.items():
+            fn, component = hd.fmu._functions["fmi2GetReal"], hd.fmu.component
+            c0 = clock()
+            for _ in range(n):
+                fn(component, None, 0, None)
+            out[f"{name} empty fmi2GetReal (no Python reached)"] = {"fmi_call_us": (clock() - c0) / n * 1e6}
+        return out
+    finally:
+        for hd in handles.values():
+            hd.close()
+
+
+def print_parts(parts: dict) -> None:
+    law, fixed = parts["python law"], parts["stand-in"]
+    print("  per macro step in the C loop (C timers, us), with the controller's Python law and with a "
+          "stand-in that keeps fixed commands:")
+    for key in law:
+        if key not in ("cpu_rtf", "start_up_ms"):
+            print(f"    {law[key]:7.2f} {fixed.get(key, float('nan')):7.2f}  {key}")
+    ctrl = sum(v for k, v in law.items() if k == "controller" or k.startswith("call ") and " controller " in k)
+    ctrl_fixed = sum(v for k, v in fixed.items() if k == "controller" or k.startswith("call ") and " controller " in k)
+    print(f"    controller FMU per sample (doStep and its calls): {ctrl:.1f} us with its law, {ctrl_fixed:.1f} us "
+          f"with the stand-in: a compiled law could save at most {ctrl - ctrl_fixed:.1f} us per step")
+    print(f"    real-time factor on CPU time {law['cpu_rtf']:.1f} with the law, {fixed['cpu_rtf']:.1f} with the "
+          f"stand-in; start-up {law['start_up_ms']:.0f} ms of each run")
+    print("  per exchange call, repeated from Python on unchanged inputs (us): FMI call, adapter method alone")
+    for key, v in parts["call_split"].items():
+        print(f"    {v['fmi_call_us']:6.2f} {v.get('adapter_method_us', float('nan')):6.2f}  {key}")
+
+
 def main(reps: int = 3) -> dict:
     import build_fmu
     from fmu_src.pneumatic_impedance.plant import compiled
@@ -183,9 +300,9 @@ def main(reps: int = 3) -> dict:
         outputs[path], commands, ctrl_inputs = m["rows"], m["commands"], m["controller_inputs"]
     identical = outputs["compiled"] == outputs["python"]
     alone = {p: {"cpu_us": [], "wall_us": []} for p in both}
-    master = {p: {"rtf": [], "cpu_rtf": [], "plant_us": [], "fmi_cost_us": [], "cosim_over_mono": []}
-              for p in both}
-    sweep = {p: {"cpu_s": [], "wall_s": []} for p in both}
+    master = {c: {"rtf": [], "cpu_rtf": [], "plant_us": [], "fmi_cost_us": [], "cosim_over_mono": []}
+              for c in CONFIGURATIONS}
+    sweep = {c: {"cpu_s": [], "wall_s": []} for c in CONFIGURATIONS}
     controller = []
     for _ in range(reps):
         for path, lib in (("compiled", library), ("python", None)):
@@ -195,37 +312,35 @@ def main(reps: int = 3) -> dict:
             m = monolithic(lib)
             mono[path]["cpu_us"].append(m["cpu"] * 1e6)
             mono[path]["wall_us"].append(m["wall"] * 1e6)
+        for config, (path, loop) in CONFIGURATIONS.items():
             c0 = time.process_time()
-            r = run(replace(setup_for(CONTACT, both[path]), timing=True))
+            r = run(replace(setup_for(CONTACT, both[path]), timing=True, loop=loop))
             cpu = time.process_time() - c0
             if r.error:
                 raise RuntimeError(r.error)
             n = len(r.time) - 1
-            master[path]["rtf"].append(CONTACT.duration / r.wall_time)
-            master[path]["cpu_rtf"].append(CONTACT.duration / cpu)
-            master[path]["plant_us"].append(r.timing["plant"] / n * 1e6)
-            master[path]["fmi_cost_us"].append((r.timing["loop"] / n - m["wall"]) * 1e6)
-            master[path]["cosim_over_mono"].append(r.timing["loop"] / n / m["wall"])
+            wall_mono = statistics.median(mono[path]["wall_us"][-1:]) * 1e-6
+            master[config]["rtf"].append(CONTACT.duration / r.wall_time)
+            master[config]["cpu_rtf"].append(CONTACT.duration / cpu)
+            master[config]["plant_us"].append(r.timing["plant"] / n * 1e6)
+            master[config]["fmi_cost_us"].append((r.timing["loop"] / n - wall_mono) * 1e6)
+            master[config]["cosim_over_mono"].append(r.timing["loop"] / n / wall_mono)
         controller.append(controller_alone(ctrl_inputs) * 1e6)
-        for path, f in both.items():
-            data = {role: Path(f[role]).read_bytes() for role in ("plant", "controller")}
+        for config, (path, loop) in CONFIGURATIONS.items():
+            data = {role: Path(both[path][role]).read_bytes() for role in ("plant", "controller")}
             c0, w0 = time.process_time(), time.perf_counter()
-            row = run_case({"controller.k": 800.0}, "contact", data, 1e-3, None)
-            sweep[path]["cpu_s"].append(time.process_time() - c0)
-            sweep[path]["wall_s"].append(time.perf_counter() - w0)
+            row = run_case({"controller.k": 800.0}, "contact", data, 1e-3, None, loop=loop)
+            sweep[config]["cpu_s"].append(time.process_time() - c0)
+            sweep[config]["wall_s"].append(time.perf_counter() - w0)
             if row["error"]:
                 raise RuntimeError(row["error"])
+    parts = fmu_parts(fmus, reps)
 
     hold = 1e-3
     replay_error = reference_error(CONTACT.plant_parameters(), lambda t: commands[int(round(t / hold))],
                                    hold, CONTACT.duration)
     contact_error = closed_loop_error(CONTACT.duration, hold)
-    root = Path(__file__).resolve().parents[2] / "tests"
-    sys.path.insert(0, str(root))
-    try:
-        from test_step_size import DURATION, HOLD, PLANT, commands as step_commands
-    finally:
-        sys.path.remove(str(root))
+    from .reference_solver import DURATION, HOLD, PLANT, commands as step_commands
     step_error = reference_error(PLANT, step_commands, HOLD, DURATION)
 
     med = statistics.median
@@ -240,10 +355,13 @@ def main(reps: int = 3) -> dict:
         "controller_alone_cpu_us_per_sample": med(controller),
         "monolithic_per_step_us": medians(mono),
         "master": medians(master),
-        "master_rtf_ratio": med(master["compiled"]["rtf"]) / med(master["python"]["rtf"]),
-        "master_cpu_rtf_ratio": med(master["compiled"]["cpu_rtf"]) / med(master["python"]["cpu_rtf"]),
+        "master_rtf_ratio": med(master["new"]["rtf"]) / med(master["old"]["rtf"]),
+        "master_cpu_rtf_ratio": med(master["new"]["cpu_rtf"]) / med(master["old"]["cpu_rtf"]),
+        "master_cpu_rtf_ratio_c_loop": med(master["new"]["cpu_rtf"]) / med(master["compiled_python_loop"]["cpu_rtf"]),
         "sweep_case": medians(sweep),
-        "sweep_case_ratio_cpu": med(sweep["python"]["cpu_s"]) / med(sweep["compiled"]["cpu_s"]),
+        "sweep_case_ratio_cpu": med(sweep["old"]["cpu_s"]) / med(sweep["new"]["cpu_s"]),
+        "sweep_case_ratio_cpu_c_loop": med(sweep["compiled_python_loop"]["cpu_s"]) / med(sweep["new"]["cpu_s"]),
+        "per_step_c_loop_us": parts,
         "plant_error_contact_4s_closed_loop": contact_error, "plant_error_contact_4s_replay": replay_error,
         "plant_error_step_size_test": step_error}
     a, m, w, mo = (figures["plant_doStep_alone_us"], figures["master"], figures["sweep_case"],
@@ -253,21 +371,27 @@ def main(reps: int = 3) -> dict:
           f"({a['compiled']['wall_us']:.1f} wall), Python {a['python']['cpu_us']:.1f} us CPU "
           f"({a['python']['wall_us']:.1f} wall) per step, ratio {figures['plant_doStep_alone_ratio_cpu']:.1f}; "
           f"closed-loop trajectories bit-identical: {identical}")
-    print(f"  through the fmpy master (contact, 4 s): real-time factor compiled {m['compiled']['cpu_rtf']:.1f} "
-          f"on CPU time ({m['compiled']['rtf']:.1f} wall), Python {m['python']['cpu_rtf']:.1f} "
-          f"({m['python']['rtf']:.1f} wall), ratio {figures['master_cpu_rtf_ratio']:.2f} "
-          f"({figures['master_rtf_ratio']:.2f} wall); plant doStep {m['compiled']['plant_us']:.1f} vs "
-          f"{m['python']['plant_us']:.1f} us wall")
+    for config, label in (("old", "Python plant step, Python loop"),
+                          ("compiled_python_loop", "compiled plant step, Python loop"),
+                          ("new", "compiled plant step, C loop")):
+        print(f"  through the fmpy master (contact, 4 s), {label}: real-time factor {m[config]['cpu_rtf']:.1f} on "
+              f"CPU time ({m[config]['rtf']:.1f} wall); plant doStep {m[config]['plant_us']:.1f} us; FMI cost "
+              f"(master loop - monolithic loop, wall) {m[config]['fmi_cost_us']:.1f} us per step; co-simulation / "
+              f"monolithic {m[config]['cosim_over_mono']:.2f}")
+    print(f"  real-time factor ratios (CPU): new / old {figures['master_cpu_rtf_ratio']:.2f} "
+          f"({figures['master_rtf_ratio']:.2f} wall), C loop / Python loop with the compiled plant "
+          f"{figures['master_cpu_rtf_ratio_c_loop']:.2f}")
     print(f"  controller alone: {figures['controller_alone_cpu_us_per_sample']:.1f} us CPU per sample; "
           f"monolithic loop (no FMI) per step: {mo['compiled']['cpu_us']:.1f} us CPU with the compiled plant, "
           f"{mo['python']['cpu_us']:.1f} with the Python plant")
-    print(f"  FMI cost per macro step (master loop - monolithic loop, wall): {m['compiled']['fmi_cost_us']:.1f} us "
-          f"(compiled plant), {m['python']['fmi_cost_us']:.1f} us (Python plant); co-simulation / monolithic "
-          f"{m['compiled']['cosim_over_mono']:.2f} and {m['python']['cosim_over_mono']:.2f}")
-    print(f"  sweep case (contact, 4 s): compiled {w['compiled']['cpu_s']:.2f} s CPU ({w['compiled']['wall_s']:.2f} wall), "
-          f"Python {w['python']['cpu_s']:.2f} s CPU ({w['python']['wall_s']:.2f} wall): "
-          f"{60 / w['compiled']['cpu_s']:.0f} vs {60 / w['python']['cpu_s']:.0f} cases per CPU minute per worker, "
-          f"ratio {figures['sweep_case_ratio_cpu']:.2f}")
+    for config, label in (("old", "old (Python plant, Python loop)"),
+                          ("compiled_python_loop", "compiled plant, Python loop"),
+                          ("new", "new (compiled plant, C loop)")):
+        print(f"  sweep case (contact, 4 s), {label}: {w[config]['cpu_s']:.3f} s CPU ({w[config]['wall_s']:.3f} wall), "
+              f"{60 / w[config]['cpu_s']:.0f} cases per CPU minute per worker")
+    print(f"  sweep cases per minute, new / old {figures['sweep_case_ratio_cpu']:.2f}, "
+          f"C loop / Python loop with the compiled plant {figures['sweep_case_ratio_cpu_c_loop']:.2f} (CPU)")
+    print_parts(parts)
     for name, e in (("whole 4 s contact run, closed loop", contact_error),
                     ("the contact run's valve commands replayed open loop", replay_error),
                     ("step-size test input (0.6 s)", step_error)):

@@ -76,11 +76,12 @@ def _fmus_on_worker(fmu_bytes: dict) -> dict:
 
 
 def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, duration,
-             base: dict | None = None, coupling: str = "gauss-seidel", extra=None) -> dict:
+             base: dict | None = None, coupling: str = "gauss-seidel", extra=None, loop: str = "auto") -> dict:
     """One co-simulation; never raises: a failure is recorded in the row's ``error``, a trip
     of the controller's monitor in ``fault_code`` and ``trip_time_s``.  ``base``: settings
     (``FMU.NAME`` -> value) every case starts from; ``extra(scenario, result, summary)``:
-    further columns (the envelope's stability measures)."""
+    further columns (the envelope's stability measures).  ``loop``: the master's stepping loop
+    (``Setup.loop``; "auto" runs the C loop where it can)."""
     row = {"case_id": case_id(case), **case}
     try:
         from ..paper.experiment import run_scenario
@@ -93,7 +94,7 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
         if duration is not None:
             from dataclasses import replace
             scenario = replace(scenario, duration=duration)
-        result, summary = run_scenario(scenario, _fmus_on_worker(fmu_bytes), step=step, coupling=coupling)
+        result, summary = run_scenario(scenario, _fmus_on_worker(fmu_bytes), step=step, coupling=coupling, loop=loop)
         row.update({m: summary.get(m, math.nan) for m in METRICS})
         if extra is not None:
             row.update(extra(scenario, result, summary))
