@@ -96,7 +96,7 @@ def test_a_timed_run_gives_the_same_record_and_times_each_part(fmus):
     parts = {"plant", "controller", "exchange", "record", "loop"}
     assert set(py.timing) == parts and parts < set(c.timing)
     calls = {k: v for k, v in c.timing.items() if k.startswith("call ")}
-    assert set(c.timing) - parts == set(calls) and any("plant fmi2SetReal (u_valve_a, u_valve_b)" in k for k in calls)
+    assert set(c.timing) - parts == set(calls) and any("plant fmi2SetReal, 2 values" in k for k in calls)
     assert all(v > 0.0 for k, v in c.timing.items() if k != "record")
     assert sum(calls.values()) <= c.timing["exchange"] + c.timing["record"]
     assert c.timing["plant"] + c.timing["controller"] + c.timing["exchange"] <= c.timing["loop"]

@@ -67,7 +67,7 @@ class Result:
     """Seconds spent in each FMU's doStep, in the value exchange (``exchange``: sets and
     gets, which includes a feedthrough FMU's computation at the instant), in reading the
     recorded values (``record``) and in the whole stepping loop (``loop``); with the C loop
-    also in each exchange call (``call K: FMU fmi2GetReal (names)``)."""
+    also in each exchange call (``call K: FMU fmi2GetReal, N values``, K its place in the exchange)."""
     retries: List[tuple] = field(default_factory=list)
     """(time, FMU, sub-steps) of every step redone after an fmi2Discard."""
 

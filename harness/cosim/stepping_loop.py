@@ -196,7 +196,7 @@ class CompiledLoop:
                           src, len(keys), t0, h, n_steps + 1)
         self.n_columns, self.n_points = len(columns), n_steps + 1
         self.call_times: dict = {}
-        """With timers: seconds spent in each exchange call (``"k: FMU fmi2GetReal (names)"``)."""
+        """With timers: seconds spent in each exchange call (``"k: FMU fmi2GetReal, n values"``)."""
 
     @staticmethod
     def _source_table(sources, source_keys, keys, n_points, t0, h):
@@ -260,7 +260,7 @@ class CompiledLoop:
 
     @staticmethod
     def _label(k: int, port) -> str:
-        return f"{k}: {port.handle.name} {port.call_name} ({', '.join(port.names)})"
+        return f"{k}: {port.handle.name} {port.call_name}, {port.n} values"
 
     def _raise(self, failure: Failure, done: int) -> None:
         # the point of the failure: a failed exchange leaves its row incomplete (done = i),

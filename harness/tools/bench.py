@@ -5,7 +5,10 @@
 Contact experiment (Fig. 7 set), 4 s simulated, 1 ms communication step, the plant at
 its default rtol (the accuracy the step-size test states).  All figures are medians
 over the repetitions, with min..max; ratios are taken within this one run, since the
-machine is shared and noisy.
+machine is shared and noisy.  The master runs its C stepping loop (``Setup.loop`` "auto"),
+whose timers also give each exchange call's time; the real-time factor is given for both
+loops on CPU time, side by side.  The monolithic loop runs the plant's compiled step taken
+from the plant FMU, the step the FMU runs, so the FMI cost compares like with like.
 """
 from __future__ import annotations
 
@@ -147,7 +150,7 @@ def table(f: dict, duration: float, h: float) -> str:
     rows += [(f"per step: {k}", *stat(v, "us", digits=1)) for k, v in f["per_step_us"].items()]
     rows += [(f"per step, monolithic: {k}", f"{v:.1f} us", "") for k, v in f["monolithic_per_step_us"].items()]
     rows += [(f"per call, C loop: {k}", *stat(v, "us", digits=2)) for k, v in f["per_call_us"].items()]
-    rows += [(f"plant step in the monolithic run: {f['monolithic_plant_step']}", "", ""),
+    rows += [("plant step in the monolithic run", f["monolithic_plant_step"], ""),
              ("FMI cost per step (32 signals recorded)", *stat(f["fmi_cost_per_step_us"], "us", digits=1)),
              ("FMI cost per step (2 signals recorded)", *stat(f["fmi_cost_lean_per_step_us"], "us", digits=1)),
              ("monolithic run (no FMI)", *stat(f["monolithic_s"], "s")),
@@ -238,6 +241,8 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
     lean = replace(base, record={"plant": ["x", "f_contact"]})
     walls, lean_walls, loops, lean_loops, mono, per_step, per_call = [], [], [], [], [], {}, {}
     by_loop = {k: {"cpu_rtf": [], "rtf": []} for k in ("c", "python")}
+    for kind in by_loop:                     # imports and first loads out of the figures
+        run(replace(base, timing=False, loop=kind, stop_time=0.1))
     for _ in range(reps):
         for kind in by_loop:                 # the same run with either stepping loop, untimed
             c0 = time.process_time()

@@ -1,5 +1,5 @@
-"""Benchmark of the plant's compiled doStep against its Python step: prints figures,
-asserts nothing.
+"""Benchmark of the compiled plant step and the C stepping loop against the Python plant
+step and the Python loop: prints figures, asserts nothing.
 
     python -m harness.tools.bench_plant [--reps 3]
 
@@ -7,9 +7,12 @@ One run measures both side by side (the machine is shared and noisy: read the ra
 times are given as CPU time of this process, which another process's load hardly
 changes, and as wall time): the plant's doStep alone on the contact experiment (4 s
 at 1 ms, the valve commands of the closed loop with the Python controller replayed,
-no FMI), the closed loop through the fmpy master with the plant
-FMU as built (compiled step) and the same FMU without the library (Python step), the
-time of a sweep case with each, and the plant's error against the tight-tolerance
+no FMI), the closed loop through the fmpy master in three configurations
+(``CONFIGURATIONS``: the Python plant step in the Python loop, the compiled step in the
+Python loop, the compiled step in the C loop), the time of a sweep case with each, where
+a macro step of the C loop goes (its C timers, per FMU and per exchange call), the same
+with the controller's law replaced by fixed commands (the most a compiled law could
+save), the per-call split between the adapter and the FMI runtime, and the plant's error against the tight-tolerance
 reference (scipy DOP853 at rtol 1e-11) over the whole 4 s contact run and on the
 step-size test's input; both steps give the same trajectory bit for bit, which this
 script checks too.
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import json
 import statistics
 import sys
@@ -248,8 +252,10 @@ def call_split(fmus: dict, n: int = 2000) -> dict:
             for _ in range(n):
                 method()
             c2 = clock()
+            from_c = repeated_from_c(port, n)
             out[f"{port.handle.name} {port.call_name} ({port.n} values)"] = {
-                "fmi_call_us": (c1 - c0) / n * 1e6, "adapter_method_us": (c2 - c1) / n * 1e6}
+                "fmi_call_us": (c1 - c0) / n * 1e6, "adapter_method_us": (c2 - c1) / n * 1e6,
+                "fmi_call_from_c_us": from_c * 1e6}
         for name, hd in handles.items():
             fn, component = hd.fmu._functions["fmi2GetReal"], hd.fmu.component
             c0 = clock()
@@ -260,6 +266,25 @@ def call_split(fmus: dict, n: int = 2000) -> dict:
     finally:
         for hd in handles.values():
             hd.close()
+
+
+def repeated_from_c(port, n: int) -> float:
+    """Seconds per call of ``port``'s FMI call made ``n`` times from the C stepping loop (no
+    ctypes per call, the GIL held): a plan of that one call and nothing else."""
+    from ..cosim import stepping_loop as sl
+    fn = port.handle.fmu._functions[port.call_name]
+    ops = (ctypes.c_int * 2)(sl.OP_XFER, 0)
+    xfers = (sl.Xfer * 1)(sl.Xfer(ctypes.cast(fn, ctypes.c_void_p).value, port.handle.fmu.component,
+                                  ctypes.cast(port.vr, ctypes.POINTER(ctypes.c_uint)), port.n,
+                                  ctypes.addressof(port.values)))
+    plan = sl.Plan(ops, 1, None, xfers, None, 0, None, 0, None, 0, None, 0, 0.0, 1e-3, n + 1)
+    times, rows, failure = (ctypes.c_double * (n + 1))(), (ctypes.c_double * 1)(), sl.Failure()
+    c0 = time.perf_counter()
+    sl.library().stepping_loop_run(ctypes.byref(plan), 0, n, times, rows, None, ctypes.byref(failure))
+    elapsed = time.perf_counter() - c0
+    if failure.what:
+        raise RuntimeError(f"{port.call_name} failed with status {failure.status}")
+    return elapsed / n
 
 
 def print_parts(parts: dict) -> None:
@@ -275,9 +300,14 @@ def print_parts(parts: dict) -> None:
           f"with the stand-in: a compiled law could save at most {ctrl - ctrl_fixed:.1f} us per step")
     print(f"    real-time factor on CPU time {law['cpu_rtf']:.1f} with the law, {fixed['cpu_rtf']:.1f} with the "
           f"stand-in; start-up {law['start_up_ms']:.0f} ms of each run")
-    print("  per exchange call, repeated from Python on unchanged inputs (us): FMI call, adapter method alone")
+    print("  per exchange call, repeated on unchanged inputs (us): FMI call from Python (ctypes), "
+          "from the C loop, the adapter's method alone, C runtime = from C - method")
     for key, v in parts["call_split"].items():
-        print(f"    {v['fmi_call_us']:6.2f} {v.get('adapter_method_us', float('nan')):6.2f}  {key}")
+        if "adapter_method_us" in v:
+            print(f"    {v['fmi_call_us']:6.2f} {v['fmi_call_from_c_us']:6.2f} {v['adapter_method_us']:6.2f} "
+                  f"{v['fmi_call_from_c_us'] - v['adapter_method_us']:6.2f}  {key}")
+        else:
+            print(f"    {v['fmi_call_us']:6.2f}  {key}")
 
 
 def main(reps: int = 3) -> dict:
@@ -304,6 +334,10 @@ def main(reps: int = 3) -> dict:
               for c in CONFIGURATIONS}
     sweep = {c: {"cpu_s": [], "wall_s": []} for c in CONFIGURATIONS}
     controller = []
+    for config, (path, loop) in CONFIGURATIONS.items():   # imports, unpacking, first loads: not measured
+        run(replace(setup_for(CONTACT, both[path], duration=0.1), loop=loop))
+        run_case({"controller.k": 800.0}, "contact",
+                 {role: Path(both[path][role]).read_bytes() for role in ("plant", "controller")}, 1e-3, 0.1, loop=loop)
     for _ in range(reps):
         for path, lib in (("compiled", library), ("python", None)):
             cpu, wall = replay(lib, commands)
