@@ -203,28 +203,27 @@ class CompiledLoop:
         """The sources' values at every point t0 + i h (they are pure functions of time)."""
         if not keys:
             return None
-        names = list(dict.fromkeys(src for src, _ in keys))
-        checks = [(name, source_keys.get(name, ())) for name in names]
-        rows = []
-        for i in range(n_points):
-            t = t0 + i * h
-            values = {}
-            for name, needed in checks:
-                try:
-                    got = values[name] = sources[name](t)
-                    missing = any(k not in got for k in needed)
-                except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
-                    raise _Unsupported(f"source {name!r} failed at t = {t:g} s: {e}") from None
-                if missing:
-                    raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s")
+        times = [t0 + i * h for i in range(n_points)]
+        values = {}
+        for name in dict.fromkeys(src for src, _ in keys):
+            fn, needed = sources[name], set(source_keys.get(name, ()))
             try:
-                rows.append([values[src][key] for src, key in keys])
-            except KeyError as e:
-                raise _Unsupported(f"source {e} lacks a recorded value at t = {t:g} s") from None
-        try:
-            return np.array(rows, dtype=np.float64)           # float(v) for each, as the Python loop
-        except (TypeError, ValueError) as e:
-            raise _Unsupported(f"a source value that is no number: {e}") from None
+                values[name] = got = [fn(t) for t in times]
+                complete = all(needed <= v.keys() for v in got)
+            except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
+                raise _Unsupported(f"source {name!r} failed before the run: {e}") from None
+            if not complete:
+                t = next(t for t, v in zip(times, got) if not needed <= v.keys())
+                raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s")
+        table = np.empty((n_points, len(keys)))
+        for j, (name, key) in enumerate(keys):
+            try:
+                table[:, j] = [v[key] for v in values[name]]   # float(value) for each, as the Python loop
+            except KeyError:
+                raise _Unsupported(f"source {name!r} lacks the recorded {key!r} at some point") from None
+            except (TypeError, ValueError) as e:
+                raise _Unsupported(f"source {name!r} gave a {key!r} that is no number: {e}") from None
+        return table
 
     def run(self, times: np.ndarray, rows: np.ndarray, spent: dict | None, progress=None) -> int:
         """Every step: ``times`` and ``rows`` (C-contiguous float64, a row per point) are
