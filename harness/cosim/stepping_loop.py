@@ -151,7 +151,7 @@ class CompiledLoop:
         keys = [(src, key) for src, k in exchange._source_keys.items() for key in k]
         keys += [(inst, v) for arr, v, inst in exchange.columns if arr is None and (inst, v) not in keys]
         column = {k: j for j, k in enumerate(keys)}
-        self._source = self._source_table(sources, exchange._source_keys, keys, n_steps + 1, t0, h)
+        self._source = self._source_table(sources, keys, n_steps + 1, t0, h)
         ops, fills, xfers, self._ports = [], [], [], []
 
         def xfer(port) -> int:
@@ -199,30 +199,29 @@ class CompiledLoop:
         """With timers: seconds spent in each exchange call (``"k: FMU fmi2GetReal, n values"``)."""
 
     @staticmethod
-    def _source_table(sources, source_keys, keys, n_points, t0, h):
+    def _source_table(sources, keys, n_points, t0, h):
         """The sources' values at every point t0 + i h (they are pure functions of time)."""
         if not keys:
             return None
         times = [t0 + i * h for i in range(n_points)]
         values = {}
         for name in dict.fromkeys(src for src, _ in keys):
-            fn, needed = sources[name], set(source_keys.get(name, ()))
+            fn = sources[name]
             try:
-                values[name] = got = [fn(t) for t in times]
-                complete = all(needed <= v.keys() for v in got)
+                values[name] = [fn(t) for t in times]
             except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
                 raise _Unsupported(f"source {name!r} failed before the run: {e}") from None
-            if not complete:
-                t = next(t for t, v in zip(times, got) if not needed <= v.keys())
-                raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s")
         table = np.empty((n_points, len(keys)))
-        for j, (name, key) in enumerate(keys):
+        for j, (name, key) in enumerate(keys):     # every signal the exchange or the record takes
             try:
                 table[:, j] = [v[key] for v in values[name]]   # float(value) for each, as the Python loop
-            except KeyError:
-                raise _Unsupported(f"source {name!r} lacks the recorded {key!r} at some point") from None
-            except (TypeError, ValueError) as e:
-                raise _Unsupported(f"source {name!r} gave a {key!r} that is no number: {e}") from None
+            except (KeyError, TypeError, ValueError) as e:
+                try:
+                    t = next((t for t, v in zip(times, values[name]) if key not in v), None)
+                except TypeError:                  # a value that is no mapping at all
+                    t = None
+                raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s" if t is not None else
+                                   f"source {name!r} gave a {key!r} that is no number: {e}") from None
         return table
 
     def run(self, times: np.ndarray, rows: np.ndarray, spent: dict | None, progress=None) -> int:
