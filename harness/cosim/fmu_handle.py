@@ -35,10 +35,27 @@ def _unpack(data: bytes) -> tuple:
     return folder, read_model_description(folder)
 
 
+_DIGESTS: dict = {}
+"""(path, size, mtime, inode, device) of an .fmu file -> its SHA-256, so that a later
+instance of an unchanged file skips reading and hashing it (a rewritten or replaced file
+has another mtime or inode, hence is hashed again)."""
+
+
+def _file_key(path: Path):
+    st = path.stat()
+    return str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino, st.st_dev
+
+
 def _unpacked(path: Path) -> tuple:
     """(folder, model description, shared): ``shared`` folders stay for later instances."""
+    key = _file_key(path)
+    hit = _UNPACKED.get(_DIGESTS.get(key))
+    if hit is not None and _library(*hit).is_file():
+        return hit + (True,)
     data = path.read_bytes()                 # hashed and unpacked from the same bytes
     digest = hashlib.sha256(data).hexdigest()
+    if _file_key(path) == key:               # unchanged while it was read
+        _DIGESTS[key] = digest
     hit = _UNPACKED.get(digest)
     if hit is not None and _library(*hit).is_file():
         return hit + (True,)
