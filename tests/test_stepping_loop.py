@@ -125,3 +125,17 @@ def test_the_library_is_built_once_per_source_and_flags(tmp_path):
     first = stepping_loop.build(tmp_path)
     assert first.is_file() and stepping_loop.build(tmp_path) == first
     assert [p.name for p in tmp_path.iterdir()] == [first.name]     # no temporary file left
+
+
+def test_a_source_over_more_points_than_one_chunk_of_its_table(fmus):
+    """The source table is computed in chunks (``SOURCE_CHUNK`` points): a run longer than
+    one chunk still sees the source's value of every point, as the Python loop does."""
+    import math
+    n = stepping_loop.SOURCE_CHUNK + 904
+    setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a", "u_valve_b"),
+                  sources={"cmd": lambda t: {"u_valve_a": 5.0 + 3.0 * math.sin(40.0 * t), "u_valve_b": 5.0}},
+                  step=1e-4, stop_time=n * 1e-4, record={"plant": ["x", "pa"], "cmd": ["u_valve_a"]})
+    py, c = both(setup)
+    assert py.error is None and len(py.time) == n + 1
+    assert_same(py, c)
+    assert np.array_equal(c["u_valve_a"], [5.0 + 3.0 * math.sin(40.0 * t) for t in c.time])

@@ -40,6 +40,8 @@ CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-
 """Pinned: no fused multiply-add, so t0 + i h rounds as in Python."""
 OP_FILL, OP_XFER = 0, 1
 KIND = {c_double: 0, c_int: 1}
+SOURCE_CHUNK = 4096
+"""Points whose source values are computed at a time (``CompiledLoop._source_table``)."""
 _LIBRARY: dict = {}
 """The loaded library, or the reason it could not be built (once per process)."""
 
@@ -203,25 +205,28 @@ class CompiledLoop:
         """The sources' values at every point t0 + i h (they are pure functions of time)."""
         if not keys:
             return None
-        times = [t0 + i * h for i in range(n_points)]
-        values = {}
-        for name in dict.fromkeys(src for src, _ in keys):
-            fn = sources[name]
-            try:
-                values[name] = [fn(t) for t in times]
-            except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
-                raise _Unsupported(f"source {name!r} failed before the run: {e}") from None
         table = np.empty((n_points, len(keys)))
-        for j, (name, key) in enumerate(keys):     # every signal the exchange or the record takes
-            try:
-                table[:, j] = [v[key] for v in values[name]]   # float(value) for each, as the Python loop
-            except (KeyError, TypeError, ValueError) as e:
+        names = list(dict.fromkeys(src for src, _ in keys))
+        for first in range(0, n_points, SOURCE_CHUNK):   # in chunks: the values' dicts stay few
+            times = [t0 + i * h for i in range(first, min(first + SOURCE_CHUNK, n_points))]
+            values = {}
+            for name in names:
+                fn = sources[name]
                 try:
-                    t = next((t for t, v in zip(times, values[name]) if key not in v), None)
-                except TypeError:                  # a value that is no mapping at all
-                    t = None
-                raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s" if t is not None else
-                                   f"source {name!r} gave a {key!r} that is no number: {e}") from None
+                    values[name] = [fn(t) for t in times]
+                except Exception as e:  # noqa: BLE001 - the Python loop reports it where it happens
+                    raise _Unsupported(f"source {name!r} failed before the run: {e}") from None
+            rows = table[first:first + len(times)]
+            for j, (name, key) in enumerate(keys):     # every signal the exchange or the record takes
+                try:
+                    rows[:, j] = [v[key] for v in values[name]]   # float(value) for each, as the Python loop
+                except (KeyError, TypeError, ValueError) as e:
+                    try:
+                        t = next((t for t, v in zip(times, values[name]) if key not in v), None)
+                    except TypeError:                  # a value that is no mapping at all
+                        t = None
+                    raise _Unsupported(f"source {name!r} lacks a value at t = {t:g} s" if t is not None else
+                                       f"source {name!r} gave a {key!r} that is no number: {e}") from None
         return table
 
     def run(self, times: np.ndarray, rows: np.ndarray, spent: dict | None, progress=None) -> int:
