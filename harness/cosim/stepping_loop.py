@@ -150,6 +150,7 @@ class CompiledLoop:
 
     def __init__(self, lib, exchange, handles: dict, sources: dict, n_steps: int, t0: float, h: float):
         self._lib, self._handles = lib, list(handles.values())
+        self._exchange = exchange        # its ports' value arrays, whose addresses the plan holds
         keys = [(src, key) for src, k in exchange._source_keys.items() for key in k]
         keys += [(inst, v) for arr, v, inst in exchange.columns if arr is None and (inst, v) not in keys]
         column = {k: j for j, k in enumerate(keys)}
