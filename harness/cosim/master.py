@@ -53,6 +53,9 @@ class Setup:
     """Receives the recorded rows as the run goes: ``begin(names)`` once ("time" first), then
     ``rows(times, block)`` for each block of complete rows, the last ones also when the run
     ends early (``results.RunFiles`` streams them to disk)."""
+    loop: str = "auto"
+    """The stepping loop: "c" (``stepping_loop``: the same calls from C, bit-identical, a
+    ValueError where it cannot run this setup), "python", or "auto" (C where it can)."""
 
 
 @dataclass
@@ -67,7 +70,8 @@ class Result:
     timing: Optional[Dict[str, float]] = None
     """Seconds spent in each FMU's doStep, in the value exchange (``exchange``: sets and
     gets, which includes a feedthrough FMU's computation at the instant), in reading the
-    recorded values (``record``) and in the whole stepping loop (``loop``)."""
+    recorded values (``record``) and in the whole stepping loop (``loop``); with the C loop
+    also in each exchange call (``call K: FMU fmi2GetReal, N values``, K its place in the exchange)."""
     retries: List[tuple] = field(default_factory=list)
     """(time, FMU, sub-steps) of every step redone after an fmi2Discard."""
 
@@ -109,6 +113,8 @@ def run(setup: Setup) -> Result:
     """Co-simulate ``setup``; never raises for an FMU failure (see ``Result.error``)."""
     wall0 = _time.perf_counter()
     h = setup.step
+    if setup.loop not in ("auto", "c", "python"):
+        raise ValueError(f"loop {setup.loop!r}: choose auto, c or python")
     if setup.coupling not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"coupling {setup.coupling!r}: choose gauss-seidel or jacobi")
     n_steps = int(round((setup.stop_time - setup.start_time) / h))
@@ -122,6 +128,7 @@ def run(setup: Setup) -> Result:
     spent = None
     retries: list = []
     i = 0
+    loop = "python"
     try:
         for name, path in setup.fmus.items():
             handles[name] = FmuHandle(name, path, setup.log)
@@ -149,8 +156,16 @@ def run(setup: Setup) -> Result:
         clock = _time.perf_counter
         spent = {name: 0.0 for name in handles}
         spent.update(exchange=0.0, record=0.0)
+        compiled = _compiled_loop(setup, plan, handles, n_steps)
         loop0 = clock()
-        for i in range(n_steps + 1):
+        if compiled is not None:
+            loop = "c"
+            try:
+                compiled.run(times, data.table(), spent if setup.timing else None, setup.progress,
+                             on_rows=data.filled_to if setup.sink is not None else None)
+            finally:
+                spent.update({f"call {k}": v for k, v in compiled.call_times.items()})
+        for i in range(n_steps + 1 if compiled is None else 0):   # the Python loop
             t = t0 + i * h
             for hd in handles.values():
                 hd.time = t
@@ -188,6 +203,8 @@ def run(setup: Setup) -> Result:
         for hd in handles.values():
             hd.close()
         if data is not None:
+            if loop == "c":         # the C loop wrote its rows into the table itself
+                data.filled_to(int(np.count_nonzero(~np.isnan(times))))
             data.table()            # the rows recorded so far reach the sink, also on an interrupt
     rows = ~np.isnan(times)
     table = data.table() if data is not None else None
@@ -195,9 +212,21 @@ def run(setup: Setup) -> Result:
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": h,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
-                "steps_done": int(rows.sum()) - 1}
+                "steps_done": int(rows.sum()) - 1, "loop": loop}
     return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
                   spent if setup.timing else None, retries)
+
+
+def _compiled_loop(setup: Setup, plan: Exchange, handles: dict, n_steps: int):
+    """The C stepping loop for this run (``stepping_loop``), or None: the Python loop runs."""
+    if setup.loop == "python":
+        return None
+    from . import stepping_loop
+    compiled, why = stepping_loop.plan(plan, handles, setup.sources, n_steps, setup.start_time, setup.step,
+                                       setup.retry_discard)
+    if compiled is None and setup.loop == "c":
+        raise ValueError(f"loop 'c': {why}")
+    return compiled
 
 
 class _Rows:
@@ -224,6 +253,13 @@ class _Rows:
             self.pending = []
             if self.sink is not None:
                 self.sink(start, self.array[start:self.filled])
+
+    def filled_to(self, n: int) -> None:
+        """Rows up to ``n`` were written into ``array`` directly (the C loop): the sink gets them."""
+        if n > self.filled:
+            start, self.filled = self.filled, n
+            if self.sink is not None:
+                self.sink(start, self.array[start:n])
 
     def table(self) -> np.ndarray:
         self._flush()
