@@ -20,6 +20,8 @@ from .cli_output import Progress, fault_name, run_progress, log_printer, print_s
 from .paper.scenarios import SCENARIOS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING = 0, 1, 2, 3, 4
+EXIT_SIGNAL = 128
+"""Stopped by a signal: 128 + its number (130 Ctrl-C, 143 SIGTERM), as shells report it."""
 SHORTHANDS = {"m": "controller.m", "b": "controller.b", "k": "controller.k",
               "wall_position": "plant.wall_position", "wall_stiffness": "plant.wall_stiffness"}
 """``run``'s short options and the setting each stands for."""
@@ -202,6 +204,11 @@ def main(argv=None) -> int:
     except BrokenPipeError:                 # the reader went away (| head): not an error of ours
         sys.stdout = None
         return EXIT_OK
+    except KeyboardInterrupt as e:          # Ctrl-C, or SIGTERM (results.Terminated)
+        name = "SIGTERM" if type(e).__name__ == "Terminated" else "SIGINT"
+        print(f"python -m harness {args.command}: stopped by {name}; what was written so far says "
+              "\"complete\": false in its JSON", file=sys.stderr)
+        return EXIT_SIGNAL + (15 if name == "SIGTERM" else 2)
     except UsageError as e:
         print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -156,3 +156,23 @@ def test_a_build_killed_at_any_zip_write_leaves_only_whole_fmus(fmus, tmp_path, 
             with zipfile.ZipFile(dest / name) as z:
                 assert any(n.endswith("fmi2_python_runtime.so") for n in z.namelist())   # finished
     assert not [p for p in dest.iterdir() if not p.name.startswith(".") and p.suffix != ".fmu"]
+
+
+def test_the_command_line_stopped_by_sigterm_says_so_in_one_line_and_exits_143(fmus, tmp_path):
+    """As a user's SIGTERM (or Ctrl-C) ends a run: no traceback, one line, the shell's 128 + 15."""
+    env = dict(os.environ, ZB_RESULTS_STOP_AFTER_ROWS="1024", PYTHONPATH=str(ROOT))
+    child = subprocess.Popen([sys.executable, "-m", "harness", "run", "contact", "--duration", "2.5",
+                              "--plant", str(fmus["plant"]), "--controller", str(fmus["controller"]),
+                              "--out", str(tmp_path)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        _stopped(child)
+        child.send_signal(signal.SIGTERM)
+        child.send_signal(signal.SIGCONT)
+        _, err = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 143, err
+    assert "Traceback" not in err and "stopped by SIGTERM" in err, err
+    assert json.loads((tmp_path / "contact.json").read_text())["complete"] is False

@@ -111,6 +111,8 @@ static const char *HELPERS =
     "    status = getattr(exc, 'fmi_status', None)\n"
     "    if status is not None:\n"
     "        return int(status), '' if getattr(exc, 'logged', False) else str(exc)\n"
+    "    if isinstance(exc, KeyboardInterrupt):\n"   /* the host's process is being stopped */
+    "        return 3, 'interrupted: ' + (str(exc) or type(exc).__name__)\n"
     "    return 3, 'internal error: ' + ''.join(\n"
     "        traceback.format_exception(type(exc), exc, exc.__traceback__)).rstrip()\n";
 
