@@ -87,7 +87,8 @@ def sources_digest() -> str:
     the Python sources; this one also covers the binary's sources.)"""
     import hashlib
     h = hashlib.sha256()
-    files = sorted(PACKAGE.rglob("*.py")) + sorted(FMUS.values()) + sorted((SRC / "fmi2_runtime").glob("*.[ch]")) \
+    files = sorted(PACKAGE.rglob("*.py")) + sorted(PACKAGE.rglob("*.[ch]")) + sorted(FMUS.values()) \
+        + sorted((SRC / "fmi2_runtime").glob("*.[ch]")) \
         + sorted((SRC / "fmi2_runtime").glob("*.py")) + [Path(__file__).resolve()]
     for f in files:
         if "__pycache__" in f.parts:

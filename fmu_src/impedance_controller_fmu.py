@@ -43,9 +43,11 @@ class ImpedanceController(Fmi2Slave):
     """Zhu & Barth's impedance controller without load cell, with sliding-mode pressure loops."""
 
     description = ("Impedance control of a pneumatic actuator after Zhu & Barth, ICRA 2005: "
-                   "sliding-mode pressure control of both chambers (8)-(17), impedance law (20) "
-                   "from position, filtered velocity and acceleration, pressure sum Psum (22)-(24). "
-                   "Discrete time at sample_period; direct feedthrough at each sample instant.")
+                   "sliding-mode pressure control of both chambers (8)-(17); the target impedance (19) "
+                   "as a reference model driven by the environment force from the pressures and (18), "
+                   "tracked by a motion loop whose force is (20), without a load cell; pressure sum "
+                   "Psum (22)-(24). Discrete time at sample_period, one sample of computational delay "
+                   "by default (computational_delay).")
     author = "pneumatic-impedance-fmu project"
     license = "MIT"
     declarations = _variables.CONTROLLER_VARIABLES

@@ -232,7 +232,22 @@ def scenario_from(args, name: str):
     if getattr(args, "duration", None) is not None:
         scenario = replace(scenario, duration=args.duration)
     check_wall(scenario)
+    check_models(scenario)
     return scenario, settings
+
+
+def check_models(scenario) -> None:
+    """Settings each in range but inconsistent together (x0 beyond the stroke, a rod as wide as
+    the bore, a supply not above atmosphere): refused now, as the models would refuse them in
+    the FMUs once the run had started."""
+    from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
+    from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
+    for option, build, params in (("--set plant.*", PlantSimulator, scenario.plant_parameters()),
+                                  ("--set controller.*", ImpedanceController, scenario.controller_parameters())):
+        try:
+            build(params)
+        except ValueError as e:              # RangeError included
+            raise UsageError(f"{option}: {e}") from None
 
 
 def _unused_shorthands(args, scenario) -> None:

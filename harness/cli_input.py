@@ -107,10 +107,18 @@ def check_positive(option: str, value, integer: bool = False, allow_zero: bool =
         raise UsageError(f"{option} {value:g}: must be {'>= 0' if allow_zero else '> 0'}")
 
 
+MAX_STEPS = 1e7
+"""Communication steps one run may take: the master keeps every recorded row in memory
+(about 0.3 KB a step with every output recorded, so 3 GB at this bound)."""
+
+
 def check_timing(step: float, duration: float) -> None:
     check_positive("--step", step)
     check_positive("--duration", duration)
     n = round(duration / step)
+    if n > MAX_STEPS:
+        raise UsageError(f"--duration {duration:g}: {n:.3g} steps of {step:g} s; a run records every step "
+                         f"in memory, at most {MAX_STEPS:g} (a longer run: split it, or a longer --step)")
     if n < 1 or abs(n * step - duration) > 1e-9 * duration:
         raise UsageError(f"--step {step:g}: must divide the duration {duration:g} s into whole steps "
                          f"(e.g. --step {duration / max(1, math.ceil(duration / step)):g})")

@@ -148,7 +148,7 @@ def test_fmus_instantiated_cold_at_once_from_many_threads_of_a_c_host_under_load
 
 def test_a_python_that_cannot_start_gives_null_and_the_reason_not_an_exit(fmus, host, tmp_path):
     """A PYTHONHOME without a standard library: fmi2Instantiate returns NULL and logs why;
-    the host process goes on (it used to be ended by Python's fatal error)."""
+    the host process goes on (Python's fatal error would end it)."""
     library, guid, resources = unpacked(fmus["controller"], tmp_path / "unpacked")
     done = subprocess.run([str(host), str(library), guid, resources, "1", "0.001", "0"], capture_output=True,
                           text=True, env={"PATH": os.environ.get("PATH", ""), "PYTHONHOME": str(tmp_path)},

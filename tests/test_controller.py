@@ -295,7 +295,7 @@ def test_computational_delay_is_one_sample_whatever_the_communication_step():
 
 def test_a_retune_between_a_read_and_a_redo_of_the_instant_is_kept():
     """Outputs read, k retuned, then the instant's inputs corrected: the redone sample uses
-    the new k (it used to restore the old one with the saved state)."""
+    the new k, not the one saved with the state it restores."""
     c = ImpedanceController({"computational_delay": False})
     c.output_at(_held_inputs(0))
     c.retune("k", 5000.0)

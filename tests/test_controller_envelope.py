@@ -1,7 +1,6 @@
 """The controller over its envelope, closed with the plant model directly (no FMI): light and
 heavy targets along the paper's line (zeta = 5, wn = 40 rad/s), free motion and walls at both
 ends of the stroke, soft and stiff; full force; the safe state; long communication steps."""
-import math
 
 import numpy as np
 import pytest

@@ -307,9 +307,11 @@ def test_without_a_c_compiler_the_build_falls_back_to_pythonfmus_binary_with_a_w
     import zipfile
     import build_fmu
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
-    with pytest.warns(UserWarning, match="keep pythonfmu's binary"):
+    with pytest.warns(UserWarning) as caught:      # the runtime's fallback, and the plant's Python step
         fmus = build_fmu.build(tmp_path / "fallback", runtime="auto")
-    reference = build_fmu.build(tmp_path / "pythonfmu", runtime="pythonfmu")
+    assert any("keep pythonfmu's binary" in str(w.message) for w in caught)
+    with pytest.warns(UserWarning, match="Python step"):
+        reference = build_fmu.build(tmp_path / "pythonfmu", runtime="pythonfmu")
     for role in ("plant", "controller"):
         with zipfile.ZipFile(fmus[role]) as a, zipfile.ZipFile(reference[role]) as b:
             so = [n for n in a.namelist() if n.startswith("binaries/linux64/")]
@@ -325,7 +327,7 @@ def test_without_a_c_compiler_the_build_falls_back_to_pythonfmus_binary_with_a_w
 @pytest.mark.parametrize("name, value, code", [("x_meas", float("nan"), 1), ("pa_meas", float("inf"), 1),
                                                ("pb_meas", -float("inf"), 1), ("x_meas", 20.0, 2)])
 def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_error(fmus, name, value, code):
-    """Measurements the monitor watches are taken whatever their value, with fmi2Warning and
+    """Measurements the monitor watches are taken whatever their value, with a warning and
     the variable in the log; the sample that reads it vents both chambers and reports the
     fault, one sample period later (computational delay): a rig keeps a controller that
     commands its safe state instead of one that stopped."""
@@ -336,7 +338,7 @@ def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_erro
             h.set(inputs)
             h.call("fmi2DoStep", h.fmu.doStep, k * 1e-3, 1e-3)
         vr = (ctypes.c_uint * 1)(h.vr(name))
-        assert set_real(h.fmu.component, vr, 1, (ctypes.c_double * 1)(value)) == 1   # fmi2Warning
+        assert set_real(h.fmu.component, vr, 1, (ctypes.c_double * 1)(value)) == 0   # fmi2OK, and ...
         assert name in h.log[-1][2] and h.log[-1][0] == "warning"
         assert h.get(["fault"]) == [0]                   # the reading's sample is still to come
         n_warnings = sum(s == "warning" for s, _, _ in h.log)

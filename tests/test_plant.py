@@ -201,3 +201,12 @@ def test_the_plant_and_the_trajectory_source_are_models_the_adapter_can_drive():
     for model in (PlantSimulator(), TrajectorySource()):
         assert isinstance(model, Model)
     assert PlantSimulator().messages == [] and TrajectorySource().messages == () and TrajectorySource().uses_host_time
+
+
+def test_after_a_supply_fault_the_physical_range_is_still_the_supply_parameters():
+    """Chambers at 12 bar when a 15 bar supply fails: above ten times the (now atmospheric)
+    supply, but inside the plant's physical range, which the supply parameter sets."""
+    sim = PlantSimulator(dict(p_supply=1.5e6, pa0=1.2e6, pb0=1.2e6, fault_supply_time=0.0))
+    for _ in range(50):
+        sim.step(1e-3, 5.0, 5.0)
+    assert sim.model.ps == sim.params["p_atm"] and sim.outputs["pa"] < 1.2e6   # venting through the leaks

@@ -183,11 +183,14 @@ def test_a_failing_step_fails_alike_and_both_roll_back(library):
 
 
 def test_a_pressure_leaving_the_physical_range_fails_alike(library):
-    """The supply fails with chamber a at 15 bar: beyond ten times the (now atmospheric) supply."""
-    twins = Twins(library, dict(pa0=1.5e6, fault_supply_time=0.0))
+    """Chamber a at 19.5 bar, compressed by a piston driving in at 2 m/s: past ten times the
+    2 bar supply, the top of the physical range, within the second step."""
+    twins = Twins(library, dict(p_supply=2e5, pa0=1.95e6, pb0=1.5e5, v0=-2.0, x0=0.05))
+    assert twins.step(1e-3, 5.0, 5.0) is None
+    before = twins.c.get_state()
     error = twins.step(1e-3, 5.0, 5.0)
     assert error is not None and "left the physical range" in error[1]
-    assert twins.c.state.t == 0.0 and twins.c.model.ps == twins.c.params["p_supply"]   # rolled back
+    assert twins.c.get_state() == before                      # rolled back
 
 
 def unpacked_step_path(fmu, folder):

@@ -186,10 +186,12 @@ class DeclaredSlave(Fmi2Slave):
             if (var.causality == "input" and self.phase == "stepping" and isinstance(value, float)
                     and var.name in self.model.watched_inputs):
                 # a measurement the model watches: a failed sensor sends it to its safe state
+                # logged as a warning, but answered fmi2OK: strict hosts end a run on a returned
+                # fmi2Warning, and the point is that the controller goes on to its safe state
                 self.log(f"{e}; taken: the model's monitor judges it (safe state)", Fmi2Status.warning)
                 self.values[var.name] = value
                 self._inputs_fresh = True
-                return WARNING
+                return OK
             return self._refuse(f"{e}; value refused")
         if var.causality == "parameter":
             if self.phase in ("stepping", "terminated"):

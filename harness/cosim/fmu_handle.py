@@ -110,6 +110,8 @@ class FmuHandle:
         self.fmu.setDebugLogging(True, [])
         self._do_step = self.fmu._functions["fmi2DoStep"]   # raw ctypes function, for step()
         self._slot = None                                   # the state kept by save_state()
+        self._has_failed = False                            # a call failed: no fmi2Terminate at close
+        self._stepping = False                              # initialization done: fmi2Terminate allowed
 
     def _logger(self, env, instance, status, category, message):
         # an FMI log message is a printf format: the FMU writes a literal '%' as '%%'
@@ -127,13 +129,17 @@ class FmuHandle:
     def call(self, what: str, fn, *args, **kwargs):
         """Run one FMI call; failures become CoSimulationError."""
         try:
-            return fn(*args, **kwargs)
+            result = fn(*args, **kwargs)
+            if fn == self.fmu.exitInitializationMode:
+                self._stepping = True
+            return result
         except FMICallException as e:
             raise self._failure(e.function, e.status) from e
         except OSError as e:  # a crash inside the FMU's library
             raise CoSimulationError(self.name, what, self.time, "crash", self.log + [("", "", str(e))]) from e
 
     def _failure(self, call: str, status: int) -> CoSimulationError:
+        self._has_failed = True
         return CoSimulationError(self.name, call, self.time,
                                  STATUS[status] if 0 <= status < len(STATUS) else str(status), self.log)
 
@@ -233,10 +239,11 @@ class FmuHandle:
         self.close()
 
     def close(self) -> None:
-        try:
-            self.fmu.terminate()
-        except Exception:
-            pass  # terminating after an error is allowed to fail
+        if self._stepping and not self._has_failed:   # else fmi2Terminate would only be refused
+            try:                                      # (in initialization, or in the error state)
+                self.fmu.terminate()
+            except Exception:
+                pass
         try:
             if self._slot is not None and self._slot.value:
                 self.fmu._functions["fmi2FreeFMUstate"](self.fmu.component, byref(self._slot))

@@ -54,10 +54,10 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
         with interrupts_raised() as caught:
             result = run(setup)
             caught.reraise()              # an interrupt an FMU turned into a failed call
+        summary = summarise(scenario, result)
     except BaseException as e:
         files.finish(result, reason=f"{type(e).__name__}: {e}".rstrip(": "))
         raise
-    summary = summarise(scenario, result)
     files.finish(result, extra=run_record(scenario, summary))
     return result, summary
 

@@ -92,12 +92,11 @@ class ImpedanceController(ModelDefaults):
         self.mode = p["mode"]
         self.delayed = bool(p["computational_delay"])
         self.ts = p["sample_period"]
-        self.cyl = Cylinder(p["bore"], p["rod_diameter"], p["stroke"],
-                            p["dead_volume_a"], p["dead_volume_b"])
+        self.cyl = Cylinder.from_parameters(p)
         if self.cyl.area_b <= 0.0:
             raise ValueError(f"rod_diameter = {p['rod_diameter']:g} m must be smaller than "
                              f"bore = {p['bore']:g} m")
-        self.flow = OrificeFlow(p["kappa"], p["gas_r"], p["gas_temperature"], p["flow_linear_ratio"])
+        self.flow = OrificeFlow.from_parameters(p)
         rt = p["gas_r"] * p["gas_temperature"]
         self.loops = [SlidingModePressureLoop(
             self.flow, p["p_supply"], p["p_atm"], rt, p["r_poly"], p["lam"], p["K"],
@@ -153,7 +152,9 @@ class ImpedanceController(ModelDefaults):
                                      "(output force_saturated); reported once")
         if self.monitor.check_tracking((u["pa_meas"], u["pb_meas"]), (pad, pbd)):
             return self._safe_state()
-        va, vb = cyl.volumes(x)
+        # the chamber volumes (7) from a position held inside the stroke: a reading beyond an
+        # end stop (within the monitor's margin) must not make a volume vanish or go negative
+        va, vb = cyl.volumes(0.0 if x < 0.0 else (cyl.stroke if x > cyl.stroke else x))
         area_a = self.loops[0].update(u["pa_meas"], pad, va, cyl.area_a * v)
         area_b = self.loops[1].update(u["pb_meas"], pbd, vb, -cyl.area_b * v)
         amax = p["valve_area_max"]
@@ -217,10 +218,10 @@ class ImpedanceController(ModelDefaults):
             if st.n_samples and not st.late_inputs_reported:   # past the start: a Jacobi master
                 st.late_inputs_reported = True
                 self.messages.append(
-                    "the inputs of an instant were set after its outputs had been read (a Jacobi "
-                    "master): with computational_delay = false the plant then gets commands computed "
-                    "from the previous instant's measurements, which destabilises the loop; set "
-                    "computational_delay = true for such a master; reported once")
+                    "the inputs of an instant were set after its outputs had been read: with "
+                    "computational_delay = false the commands read then were computed from the previous "
+                    "instant's measurements, and a plant given them (as a Jacobi master gives them) "
+                    "loses stability; set computational_delay = true for such a master; reported once")
         st.before_sample = [self.get_state(), len(self.messages)]
         self.sample(u)
         st.sampled_now, st.sample_inputs = True, dict(u)

@@ -31,7 +31,7 @@ CONTROLLER_VARIABLES = Declarations((
     Var("k", P, "N/m", "Target stiffness k of (19)", 1600.0, 0.0, 1e7, group="impedance", variability="tunable"),
     Var("psum", P, "Pa", "Sum of the chamber pressure demands (22): sets the open-loop compliance", 400e3, 1e4, 4e6, nominal=1e5, group="impedance", variability="tunable"),
     # --- plant estimates (20), (25)-(26) ---
-    Var("mass_est", P, "kg", "Estimate M~ of the moving mass", 0.6, 0.0, 1e3, group="estimates"),
+    Var("mass_est", P, "kg", "Estimate M~ of the moving mass; at least 1 g, as the plant's moving_mass (the motion loop's gains scale with it)", 0.6, 1e-3, 1e3, group="estimates"),
     Var("viscous_est", P, "N.s/m", "Estimate B~ of the viscous friction", 30.0, 0.0, 1e5, group="estimates"),
     Var("fc_pos_est", P, "N", "Coulomb friction compensated while xd' > 0 (25)-(26); the paper used 0", 3.0, 0.0, 1e4, group="estimates"),
     Var("fc_neg_est", P, "N", "Coulomb friction compensated while xd' < 0 (25)-(26)", 8.0, 0.0, 1e4, group="estimates"),

@@ -33,7 +33,7 @@ PARAMETERS = ("area_a", "area_b", "area_rod", "dead_volume_a", "dead_volume_b", 
               "wn2", "alpha", "two_alpha", "w", "kind",
               "mass", "b_visc", "fc_pos", "fc_neg", "fs_pos", "fs_neg", "k_stop", "c_stop",
               "wall_on", "x_wall", "k_wall", "c_wall",
-              "rtol", "h_max", "max_steps", "atol0", "atol1", "atol2", "atol3")
+              "rtol", "h_max", "max_steps", "atol0", "atol1", "atol2", "atol3", "p_max")
 """The fields of ``PlantParams`` (native/params.h), in its order."""
 IO_STATE, IO_SIZE = 25, 38
 """``io`` of plant_step (native/simulator.c, IO_*): the state, the step, the 13 true outputs."""
@@ -120,7 +120,7 @@ class CompiledStep:
             w=sp.w, kind=SPOOL_KINDS[sp.kind], mass=m.mass, b_visc=m.b_visc, fc_pos=m.fc_pos,
             fc_neg=m.fc_neg, fs_pos=m.fs_pos, fs_neg=m.fs_neg, k_stop=m.k_stop, c_stop=m.c_stop,
             wall_on=float(m.wall_on), x_wall=m.x_wall, k_wall=m.k_wall, c_wall=m.c_wall,
-            rtol=rtol, h_max=h_max, max_steps=float(max_steps),
+            rtol=rtol, h_max=h_max, max_steps=float(max_steps), p_max=m.p_max,
             **{f"atol{i}": a for i, a in enumerate(atol)})
         self._params = (ctypes.c_double * len(PARAMETERS))(*(values[n] for n in PARAMETERS))
         self._io = (ctypes.c_double * IO_SIZE)()

@@ -15,8 +15,6 @@ holds the two equal, bit for bit).
 """
 from __future__ import annotations
 
-import math
-
 from ..cylinder import Cylinder
 from ..gas import OrificeFlow
 from .spool import Spool
@@ -64,6 +62,9 @@ class PlantModel:
                              f"bore = {p['bore']:g} m")
         self.rt = p["gas_r"] * p["gas_temperature"]
         self.ps, self.patm = p["p_supply"], p["p_atm"]
+        self.p_max = 10.0 * p["p_supply"]
+        """Pa: a chamber above this has left the physical range (ten times the supply parameter,
+        also once a supply fault has dropped ``ps`` to atmospheric)."""
         if self.ps <= self.patm:
             raise ValueError(f"p_supply = {self.ps:g} Pa must exceed p_atm = {self.patm:g} Pa")
         self.area_max = p["valve_area_max"]

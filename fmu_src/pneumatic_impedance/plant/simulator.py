@@ -152,7 +152,7 @@ class PlantSimulator(ModelDefaults):
         s.t = t_end
         tau = t_end - self._held[0]
         s.spools = [*spool.response(za, zda, s.z_cmd[0], tau), *spool.response(zb, zdb, s.z_cmd[1], tau)]
-        if not (model.patm * 1e-3 < s.y[PA] < 10 * model.ps and model.patm * 1e-3 < s.y[PB] < 10 * model.ps):
+        if not (model.patm * 1e-3 < s.y[PA] < model.p_max and model.patm * 1e-3 < s.y[PB] < model.p_max):
             raise FloatingPointError(f"chamber pressures pa = {s.y[PA]:.6g} Pa, pb = {s.y[PB]:.6g} Pa "
                                      "left the physical range")
         s.last_rates = [r.dydt, s.mode, s.f_ext, s.ps]

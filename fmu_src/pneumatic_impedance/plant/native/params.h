@@ -17,6 +17,8 @@ typedef struct {
     double wall_on, x_wall, k_wall, c_wall;
     /* integration (simulator.py PlantSimulator) */
     double rtol, h_max, max_steps, atol[4];
+    /* the physical range's top (dynamics.py PlantModel.p_max) */
+    double p_max;
 } PlantParams;
 
 #define PLANT_N_PARAMS ((int)(sizeof(PlantParams) / sizeof(double)))

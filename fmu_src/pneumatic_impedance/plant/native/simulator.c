@@ -122,7 +122,7 @@ static void advance(Raise *r, const PlantParams *P, double *io)
     tau = t_end - s.t0;
     spool_response(r, P, za, zda, io[IO_Z_CMD], tau, &spools[0], &spools[1]);
     spool_response(r, P, zb, zdb, io[IO_Z_CMD + 1], tau, &spools[2], &spools[3]);
-    if (!(P->p_atm * 1e-3 < y[PA] && y[PA] < 10 * s.ps && P->p_atm * 1e-3 < y[PB] && y[PB] < 10 * s.ps)) {
+    if (!(P->p_atm * 1e-3 < y[PA] && y[PA] < P->p_max && P->p_atm * 1e-3 < y[PB] && y[PB] < P->p_max)) {
         char ba[40], bb[40];
         py_raise(r, PY_FLOATING_POINT_ERROR, "chamber pressures pa = %s Pa, pb = %s Pa left the physical range",
                  py_fmt(ba, sizeof ba, "%.6g", y[PA]), py_fmt(bb, sizeof bb, "%.6g", y[PB]));
