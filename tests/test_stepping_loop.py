@@ -62,13 +62,15 @@ def test_a_refused_input_mid_run_fails_alike_and_keeps_the_same_rows(fmus):
 
 
 def test_a_discarded_step_mid_run_fails_alike(fmus):
-    """The supply fails at 5 ms with chamber a far above it: the plant discards that step."""
+    """Chamber a at 19.5 bar, compressed by a piston driving in at 2 m/s, passes ten times the
+    2 bar supply, the top of the physical range, in the step from 1 ms: the plant discards it."""
     setup = Setup(fmus={"plant": fmus["plant"]}, connections=wire("cmd", "plant", "u_valve_a", "u_valve_b"),
                   sources={"cmd": lambda t: {"u_valve_a": 5.0, "u_valve_b": 5.0}},
-                  parameters={"plant": {"pa0": 1.5e6, "fault_supply_time": 0.005}}, step=1e-3, stop_time=0.05)
+                  parameters={"plant": {"p_supply": 2e5, "pa0": 1.95e6, "pb0": 1.5e5, "v0": -2.0, "x0": 0.05}},
+                  step=1e-3, stop_time=0.05)
     py, c = both(setup)
-    assert "fmi2DoStep failed with status discard at t = 0.005 s" in py.error and "physical range" in py.error
-    assert len(py.time) == 6                       # the row at 5 ms is complete, its step failed
+    assert "fmi2DoStep failed with status discard at t = 0.001 s" in py.error and "physical range" in py.error
+    assert len(py.time) == 2                       # the row at 1 ms is complete, its step failed
     assert_same(py, c)
 
 
