@@ -412,17 +412,23 @@ def _table_counts(table: Path, cases: list) -> dict:
     return {"rows": rows, "failed": failed, "tripped": tripped}
 
 
-def cmd_sweep(args) -> int:
-    from .tools import sweep as sw
-    scenario, base = scenario_from(args, args.scenario)
-    check_timing(args.step, scenario.duration)
-    cases = _sweep_cases(args, scenario)
+def _dask_run_fmus(args) -> dict:
+    """The last checks of a run on Dask (workers, the extra, the output folder, the FMU
+    options), then the FMUs it runs."""
     if args.workers is not None:
         check_positive("--workers", args.workers)
     _need_dask()
     check_output("--out", args.out)
     _fmu_checks(args)
-    fmus = fmus_for(args)
+    return fmus_for(args)
+
+
+def cmd_sweep(args) -> int:
+    from .tools import sweep as sw
+    scenario, base = scenario_from(args, args.scenario)
+    check_timing(args.step, scenario.duration)
+    cases = _sweep_cases(args, scenario)
+    fmus = _dask_run_fmus(args)
     from .tools.sweep_plots import heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))
@@ -494,12 +500,7 @@ def cmd_envelope(args) -> int:
     bad = [c for c in couplings if c not in env.COUPLINGS]
     if bad or not couplings:
         raise UsageError(f"--couplings {args.couplings!r}: a list of {', '.join(env.COUPLINGS)}")
-    if args.workers is not None:
-        check_positive("--workers", args.workers)
-    _need_dask()
-    check_output("--out", args.out)
-    _fmu_checks(args)
-    fmus = fmus_for(args)
+    fmus = _dask_run_fmus(args)
     table = args.out / "envelope" / f"{args.name}.csv"
     cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke)
     bar = Progress("envelope", len(cases))

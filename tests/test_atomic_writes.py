@@ -47,6 +47,19 @@ def _stopped(child: subprocess.Popen) -> None:
     assert os.WIFSTOPPED(status), status
 
 
+def _terminated(child: subprocess.Popen):
+    """Once the child has stopped itself: SIGTERM, let it go on to handle it; its stderr."""
+    try:
+        _stopped(child)
+        child.send_signal(signal.SIGTERM)
+        child.send_signal(signal.SIGCONT)
+        _, err = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    return err
+
+
 def _assert_rows_are_the_first_steps(csv: Path, n: int) -> None:
     names, table = _table(csv)
     assert names[0] == "time" and len(names) > 10
@@ -71,14 +84,7 @@ def test_a_run_killed_outright_leaves_whole_rows_and_a_json_that_says_incomplete
 
 def test_a_run_ended_by_sigterm_writes_what_it_has_and_says_why(fmus, tmp_path):
     child = _child_run(fmus, tmp_path, stop_after=1024)
-    try:
-        _stopped(child)
-        child.send_signal(signal.SIGTERM)
-        child.send_signal(signal.SIGCONT)
-        _, err = child.communicate(timeout=120)
-    finally:
-        if child.poll() is None:
-            child.kill()
+    err = _terminated(child)
     assert child.returncode != 0 and b"Terminated" in err
     doc = json.loads((tmp_path / "run.json").read_text())
     assert doc["complete"] is False and doc["reason"] == "Terminated: terminated by SIGTERM"
@@ -165,14 +171,7 @@ def test_the_command_line_stopped_by_sigterm_says_so_in_one_line_and_exits_143(f
                               "--plant", str(fmus["plant"]), "--controller", str(fmus["controller"]),
                               "--out", str(tmp_path)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
-    try:
-        _stopped(child)
-        child.send_signal(signal.SIGTERM)
-        child.send_signal(signal.SIGCONT)
-        _, err = child.communicate(timeout=120)
-    finally:
-        if child.poll() is None:
-            child.kill()
+    err = _terminated(child)
     assert child.returncode == 143, err
     assert "Traceback" not in err and "stopped by SIGTERM" in err, err
     assert json.loads((tmp_path / "contact.json").read_text())["complete"] is False
