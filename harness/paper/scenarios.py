@@ -136,6 +136,10 @@ class Scenario:
         """A figure title in words with units, from the settings."""
         wall = self.wall_position()
         at = f", wall at {wall * 1e3:.1f} mm" if wall is not None and self.figure == "contact" else ""
+        if self.pressure_demand is not None:
+            d = self.pressure_demand
+            return (f"{self.title}: chamber a {d.mean / 1e3:g} kPa + {d.amplitude / 1e3:g} kPa at "
+                    f"{d.frequency:g} Hz, chamber b {d.p_b / 1e3:g} kPa")
         return f"{self.title}: {self.impedance_text()}{at}"
 
     @property
