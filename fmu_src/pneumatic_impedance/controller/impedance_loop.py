@@ -39,16 +39,16 @@ def pressure_split(fd: float, psum: float, cyl: Cylinder, p_atm: float):
     return pad, psum - pad                                                            # (22)
 
 
-def environment_force(a, v, f_actuator, mass_est, viscous_est, ff_est):
-    """Fe~ from the plant model (18), M~ x'' + B~ x' + Ff~ = F + Fe, with the actuator force
-    F the chamber pressures give: no load cell."""
-    return mass_est * a + viscous_est * v + ff_est - f_actuator                       # (18)
-
-
 def model_force(a, v, mass_est, viscous_est, ff_est):
     """The force (18) asks for to move the estimated plant with acceleration ``a`` and
     velocity ``v`` in free space."""
     return mass_est * a + viscous_est * v + ff_est                                   # (18)
+
+
+def environment_force(a, v, f_actuator, mass_est, viscous_est, ff_est):
+    """Fe~ from the plant model (18), M~ x'' + B~ x' + Ff~ = F + Fe, with the actuator force
+    F the chamber pressures give: no load cell."""
+    return model_force(a, v, mass_est, viscous_est, ff_est) - f_actuator            # (18)
 
 
 def split_within_limits(fd: float, psum: float, cyl: Cylinder, p_atm: float, p_supply: float):
