@@ -91,6 +91,19 @@ def source_digest(*roots: Path) -> str:
     return h.hexdigest()
 
 
+_LOADED_DIGESTS = {}
+
+
+def loaded_code_digest(*roots: Path) -> str:
+    """``source_digest`` of the code this process loaded from ``roots``, computed once per
+    process: the modules run as they were imported whatever happens to their files later,
+    and every instance of an FMU then costs no walk over its sources."""
+    digest = _LOADED_DIGESTS.get(roots)
+    if digest is None:
+        digest = _LOADED_DIGESTS[roots] = source_digest(*roots)
+    return digest
+
+
 class DeclaredSlave(Fmi2Slave):
     """Slave whose variables, checks and XML come from ``declarations``."""
 
@@ -106,7 +119,7 @@ class DeclaredSlave(Fmi2Slave):
         if module is not None:
             _GLOBALS_REFS.append(vars(module))
         here = Path(__file__).resolve().parent
-        digest = source_digest(here, Path(self.script_file)) if self.script_file else source_digest(here)
+        digest = loaded_code_digest(here, Path(self.script_file)) if self.script_file else loaded_code_digest(here)
         self.guid = uuid.uuid5(uuid.NAMESPACE_URL, f"{self.modelName}:{digest}")
         self.version = f"{__version__}+{digest[:10]}"
         self.default_experiment = DefaultExperiment(0.0, self.default_stop, self.default_step)
@@ -123,6 +136,7 @@ class DeclaredSlave(Fmi2Slave):
     def _reset(self):
         """Back to the freshly instantiated FMU (fmi2Instantiate, fmi2Reset)."""
         self.values = {v.name: v.start for v in self.declarations if v.causality in ("parameter", "input")}
+        self._input_dict = None      # the inputs as the model gets them, None once one was set
         self.model = None
         self._model_stale = True     # parameters changed since the model was built
         self._inputs_fresh = False   # inputs changed since the outputs were computed
@@ -190,7 +204,7 @@ class DeclaredSlave(Fmi2Slave):
                 # fmi2Warning, and the point is that the controller goes on to its safe state
                 self.log(f"{e}; taken: the model's monitor judges it (safe state)", Fmi2Status.warning)
                 self.values[var.name] = value
-                self._inputs_fresh = True
+                self._inputs_fresh, self._input_dict = True, None
                 return OK
             return self._refuse(f"{e}; value refused")
         if var.causality == "parameter":
@@ -205,12 +219,17 @@ class DeclaredSlave(Fmi2Slave):
             else:
                 self._model_stale = True
         else:
-            self._inputs_fresh = True
+            self._inputs_fresh, self._input_dict = True, None
         self.values[var.name] = value
         return OK
 
     def _inputs(self):
-        return {n: self.values[n] for n in self._input_names}
+        """The inputs by name for the model, built once per change of them."""
+        inputs = self._input_dict
+        if inputs is None:
+            values = self.values
+            inputs = self._input_dict = {n: values[n] for n in self._input_names}
+        return inputs
 
     def _params(self, values=None):
         values = self.values if values is None else values
@@ -343,6 +362,7 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse(f"{call} after fmi2Terminate is not allowed")
         status = OK
         stored = self.values
+        self._input_dict = None
         for (var, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
             if var is None:                     # a bad value reference; lo holds the error
                 return self._refuse(f"{call}: {lo}")
@@ -494,6 +514,7 @@ class DeclaredSlave(Fmi2Slave):
         except Exception as e:  # noqa: BLE001
             return self._refuse(f"FMU state could not be restored: {e!r}")
         self.values, self.model, self._model_stale, self._inputs_fresh = values, model, stale, fresh
+        self._input_dict = None
         self.phase, self._error, self.fmi2_time = phase, error, time
         return OK
 

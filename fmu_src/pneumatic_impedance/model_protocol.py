@@ -33,7 +33,8 @@ class Model(Protocol):
       reads it after ``feedthrough``; a model may hand out the same dict each time).
     - ``calculated``: every declared calculated parameter's value.
     - ``advance(h, inputs)``: one communication step of ``h`` seconds with ``inputs``
-      (every declared input by name) held.  All or nothing: a FloatingPointError leaves
+      (every declared input by name) held; the adapter may pass the same mapping again while
+      the inputs have not changed, so a model reads it and neither changes nor keeps it.  All or nothing: a FloatingPointError leaves
       the state as before the call (the FMU answers fmi2Discard); any other exception is
       a refusal (fmi2Error).
     - ``feedthrough(inputs)``: the outputs at the current instant for new inputs, for

@@ -40,13 +40,11 @@ class MeasurementMonitor:
         """Update with one sample's inputs; returns the (latched) fault code."""
         if not self.on or self.fault != OK:
             return self.fault
-        for name, (lo, hi) in (("x_meas", self.x_range), ("pa_meas", self.p_range), ("pb_meas", self.p_range)):
-            value = u[name]
-            if not math.isfinite(value):
-                return self._trip(NOT_FINITE, f"{name} = {value!r}")
-            if not lo <= value <= hi:
-                return self._trip(OUT_OF_RANGE, f"{name} = {value:.6g} outside [{lo:.6g}, {hi:.6g}]")
-        x, xd = u["x_meas"], u["xd"]
+        x, pa, pb = u["x_meas"], u["pa_meas"], u["pb_meas"]
+        (x_lo, x_hi), (p_lo, p_hi) = self.x_range, self.p_range
+        if not (x_lo <= x <= x_hi and p_lo <= pa <= p_hi and p_lo <= pb <= p_hi):   # NaN fails too
+            return self._trip_implausible(u)
+        xd = u["xd"]
         if x != self._last_x:
             self._frozen_for, self._xd_at_freeze = 0.0, xd
         elif xd != self._last_xd:        # frozen position while the reference moves
@@ -60,16 +58,28 @@ class MeasurementMonitor:
         self._last_x, self._last_xd = x, xd
         return OK
 
+    def _trip_implausible(self, u: dict) -> int:
+        """Trip on the first measurement that is not finite or out of its range."""
+        for name, (lo, hi) in (("x_meas", self.x_range), ("pa_meas", self.p_range), ("pb_meas", self.p_range)):
+            value = u[name]
+            if not math.isfinite(value):
+                return self._trip(NOT_FINITE, f"{name} = {value!r}")
+            if not lo <= value <= hi:
+                return self._trip(OUT_OF_RANGE, f"{name} = {value:.6g} outside [{lo:.6g}, {hi:.6g}]")
+        raise AssertionError("a measurement outside its range was not found again")
+
     def check_tracking(self, pressures, demands) -> int:
         """Update with one sample's chamber pressures and demands (a, b); returns the fault code."""
         if not self.on or self.fault != OK:
             return self.fault
-        for i, (chamber, p, pd) in enumerate(zip("ab", pressures, demands)):
-            self._off_demand_for[i] = self._off_demand_for[i] + 1 if abs(p - pd) > self.track_dp else 0
-            if self._off_demand_for[i] * self.ts > self.track_timeout:
-                return self._trip(TRACKING_LOST, f"p{chamber}_meas = {p:.6g} Pa stayed more than "
-                                  f"{self.track_dp:.6g} Pa from its demand {pd:.6g} Pa for "
-                                  f"{self._off_demand_for[i] * self.ts:.3g} s (stuck valve, lost supply or a leak)")
+        off, dp, ts = self._off_demand_for, self.track_dp, self.ts
+        for i in (0, 1):
+            p, pd = pressures[i], demands[i]
+            off[i] = off[i] + 1 if abs(p - pd) > dp else 0
+            if off[i] * ts > self.track_timeout:
+                return self._trip(TRACKING_LOST, f"p{'ab'[i]}_meas = {p:.6g} Pa stayed more than "
+                                  f"{dp:.6g} Pa from its demand {pd:.6g} Pa for "
+                                  f"{off[i] * ts:.3g} s (stuck valve, lost supply or a leak)")
         return OK
 
     def _trip(self, code: int, detail: str) -> int:

@@ -16,6 +16,7 @@ import errno
 import os
 import shlex
 import shutil
+import struct
 import subprocess
 from pathlib import Path
 
@@ -38,6 +39,8 @@ PARAMETERS = ("area_a", "area_b", "area_rod", "dead_volume_a", "dead_volume_b", 
 IO_STATE, IO_SIZE = 25, 38
 """``io`` of plant_step (native/simulator.c, IO_*): the state, the step, the 13 true outputs."""
 SPOOL_KINDS = {"under": 0.0, "critical": 1.0, "over": 2.0}
+_NO_LAST_RATES = (0.0,) * 8
+"""io's last-rates fields before the first step: flag 0, rates, mode, f_ext, ps."""
 _RAISES = {1: FloatingPointError, 2: TooManySteps, 3: StepSizeUnderflow, 4: OverflowError,
            5: ValueError, 6: ZeroDivisionError}
 _LOADED = {}
@@ -97,8 +100,9 @@ def load(path: Path):
     lib = _LOADED.get(path)
     if lib is None:
         lib = ctypes.CDLL(path)
-        lib.plant_step.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
-                                   ctypes.c_char_p, ctypes.c_int)
+        # plant_step(const double *params, double *io, char *message, int size) -> int: called
+        # only from CompiledStep with its own arrays, so without argtypes, whose conversions
+        # cost a third of the call
         lib.plant_step.restype = ctypes.c_int
         if lib.plant_n_params() != len(PARAMETERS) or lib.plant_io_size() != IO_SIZE:
             raise OSError(f"{path}: built for another layout of the plant's parameters or state")
@@ -124,7 +128,10 @@ class CompiledStep:
             **{f"atol{i}": a for i, a in enumerate(atol)})
         self._params = (ctypes.c_double * len(PARAMETERS))(*(values[n] for n in PARAMETERS))
         self._io = (ctypes.c_double * IO_SIZE)()
+        self._pack_state = struct.Struct(f"{IO_STATE}d").pack_into    # the state into io, in one call
+        self._io_values = memoryview(self._io).cast("B").cast("d").tolist   # io as a list of floats
         self._message = ctypes.create_string_buffer(512)
+        self._message_size = len(self._message)
         self._step = lib.plant_step
 
     def advance(self, s, h: float) -> list:
@@ -134,16 +141,20 @@ class CompiledStep:
         with ``s`` as it was."""
         io = self._io
         last = s.last_rates
-        io[0:IO_STATE] = [s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
-                          *((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) if last is None else
-                            (1.0, *last[0], last[1], last[2], last[3])), h]
-        kind = self._step(self._params, io, self._message, len(self._message))
+        if last is None:
+            self._pack_state(io, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
+                             *_NO_LAST_RATES, h)
+        else:
+            rates, mode, f_ext, ps = last
+            self._pack_state(io, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
+                             1.0, *rates, mode, f_ext, ps, h)
+        kind = self._step(self._params, io, self._message, self._message_size)
         if kind:
             message = self._message.value.decode("utf-8", "replace")
             if kind == 4 and message.startswith("(34,"):   # float ** float out of range
                 raise OverflowError(errno.ERANGE, os.strerror(errno.ERANGE))
             raise _RAISES.get(kind, FloatingPointError)(message)
-        v = io[0:IO_SIZE]
+        v = self._io_values()
         s.t, s.y, s.spools, s.mode, s.h, s.n_events = v[0], v[1:5], v[5:9], int(v[9]), v[12], int(v[14])
         s.last_rates = [v[17:21], int(v[21]), v[22], v[23]]
         true = v[25:38]
