@@ -144,6 +144,7 @@ class DeclaredSlave(Fmi2Slave):
         self._error = None           # why the FMU is in its error state, if it is
         self._last_outputs = {}
         self.fmi2_time = 0.0         # the FMU's time: start time, then end of the last step
+        self._discarded = None       # (time, step, inputs, model) of a step just discarded
 
     # --- refusals and the error state ------------------------------------------------
     def _refuse(self, msg: str) -> int:
@@ -252,11 +253,13 @@ class DeclaredSlave(Fmi2Slave):
 
     def _refresh_outputs(self):
         """Outputs for the current inputs (the feedthrough runs once per change of inputs)."""
-        self._ensure_model()
+        if self.model is None or self._model_stale:
+            self._ensure_model()
+        model = self.model
         if self._inputs_fresh:
-            self.model.feedthrough(self._inputs())   # its warnings go out with the next doStep
+            model.feedthrough(self._inputs())   # its warnings go out with the next doStep
             self._inputs_fresh = False
-        self._last_outputs = self.model.outputs
+        self._last_outputs = model.outputs
 
     def _output(self, name):
         try:
@@ -302,11 +305,14 @@ class DeclaredSlave(Fmi2Slave):
         return var
 
     def _get(self, vrs, fmi_type):
-        try:
-            outputs, model, items, pick = self._read_plan(vrs, fmi_type)
-        except FmiCallError as e:
-            self._refuse(f"fmi2Get{fmi_type}: {e}")
-            raise FmiCallError(str(e), logged=True) from None
+        plan = self._read_plans[fmi_type].get(vrs)     # the hot path: planned before
+        if plan is None:
+            try:
+                plan = self._read_plan(vrs, fmi_type)
+            except FmiCallError as e:
+                self._refuse(f"fmi2Get{fmi_type}: {e}")
+                raise FmiCallError(str(e), logged=True) from None
+        outputs, model, items, pick = plan
         if model:
             try:
                 if outputs:
@@ -336,22 +342,24 @@ class DeclaredSlave(Fmi2Slave):
         raise FmiCallError("no String variables", logged=True)
 
     def _write_plan(self, vrs, fmi_type):
-        """Per value reference: (declaration, lo, hi), lo..hi the range of a Real input that
-        may take a value at once (the hot path), None for everything that needs the full
-        checks of ``_set``; or the FmiCallError of a bad value reference."""
+        """(entries, takes inputs): per value reference (declaration, name, lo, hi), lo..hi
+        the range of a Real input that may take a value at once (the hot path), None for
+        everything that needs the full checks of ``_set``; or (None, the FmiCallError of a
+        bad value reference, None, None).  ``takes inputs``: some entry is such an input."""
         plan = self._write_plans[fmi_type].get(vrs)
         if plan is None:
-            plan = []
+            entries = []
             for vr in vrs:
                 try:
                     var = self._variable(vr, fmi_type)
                 except FmiCallError as e:
-                    plan.append((None, e, None))
+                    entries.append((None, e, None, None))
                     continue
                 if var.causality == "input" and var.type == "Real":
-                    plan.append((var, *var.closed_range()))
+                    entries.append((var, var.name, *var.closed_range()))
                 else:
-                    plan.append((var, None, None))
+                    entries.append((var, var.name, None, None))
+            plan = (entries, any(lo is not None for _, _, lo, _ in entries))
             _remember(self._write_plans[fmi_type], vrs, plan)
         return plan
 
@@ -362,13 +370,15 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse(f"{call} after fmi2Terminate is not allowed")
         status = OK
         stored = self.values
+        entries, takes_inputs = self._write_plan(vrs, fmi_type)
         self._input_dict = None
-        for (var, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
-            if var is None:                     # a bad value reference; lo holds the error
-                return self._refuse(f"{call}: {lo}")
+        if takes_inputs:                        # the outputs are computed anew at the next get
+            self._inputs_fresh = True
+        for (var, name, lo, hi), value in zip(entries, values):
+            if var is None:                     # a bad value reference; name holds the error
+                return self._refuse(f"{call}: {name}")
             if lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
-                stored[var.name] = value
-                self._inputs_fresh = True
+                stored[name] = value
                 continue
             status = max(status, self._set(var, value))
             if status >= ERROR:                 # nothing after a refused value is taken
@@ -414,9 +424,10 @@ class DeclaredSlave(Fmi2Slave):
         return OK
 
     def fmi2_do_step(self, current_time, step_size) -> int:
-        repeated = self._refuse_a_repeated_discard(current_time, step_size)
-        if repeated is not None:
-            return repeated
+        if self._discarded is not None:
+            repeated = self._refuse_a_repeated_discard(current_time, step_size)
+            if repeated is not None:
+                return repeated
         status = self._do_step(current_time, step_size)
         self._discarded = (current_time, step_size, dict(self.values), self.model) if status == DISCARD else None
         return status
@@ -425,7 +436,7 @@ class DeclaredSlave(Fmi2Slave):
         """ERROR for a step discarded before from the same state (the same model object: a
         restore builds a new one), inputs and parameters: it would be discarded again, and a
         host that retries it unchanged (fmusim does) would loop for ever; else None."""
-        last = getattr(self, "_discarded", None)
+        last = self._discarded
         if (last is None or self._error is not None or last[:2] != (current_time, step_size)
                 or last[3] is not self.model or last[2] != self.values):
             return None
@@ -459,7 +470,8 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
         self.fmi2_time = current_time + step_size
-        self._drain_messages()
+        if self.model.messages:
+            self._drain_messages()
         return OK
 
     def fmi2_terminate(self) -> int:

@@ -150,13 +150,15 @@ class ImpedanceController(ModelDefaults):
                 self.messages.append(f"force demand {fd:.4g} N exceeds what the supply and the piston "
                                      f"areas give ({lo:.4g} .. {hi:.4g} N): the actuator force saturates "
                                      "(output force_saturated); reported once")
-        if self.monitor.check_tracking((u["pa_meas"], u["pb_meas"]), (pad, pbd)):
+        pa, pb = u["pa_meas"], u["pb_meas"]
+        if self.monitor.check_tracking(pa, pb, pad, pbd):
             return self._safe_state()
         # the chamber volumes (7) from a position held inside the stroke: a reading beyond an
         # end stop (within the monitor's margin) must not make a volume vanish or go negative
         va, vb = cyl.volumes(0.0 if x < 0.0 else (cyl.stroke if x > cyl.stroke else x))
-        area_a = self.loops[0].update(u["pa_meas"], pad, va, cyl.area_a * v)
-        area_b = self.loops[1].update(u["pb_meas"], pbd, vb, -cyl.area_b * v)
+        loop_a, loop_b = self.loops
+        area_a = loop_a.update(pa, pad, va, cyl.area_a * v)
+        area_b = loop_b.update(pb, pbd, vb, -cyl.area_b * v)
         amax = p["valve_area_max"]
         z_a, z_b = area_a / amax, area_b / amax
         if self.compensators:
@@ -166,7 +168,7 @@ class ImpedanceController(ModelDefaults):
         self.state.outputs = {
             "u_valve_a": opening_to_volts(z_a), "u_valve_b": opening_to_volts(z_b),
             "fd": cyl.force(pad, pbd, p["p_atm"]), "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
-            "s_a": self.loops[0].s, "s_b": self.loops[1].s, "fault": 0, "force_saturated": saturation}
+            "s_a": loop_a.s, "s_b": loop_b.s, "fault": 0, "force_saturated": saturation}
         return self.state.outputs
 
     def _force_demand(self, u: dict, x: float, v: float, a: float):

@@ -68,13 +68,12 @@ class MeasurementMonitor:
                 return self._trip(OUT_OF_RANGE, f"{name} = {value:.6g} outside [{lo:.6g}, {hi:.6g}]")
         raise AssertionError("a measurement outside its range was not found again")
 
-    def check_tracking(self, pressures, demands) -> int:
-        """Update with one sample's chamber pressures and demands (a, b); returns the fault code."""
+    def check_tracking(self, pa: float, pb: float, pad: float, pbd: float) -> int:
+        """Update with one sample's chamber pressures and their demands; returns the fault code."""
         if not self.on or self.fault != OK:
             return self.fault
         off, dp, ts = self._off_demand_for, self.track_dp, self.ts
-        for i in (0, 1):
-            p, pd = pressures[i], demands[i]
+        for i, p, pd in ((0, pa, pad), (1, pb, pbd)):
             off[i] = off[i] + 1 if abs(p - pd) > dp else 0
             if off[i] * ts > self.track_timeout:
                 return self._trip(TRACKING_LOST, f"p{'ab'[i]}_meas = {p:.6g} Pa stayed more than "
