@@ -15,6 +15,7 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from .collector import collector_paused
 from .connections import Connection
 from .exchange import Exchange
 from .fmu_handle import CoSimulationError, FmuHandle
@@ -110,7 +111,13 @@ def _column_names(record: Dict[str, List[str]]) -> Dict[tuple, str]:
 
 
 def run(setup: Setup) -> Result:
-    """Co-simulate ``setup``; never raises for an FMU failure (see ``Result.error``)."""
+    """Co-simulate ``setup``; never raises for an FMU failure (see ``Result.error``).  The
+    cyclic garbage collector is paused meanwhile (``collector``)."""
+    with collector_paused():
+        return _run(setup)
+
+
+def _run(setup: Setup) -> Result:
     wall0 = _time.perf_counter()
     h = setup.step
     if setup.loop not in ("auto", "c", "python"):

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..paper.experiment import setup_for
+from ..cosim.collector import collector_paused
 from ..cosim.master import run
 from .rig_budget import budget, controller_samples
 from ..paper.scenarios import CONTACT
@@ -33,6 +34,7 @@ def _stats(xs):
     return statistics.median(xs), min(xs), max(xs)
 
 
+@collector_paused()      # as the master's runs are: like with like
 def monolithic(setup, split: dict | None = None, library=None) -> float:
     """The same physics called directly (fmu_src, no FMI), same order; returns wall seconds.
     ``library``: the plant's compiled step (``compiled.library_from_fmu``), the one the

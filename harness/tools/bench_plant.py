@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cosim.collector import collector_paused
 from ..cosim.master import run
 from ..paper.experiment import setup_for
 from ..paper.scenarios import CONTACT
@@ -55,6 +56,7 @@ def without_compiled_step(fmu: Path, dest: Path) -> Path:
     return out
 
 
+@collector_paused()      # as the master's runs are: like with like
 def monolithic(library, duration: float = 4.0, h: float = 1e-3) -> dict:
     """The contact loop called directly (no FMI), in the master's order.  Returns CPU and
     wall seconds per step of the whole loop, the plant's outputs and the valve commands
@@ -84,6 +86,7 @@ def monolithic(library, duration: float = 4.0, h: float = 1e-3) -> dict:
             "path": plant.step_path}
 
 
+@collector_paused()      # as the master's runs are: like with like
 def controller_alone(ctrl_inputs, h: float = 1e-3) -> float:
     """CPU seconds per sample of the controller alone on recorded inputs (feedthrough, advance)."""
     from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
@@ -95,6 +98,7 @@ def controller_alone(ctrl_inputs, h: float = 1e-3) -> float:
     return (time.process_time() - c0) / len(ctrl_inputs)
 
 
+@collector_paused()      # as the master's runs are: like with like
 def replay(library, commands, h: float = 1e-3):
     """The plant alone on recorded valve commands (the same trajectory, bit for bit);
     returns (CPU seconds, wall seconds) per step."""
