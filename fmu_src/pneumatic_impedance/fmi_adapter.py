@@ -95,9 +95,9 @@ _LOADED_DIGESTS = {}
 
 
 def loaded_code_digest(*roots: Path) -> str:
-    """``source_digest`` of the code this process loaded from ``roots``, computed once per
-    process: the modules run as they were imported whatever happens to their files later,
-    and every instance of an FMU then costs no walk over its sources."""
+    """``source_digest`` of the code this process loaded from ``roots``, computed at the first
+    instance and kept for the process: the modules run as they were imported whatever
+    happens to their files later, and further instances cost no walk over the sources."""
     digest = _LOADED_DIGESTS.get(roots)
     if digest is None:
         digest = _LOADED_DIGESTS[roots] = source_digest(*roots)
@@ -119,7 +119,8 @@ class DeclaredSlave(Fmi2Slave):
         if module is not None:
             _GLOBALS_REFS.append(vars(module))
         here = Path(__file__).resolve().parent
-        digest = loaded_code_digest(here, Path(self.script_file)) if self.script_file else loaded_code_digest(here)
+        roots = (here, Path(self.script_file)) if self.script_file else (here,)
+        digest = loaded_code_digest(*roots)
         self.guid = uuid.uuid5(uuid.NAMESPACE_URL, f"{self.modelName}:{digest}")
         self.version = f"{__version__}+{digest[:10]}"
         self.default_experiment = DefaultExperiment(0.0, self.default_stop, self.default_step)
@@ -342,10 +343,9 @@ class DeclaredSlave(Fmi2Slave):
         raise FmiCallError("no String variables", logged=True)
 
     def _write_plan(self, vrs, fmi_type):
-        """(entries, takes inputs): per value reference (declaration, name, lo, hi), lo..hi
-        the range of a Real input that may take a value at once (the hot path), None for
-        everything that needs the full checks of ``_set``; or (None, the FmiCallError of a
-        bad value reference, None, None).  ``takes inputs``: some entry is such an input."""
+        """Per value reference: (declaration, name, lo, hi), lo..hi the range of a Real input
+        that may take a value at once (the hot path), None for everything that needs the
+        full checks of ``_set``; or (None, the FmiCallError of a bad value reference, None, None)."""
         plan = self._write_plans[fmi_type].get(vrs)
         if plan is None:
             entries = []
@@ -359,7 +359,7 @@ class DeclaredSlave(Fmi2Slave):
                     entries.append((var, var.name, *var.closed_range()))
                 else:
                     entries.append((var, var.name, None, None))
-            plan = (entries, any(lo is not None for _, _, lo, _ in entries))
+            plan = entries
             _remember(self._write_plans[fmi_type], vrs, plan)
         return plan
 
@@ -368,22 +368,23 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse_in_error_state(call)
         if self.phase == "terminated":
             return self._refuse(f"{call} after fmi2Terminate is not allowed")
-        status = OK
-        stored = self.values
-        entries, takes_inputs = self._write_plan(vrs, fmi_type)
+        status, stored, taken = OK, self.values, False
         self._input_dict = None
-        if takes_inputs:                        # the outputs are computed anew at the next get
-            self._inputs_fresh = True
-        for (var, name, lo, hi), value in zip(entries, values):
-            if var is None:                     # a bad value reference; name holds the error
-                return self._refuse(f"{call}: {name}")
-            if lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
-                stored[name] = value
-                continue
-            status = max(status, self._set(var, value))
-            if status >= ERROR:                 # nothing after a refused value is taken
-                return status
-        return status
+        try:
+            for (var, name, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
+                if var is None:                 # a bad value reference; name holds the error
+                    return self._refuse(f"{call}: {name}")
+                if lo is not None and lo <= value <= hi and value - value == 0.0:   # finite, in range
+                    stored[name] = value
+                    taken = True
+                    continue
+                status = max(status, self._set(var, value))
+                if status >= ERROR:             # nothing after a refused value is taken
+                    return status
+            return status
+        finally:
+            if taken:                           # the outputs are computed anew at the next get
+                self._inputs_fresh = True
 
     def fmi2_set_real(self, vrs, values) -> int:
         return self._set_many("fmi2SetReal", vrs, values, "Real")

@@ -33,10 +33,10 @@ class Model(Protocol):
       reads it after ``feedthrough``; a model may hand out the same dict each time).
     - ``calculated``: every declared calculated parameter's value.
     - ``advance(h, inputs)``: one communication step of ``h`` seconds with ``inputs``
-      (every declared input by name) held; the adapter may pass the same mapping again while
-      the inputs have not changed, so a model reads it and neither changes nor keeps it.  All or nothing: a FloatingPointError leaves
-      the state as before the call (the FMU answers fmi2Discard); any other exception is
-      a refusal (fmi2Error).
+      (every declared input by name) held; the adapter may pass the same mapping again
+      while the inputs have not changed, so a model reads it and neither changes nor
+      keeps it.  All or nothing: a FloatingPointError leaves the state as before the call
+      (the FMU answers fmi2Discard); any other exception is a refusal (fmi2Error).
     - ``feedthrough(inputs)``: the outputs at the current instant for new inputs, for
       the outputs that depend on inputs directly; returns ``outputs``.
     - ``retune(name, value)``: a tunable parameter changed while stepping; an exception

@@ -60,7 +60,8 @@ class MeasurementMonitor:
 
     def _trip_implausible(self, u: dict) -> int:
         """Trip on the first measurement that is not finite or out of its range."""
-        for name, (lo, hi) in (("x_meas", self.x_range), ("pa_meas", self.p_range), ("pb_meas", self.p_range)):
+        ranges = (("x_meas", self.x_range), ("pa_meas", self.p_range), ("pb_meas", self.p_range))
+        for name, (lo, hi) in ranges:
             value = u[name]
             if not math.isfinite(value):
                 return self._trip(NOT_FINITE, f"{name} = {value!r}")
