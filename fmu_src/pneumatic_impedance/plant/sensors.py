@@ -26,8 +26,11 @@ class Sensors:
     def read(self, rng: random.Random, x: float, pa: float, pb: float, f_contact: float):
         """Measured (x, pa, pb, f_loadcell) from the true values, the noise drawn from ``rng``."""
         if not (self.noise_on or self.quantization_on):     # only the clipping to the ranges
-            return [lo if value < lo else (hi if value > hi else value)
-                    for value, (lo, hi) in zip((x, pa, pb, f_contact), self.ranges)]
+            (x_lo, x_hi), (a_lo, a_hi), (b_lo, b_hi), (f_lo, f_hi) = self.ranges   # written out: every step
+            return [x_lo if x < x_lo else (x_hi if x > x_hi else x),
+                    a_lo if pa < a_lo else (a_hi if pa > a_hi else pa),
+                    b_lo if pb < b_lo else (b_hi if pb > b_hi else pb),
+                    f_lo if f_contact < f_lo else (f_hi if f_contact > f_hi else f_contact)]
         out = []
         for i, value in enumerate((x, pa, pb, f_contact)):
             if self.noise_on and self.std[i] > 0.0:
