@@ -254,8 +254,7 @@ class DeclaredSlave(Fmi2Slave):
 
     def _refresh_outputs(self):
         """Outputs for the current inputs (the feedthrough runs once per change of inputs)."""
-        if self.model is None or self._model_stale:
-            self._ensure_model()
+        self._ensure_model()
         model = self.model
         if self._inputs_fresh:
             model.feedthrough(self._inputs())   # its warnings go out with the next doStep
@@ -348,18 +347,17 @@ class DeclaredSlave(Fmi2Slave):
         full checks of ``_set``; or (None, the FmiCallError of a bad value reference, None, None)."""
         plan = self._write_plans[fmi_type].get(vrs)
         if plan is None:
-            entries = []
+            plan = []
             for vr in vrs:
                 try:
                     var = self._variable(vr, fmi_type)
                 except FmiCallError as e:
-                    entries.append((None, e, None, None))
+                    plan.append((None, e, None, None))
                     continue
                 if var.causality == "input" and var.type == "Real":
-                    entries.append((var, var.name, *var.closed_range()))
+                    plan.append((var, var.name, *var.closed_range()))
                 else:
-                    entries.append((var, var.name, None, None))
-            plan = entries
+                    plan.append((var, var.name, None, None))
             _remember(self._write_plans[fmi_type], vrs, plan)
         return plan
 
@@ -369,7 +367,6 @@ class DeclaredSlave(Fmi2Slave):
         if self.phase == "terminated":
             return self._refuse(f"{call} after fmi2Terminate is not allowed")
         status, stored, taken = OK, self.values, False
-        self._input_dict = None
         try:
             for (var, name, lo, hi), value in zip(self._write_plan(vrs, fmi_type), values):
                 if var is None:                 # a bad value reference; name holds the error
@@ -384,7 +381,7 @@ class DeclaredSlave(Fmi2Slave):
             return status
         finally:
             if taken:                           # the outputs are computed anew at the next get
-                self._inputs_fresh = True
+                self._inputs_fresh, self._input_dict = True, None
 
     def fmi2_set_real(self, vrs, values) -> int:
         return self._set_many("fmi2SetReal", vrs, values, "Real")
@@ -425,10 +422,9 @@ class DeclaredSlave(Fmi2Slave):
         return OK
 
     def fmi2_do_step(self, current_time, step_size) -> int:
-        if self._discarded is not None:
-            repeated = self._refuse_a_repeated_discard(current_time, step_size)
-            if repeated is not None:
-                return repeated
+        repeated = self._refuse_a_repeated_discard(current_time, step_size)
+        if repeated is not None:
+            return repeated
         status = self._do_step(current_time, step_size)
         self._discarded = (current_time, step_size, dict(self.values), self.model) if status == DISCARD else None
         return status
@@ -471,8 +467,7 @@ class DeclaredSlave(Fmi2Slave):
             return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
         self.fmi2_time = current_time + step_size
-        if self.model.messages:
-            self._drain_messages()
+        self._drain_messages()
         return OK
 
     def fmi2_terminate(self) -> int:

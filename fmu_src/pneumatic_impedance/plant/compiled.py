@@ -141,13 +141,9 @@ class CompiledStep:
         with ``s`` as it was."""
         io = self._io
         last = s.last_rates
-        if last is None:
-            self._pack_state(io, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
-                             *_NO_LAST_RATES, h)
-        else:
-            rates, mode, f_ext, ps = last
-            self._pack_state(io, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
-                             1.0, *rates, mode, f_ext, ps, h)
+        last = _NO_LAST_RATES if last is None else (1.0, *last[0], last[1], last[2], last[3])
+        self._pack_state(io, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
+                         *last, h)
         kind = self._step(self._params, io, self._message, self._message_size)
         if kind:
             message = self._message.value.decode("utf-8", "replace")
