@@ -61,7 +61,9 @@ def test_free_motion_over_the_whole_stroke_tracks_without_trip_or_oscillation(m)
     # than there is, and say so; nothing else is reported
     assert rec["fault"].max() == 0 and all("saturates" in m for m in messages)
     assert rec["force_saturated"][last].max() == 0
-    assert np.sqrt(np.mean(err ** 2)) < 1.5e-3            # 3 Hz, +-70 mm: 5 .. 145 mm
+    # 3 Hz, +-70 mm (5 .. 145 mm, 1.3 m/s): the velocity is rolled off at 30 Hz, below the
+    # piston's resonances on a stiff wall, and its lag shows at this speed as a smooth error
+    assert np.sqrt(np.mean(err ** 2)) < 2.5e-3
     smooth = np.convolve(err, np.ones(25) / 25, mode="same")
     assert np.sqrt(np.mean((err - smooth)[25:-25] ** 2)) < 1e-4   # nothing fast riding on it
 

@@ -100,7 +100,8 @@ class ImpedanceController(ModelDefaults):
         rt = p["gas_r"] * p["gas_temperature"]
         self.loops = [SlidingModePressureLoop(
             self.flow, p["p_supply"], p["p_atm"], rt, p["r_poly"], p["lam"], p["K"],
-            p["boundary_layer_pole"], p["valve_area_max"], self.ts, p["demand_rate_cutoff"])
+            p["boundary_layer_pole"], p["valve_area_max"], self.ts, p["demand_rate_cutoff"],
+            p["pressure_observer_cutoff"], int(self.delayed))
             for _ in range(2)]
         self.compensators = ([SpoolCompensator(p["valve_frequency_est"], p["valve_damping_est"],
                                                p["valve_compensation_frequency"], self.ts)

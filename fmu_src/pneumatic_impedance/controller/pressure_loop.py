@@ -1,9 +1,11 @@
 """Inner loop: sliding-mode pressure control of one chamber, eqs. (7)-(12),
-inverted through the valve flow model (13)-(17) to a signed orifice area."""
+inverted through the valve flow model (13)-(17) to a signed orifice area, on the pressure
+of a ``PressureObserver`` (or the reading itself where the observer is off)."""
 from __future__ import annotations
 
 from ..gas import OrificeFlow
 from .filters import DifferentiatingFilter
+from .pressure_observer import PressureObserver
 
 
 def invert_flow(u: float, p: float, flow: OrificeFlow, p_supply: float, p_atm: float,
@@ -34,13 +36,16 @@ class SlidingModePressureLoop:
 
     def __init__(self, flow: OrificeFlow, p_supply: float, p_atm: float, rt: float, r_poly: float,
                  lam: float, k_switch: float, boundary_layer_pole: float, area_max: float,
-                 sample_period: float, demand_rate_cutoff: float):
+                 sample_period: float, demand_rate_cutoff: float, observer_cutoff: float = 0.0,
+                 command_delay: int = 1):
         self.flow, self.ps, self.patm = flow, p_supply, p_atm
         self.rt, self.r = rt, r_poly
         self.lam, self.k_switch, self.pole = lam, k_switch, boundary_layer_pole
         self.phi = 0.0  # boundary layer of the last sample (Pa), K b(V) / pole
         self.area_max, self.ts = area_max, sample_period
         self.demand_rate = DifferentiatingFilter(demand_rate_cutoff, sample_period)
+        self.observer = (PressureObserver(observer_cutoff, sample_period, flow, p_supply, p_atm, command_delay)
+                         if observer_cutoff > 0.0 else None)
         self.i1 = 0.0   # integral of e
         self.i2 = 0.0   # double integral of e
         self.s = 0.0
@@ -55,6 +60,9 @@ class SlidingModePressureLoop:
     def update(self, p: float, p_demand: float, volume: float, dvolume: float) -> float:
         """One sample: measured pressure, demand, chamber volume and its rate -> signed area."""
         lam, ts = self.lam, self.ts
+        observer = self.observer
+        if observer is not None:
+            p = observer.update(p)
         pd_dot = self.demand_rate.update(p_demand)
         f = -self.r * p * dvolume / volume                 # (7) f = -r P V'/V
         b = self.r * self.rt / volume                      # (7) b = r R T / V
@@ -68,6 +76,8 @@ class SlidingModePressureLoop:
         self.s = e + 2.0 * lam * i1 + lam * lam * i2       # (8)
         u = (pd_dot - f - 2.0 * lam * e - lam * lam * i1) / b - self.k_switch * self.sat(self.s)  # (12)
         area, saturated = invert_flow(u, p, self.flow, self.ps, self.patm, self.area_max)  # (17)
+        if observer is not None:
+            observer.commanded(area, f, b)
         # anti-windup: freeze the integrals while the valve is saturated (or closed because
         # the flow asked for cannot be had) and the error would drive it further that way
         # (e < 0 wants inflow, e > 0 outflow)
@@ -83,8 +93,11 @@ class SlidingModePressureLoop:
         return area
 
     def get_state(self):
-        return [self.i1, self.i2, self.s, self.demand_rate.get_state()]
+        return [self.i1, self.i2, self.s, self.demand_rate.get_state(),
+                self.observer.get_state() if self.observer is not None else None]
 
     def set_state(self, s):
-        self.i1, self.i2, self.s, rate = s
+        self.i1, self.i2, self.s, rate, observer = s
         self.demand_rate.set_state(rate)
+        if self.observer is not None:
+            self.observer.set_state(observer)
