@@ -157,11 +157,16 @@ class PlantModel:
         return -f_applied  # stuck: static friction balances the applied force
 
     def mode_from_rest(self, f_applied: float) -> int:
-        """Friction mode of a piston at rest under ``f_applied`` (Karnopp stick test)."""
+        """Friction mode of a piston at rest under ``f_applied`` (Karnopp stick test: it sticks
+        while -fs_neg <= f_applied <= fs_pos).  Without breakaway force in either direction the
+        band is the single point 0 and there is no stick phase: the piston slides, held by
+        viscous friction only (both sliding modes are then the same equation)."""
         if f_applied > self.fs_pos:
             return SLIDE_POS
         if f_applied < -self.fs_neg:
             return SLIDE_NEG
+        if self.fs_pos == 0.0 and self.fs_neg == 0.0:
+            return SLIDE_POS
         return STUCK
 
     # --- the right-hand side ----------------------------------------------------------

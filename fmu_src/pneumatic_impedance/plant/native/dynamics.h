@@ -81,13 +81,15 @@ static double friction(const PlantParams *P, double mode, double v, double f_app
     return -f_applied;  /* stuck: static friction balances the applied force */
 }
 
-/* PlantModel.mode_from_rest: Karnopp stick test */
+/* PlantModel.mode_from_rest: Karnopp stick test; no stick phase without breakaway force */
 static double mode_from_rest(const PlantParams *P, double f_applied)
 {
     if (f_applied > P->fs_pos)
         return SLIDE_POS;
     if (f_applied < -P->fs_neg)
         return SLIDE_NEG;
+    if (P->fs_pos == 0.0 && P->fs_neg == 0.0)
+        return SLIDE_POS;
     return STUCK;
 }
 
