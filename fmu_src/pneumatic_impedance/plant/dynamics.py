@@ -27,6 +27,9 @@ SPOOL_NOMINALS = (1.0, 600.0)
 """... and of a spool's opening and rate, for solvers of the whole ODE."""
 
 SLIDE_POS, STUCK, SLIDE_NEG = 1, 0, -1
+STICK_EDGE = 5e-324
+"""N: the smallest positive double, the break-away event functions' value on the edge of
+the stick band, where f_applied - fs_pos (or + fs_neg) is zero but the piston still sticks."""
 RATING_SUPPLY = 701325.0
 """Pa: the valve's rating point for leakage (6 bar gauge)."""
 
@@ -168,6 +171,20 @@ class PlantModel:
         if self.fs_pos == 0.0 and self.fs_neg == 0.0:
             return SLIDE_POS
         return STUCK
+
+    def break_away_pos(self, f_applied: float) -> float:
+        """Event function of a stuck piston breaking away in +x: positive exactly where
+        ``mode_from_rest`` has it slide in +x, and never zero, so that it is watched from the
+        start (``ode.integrate`` takes a function that starts at zero for an event just
+        located): on the edge of the band, f_applied = fs_pos, the piston still sticks."""
+        d = f_applied - self.fs_pos
+        return d if d != 0.0 else -STICK_EDGE
+
+    def break_away_neg(self, f_applied: float) -> float:
+        """Event function of a stuck piston breaking away in -x: negative exactly where
+        ``mode_from_rest`` has it slide in -x, and never zero (as ``break_away_pos``)."""
+        d = f_applied + self.fs_neg
+        return d if d != 0.0 else STICK_EDGE
 
     # --- the right-hand side ----------------------------------------------------------
     def piston_chamber_rates(self, y, mode: int, z_a: float, z_b: float, f_ext: float):

@@ -197,8 +197,8 @@ class PlantSimulator(ModelDefaults):
         or contact with an end stop or the wall made or lost."""
         m, f_ext = self.model, self.state.f_ext
         if self.state.mode == STUCK:
-            ev = {"break_away_pos": lambda y: m.applied_force(y, f_ext) - m.fs_pos,
-                  "break_away_neg": lambda y: m.applied_force(y, f_ext) + m.fs_neg}
+            ev = {"break_away_pos": lambda y: m.break_away_pos(m.applied_force(y, f_ext)),
+                  "break_away_neg": lambda y: m.break_away_neg(m.applied_force(y, f_ext))}
         else:
             ev = {"velocity_zero": lambda y: y[V]}
         ev["stop_low"] = lambda y: y[X]

@@ -12,6 +12,7 @@ enum { X = 0, V = 1, PA = 2, PB = 3 };
 #define SLIDE_POS 1.0
 #define STUCK 0.0
 #define SLIDE_NEG (-1.0)
+#define STICK_EDGE 4.9406564584124654e-324  /* dynamics.STICK_EDGE: the smallest positive double */
 
 /* PlantModel.chamber_rate: (dP/dt, net mass flow in) of one chamber, eq. (6);
  * ps: the supply pressure (the parameter, or atmospheric after the supply fault) */
@@ -91,6 +92,19 @@ static double mode_from_rest(const PlantParams *P, double f_applied)
     if (P->fs_pos == 0.0 && P->fs_neg == 0.0)
         return SLIDE_POS;
     return STUCK;
+}
+
+/* PlantModel.break_away_pos / break_away_neg: never zero, the edge of the band inside it */
+static double break_away_pos(const PlantParams *P, double f_applied)
+{
+    double d = f_applied - P->fs_pos;
+    return d != 0.0 ? d : -STICK_EDGE;
+}
+
+static double break_away_neg(const PlantParams *P, double f_applied)
+{
+    double d = f_applied + P->fs_neg;
+    return d != 0.0 ? d : STICK_EDGE;
 }
 
 /* PlantModel.piston_chamber_rates: (x', v', pa', pb') */

@@ -44,8 +44,8 @@ static double event(struct System *s, int i, const double *y)
     const PlantParams *P = s->P;
     if (i < s->n_friction) {
         if (s->mode == STUCK)
-            return i == 0 ? applied_force(P, y, s->f_ext) - P->fs_pos     /* break_away_pos */
-                          : applied_force(P, y, s->f_ext) + P->fs_neg;    /* break_away_neg */
+            return i == 0 ? break_away_pos(P, applied_force(P, y, s->f_ext))
+                          : break_away_neg(P, applied_force(P, y, s->f_ext));
         return y[V];                                                      /* velocity_zero */
     }
     i -= s->n_friction;
