@@ -210,3 +210,103 @@ def test_after_a_supply_fault_the_physical_range_is_still_the_supply_parameters(
     for _ in range(50):
         sim.step(1e-3, 5.0, 5.0)
     assert sim.model.ps == sim.params["p_atm"] and sim.outputs["pa"] < 1.2e6   # venting through the leaks
+
+
+# --- a start in exact force balance -------------------------------------------------------
+def balanced_start(**params):
+    """Parameters of a piston at rest mid-stroke whose applied force is exactly 0.0:
+    Pa Aa - Pb Ab - Patm Ar (18) rounds to zero only for some p_atm, so the nearest such
+    p_atm below the default is taken, with Pa from the balance or one of its neighbours."""
+    p = dict(params, x0=0.075, pb0=3e5)
+    for k in range(2000):
+        p["p_atm"] = DEFAULTS["p_atm"] - k
+        cyl = PlantModel(dict(DEFAULTS, **p)).cyl
+        pa = (p["pb0"] * cyl.area_b + p["p_atm"] * cyl.area_rod) / cyl.area_a
+        for pa0 in (pa, math.nextafter(pa, 0.0), math.nextafter(pa, math.inf)):
+            if cyl.force(pa0, p["pb0"], p["p_atm"]) == 0.0:
+                return dict(p, pa0=pa0)
+    raise AssertionError("no exact force balance found")
+
+
+def opening_at(t_open):
+    """Valve commands (ua, ub) of ``run``: closed, then from ``t_open`` on a driving +x."""
+    return (lambda t: 6.0 if t >= t_open - 1e-12 else 5.0), (lambda t: 4.0 if t >= t_open - 1e-12 else 5.0)
+
+
+def positions(sim, h, t_open, seconds, f_ext=0.0):
+    """{time in ms: x} at the communication points of ``run`` with the valve opening at ``t_open``."""
+    ua, ub = opening_at(t_open)
+    return {round(o["t"] * 1e3): o["x"] for o in run(sim, seconds, h, ua, ub, f_ext)}
+
+
+BALANCED_CASES = {
+    "no Coulomb friction": (dict(coulomb_friction_pos=0.0, coulomb_friction_neg=0.0), 0.0),
+    "no Coulomb friction in +x": (dict(coulomb_friction_pos=0.0), 0.0),
+    "on the breakaway edge in +x": ({}, "fs_pos"),
+}
+"""Balanced starts a valve opening toward +x must break away at once: (parameters, f_ext,
+"fs_pos" for exactly the breakaway force of the defaults' friction)."""
+
+
+def balanced_case(name):
+    params, f_ext = BALANCED_CASES[name]
+    p = balanced_start(**NO_LEAK, **params)
+    return p, PlantModel(dict(DEFAULTS, **p)).fs_pos if f_ext == "fs_pos" else f_ext
+
+
+def x_tolerance(sim):
+    """m: the integrator's absolute error scale for x (rtol times its nominal 0.15 m), which
+    every accepted internal step keeps its local error below.  A piston held until the next
+    communication point after the valve opens is off by about a h^2 / 2: millimetres at
+    h = 20 ms, and still over this at 1 ms."""
+    return sim.atol[0]
+
+
+def test_without_coulomb_friction_a_balanced_piston_never_sticks():
+    sim = PlantSimulator(balanced_start(**NO_LEAK, coulomb_friction_pos=0.0, coulomb_friction_neg=0.0))
+    assert sim.model.applied_force(sim.state.y, 0.0) == 0.0 and sim.outputs["stuck"] == 0
+    out = run(sim, 0.05)
+    assert all(o["stuck"] == 0 and o["x"] == 0.075 for o in out)   # no force, no motion, no stick
+
+
+@pytest.mark.parametrize("case", BALANCED_CASES)
+def test_a_balanced_start_breaks_away_within_the_step_the_valve_opens_in(case):
+    """The valve opens at 40 ms, a communication point of both step sizes; its spool then opens
+    inside the next step.  At 20 ms steps the piston must leave within that step as at 1 ms."""
+    p, f_ext = balanced_case(case)
+    fine, coarse = PlantSimulator(p, library=None), PlantSimulator(p, library=None)
+    x_fine = positions(fine, 1e-3, 0.04, 0.12, f_ext)
+    x_coarse = positions(coarse, 20e-3, 0.04, 0.12, f_ext)
+    assert all(x_fine[t] == 0.075 for t in range(1, 41))          # held in balance until the valve opens
+    assert x_coarse[60] - 0.075 > 1e-3                              # moving within the step after it
+    tol = x_tolerance(fine)
+    for t, x in x_coarse.items():
+        assert x == pytest.approx(x_fine[t], abs=tol), f"t = {t} ms"
+
+
+@pytest.mark.parametrize("case", ["no Coulomb friction", "no Coulomb friction in +x"])
+def test_a_balanced_start_follows_the_independent_reference_solver(case):
+    """The valve opens at once; the reference (scipy DOP853 at rtol 1e-11, its own event
+    finder, events armed from a zero start by their direction) and the plant at 1 ms and
+    20 ms steps must give the same positions at the 20 ms points."""
+    from harness.tools.reference_solver import reference_run
+    p, _ = balanced_case(case)
+    _, ref = reference_run(p, lambda t: (6.0, 4.0), 1e-3, 0.1, rtol=1e-11, method="DOP853")
+    for h in (1e-3, 20e-3):
+        sim = PlantSimulator(p, library=None)
+        x = positions(sim, h, 0.0, 0.1)
+        for t in range(20, 101, 20):
+            assert x[t] == pytest.approx(ref[t][0], abs=x_tolerance(sim)), f"h = {h} s, t = {t} ms"
+
+
+@pytest.mark.parametrize("h", [1e-3, 20e-3])
+def test_a_stuck_piston_holds_up_to_the_breakaway_force_on_both_edges(h):
+    """Karnopp: at rest the static friction balances any applied force in [-fs_neg, fs_pos],
+    the edges included; only beyond them does the piston slide."""
+    p = balanced_start(**NO_LEAK)
+    model = PlantModel(dict(DEFAULTS, **p))
+    assert model.fs_pos > 0.0 and model.fs_neg > 0.0
+    for f_ext in (model.fs_pos, 0.99 * model.fs_pos, -0.99 * model.fs_neg, -model.fs_neg):
+        out = run(PlantSimulator(p, library=None), 0.1, h, f_ext=f_ext)
+        assert all(o["stuck"] == 1 and o["x"] == 0.075 and o["v"] == 0.0 for o in out), f_ext
+        assert all(o["f_friction"] == -f_ext for o in out), f_ext

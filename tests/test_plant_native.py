@@ -247,3 +247,32 @@ def test_a_library_that_cannot_be_loaded_leaves_the_python_step_and_says_so(tmp_
     assert len(sim.messages) == 1 and "the Python step runs" in sim.messages[0]
     sim.step(1e-3, 6.0, 4.0)                                   # and it steps
     assert sim.outputs["pa"] > PlantSimulator({}, library=None).outputs["pa"]
+
+
+@pytest.mark.parametrize("case", ["no Coulomb friction", "no Coulomb friction in +x", "on the breakaway edge in +x"])
+def test_a_balanced_start_breaks_away_alike_and_within_the_step(library, case):
+    """test_plant's balanced starts: the compiled plant equals the Python one at every step and,
+    like it, leaves balance within the step the valve opens in, at 20 ms steps as at 1 ms."""
+    from test_plant import balanced_case, opening_at, x_tolerance
+    p, f_ext = balanced_case(case)
+    x = {}
+    for h in (1e-3, 20e-3):
+        twins, (ua, ub) = Twins(library, p), opening_at(0.04)
+        x[h] = {}
+        for k in range(int(round(0.12 / h))):
+            assert twins.step(h, ua(k * h), ub(k * h), f_ext) is None
+            x[h][round((k + 1) * h * 1e3)] = twins.c.outputs["x"]
+    assert x[20e-3][40] == 0.075 and x[20e-3][60] - 0.075 > 1e-3
+    for t, xc in x[20e-3].items():
+        assert xc == pytest.approx(x[1e-3][t], abs=x_tolerance(twins.c)), f"t = {t} ms"
+
+
+def test_a_stuck_piston_holds_on_the_breakaway_edges_alike(library):
+    from test_plant import NO_LEAK, balanced_start
+    p = balanced_start(**NO_LEAK)
+    twins = Twins(library, p)
+    fs_pos, fs_neg = twins.c.model.fs_pos, twins.c.model.fs_neg
+    for f_ext in (fs_pos, -fs_neg):
+        for _ in range(5):
+            assert twins.step(20e-3, 5.0, 5.0, f_ext) is None
+            assert twins.c.outputs["stuck"] == 1 and twins.c.outputs["x"] == 0.075
