@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -39,11 +40,63 @@ def first_time(t, condition) -> float:
     return float(np.asarray(t)[idx[0]]) if len(idx) else math.nan
 
 
-def settling_time(t, f, t_from: float, band: float = 0.5) -> float:
-    """Time after ``t_from`` until ``f`` stays within ``band`` of its final value."""
+def settling_time(t, f, t_from: float, band: float = 0.5, final: Optional[float] = None) -> float:
+    """Time after ``t_from`` until ``f`` stays within ``band`` of ``final`` (default: its last value)."""
     t, f = np.asarray(t), np.asarray(f)
-    outside = np.nonzero((t >= t_from) & (np.abs(f - f[-1]) > band))[0]
+    final = f[-1] if final is None else final
+    outside = np.nonzero((t >= t_from) & (np.abs(f - final) > band))[0]
     return float(t[outside[-1]] - t_from) if len(outside) else 0.0
+
+
+VALVE_HF_CUTOFF = 50.0
+"""Hz: valve activity above this is chatter, not actuation (the loop's own bandwidth is
+about 8 Hz, the spool's 95 Hz)."""
+VALVE_HF_ORDER = 4
+"""Order of the Butterworth high-pass that isolates it (run forward and back: no phase)."""
+VALVE_LIMITS, VALVE_LIMIT_TOL = (0.0, 10.0), 1e-9
+"""The valve command's span (V) and how close to an end counts as at the limit."""
+
+
+def valve_hf_rms(t, *commands) -> float:
+    """RMS (V) of the valve commands above ``VALVE_HF_CUTOFF`` over the whole run, the larger
+    over the valves: a 4th-order Butterworth high-pass (scipy ``sosfiltfilt``).  NaN where
+    the run is too short or sampled too coarsely to see 50 Hz."""
+    from scipy.signal import butter, sosfiltfilt
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2:
+        return math.nan
+    fs = 1.0 / float(np.median(np.diff(t)))
+    if fs <= 2.0 * VALVE_HF_CUTOFF:
+        return math.nan
+    sos = butter(VALVE_HF_ORDER, VALVE_HF_CUTOFF, btype="highpass", fs=fs, output="sos")
+    pad = 3 * (2 * len(sos) + 1)
+    if len(t) <= pad:
+        return math.nan
+    return max(rms(sosfiltfilt(sos, np.asarray(u, dtype=float))) for u in commands)
+
+
+def valve_at_limit_fraction(*commands) -> float:
+    """Share of samples (0..1) at which any valve command is at 0 V or 10 V (within
+    ``VALVE_LIMIT_TOL``): how often the loop asks for more than a valve gives."""
+    us = [np.asarray(u, dtype=float) for u in commands]
+    if not us or not len(us[0]):
+        return math.nan
+    lo, hi = VALVE_LIMITS
+    at = np.zeros(len(us[0]), dtype=bool)
+    for u in us:
+        at |= (np.abs(u - lo) <= VALVE_LIMIT_TOL) | (np.abs(u - hi) <= VALVE_LIMIT_TOL)
+    return float(np.mean(at))
+
+
+STEADY_WINDOW = 0.5
+"""Seconds over which steady values are averaged: the last STEADY_WINDOW of the run, all of
+it after the reference stopped (else the steady values are null)."""
+SETTLING_BAND = 0.5
+"""N: the contact force has settled once it stays within this of its steady value."""
+STEADY_KEYS = ("settling_time_s", "steady_contact_force_N", "steady_actuator_force_N", "steady_force_error_N",
+               "steady_position_error_m")
+"""Figures that exist only for a run that settled: null when the reference had not stopped
+long enough before the end, or the run is unstable."""
 
 
 def _rms(x) -> float:
@@ -54,27 +107,47 @@ def _max_abs(x) -> float:
     return float(np.max(np.abs(x))) if len(x) else math.nan
 
 
+def reference_stop_time(scenario, t) -> float:
+    """When ``scenario``'s reference stands still from (inf if it moves at the end)."""
+    from .verdict import reference_stop
+    ref = np.array([scenario.reference(float(ti)) for ti in t]).reshape(-1, 3)
+    return reference_stop(t, ref[:, 1], ref[:, 2])
+
+
 def summarise(scenario, result) -> dict:
     """Every headline figure of a run, computed here only (CLI, study, faults, sweeps and the
-    envelope read these).  Windows come from the run: tracking error from the end of the
-    reference's start transient (``Scenario.tracking_from``) to the first wall contact;
-    steady values over the last 0.5 s; the monitor's first trip from the ``fault`` output."""
+    envelope read these), and the run's stability verdict (``verdict.judge``).  Windows come
+    from the run: tracking error from the end of the reference's start transient
+    (``Scenario.tracking_from``) to the first wall contact; steady values over the last
+    ``STEADY_WINDOW`` s, only once the reference has stopped and only for a stable run; the
+    monitor's first trip from the ``fault`` output."""
+    from .verdict import judge
     t = result.time
     out = {"completed": result.error is None, "error": result.error or "",
            "simulated_s": float(t[-1]) if len(t) else 0.0, "wall_time_s": result.wall_time,
            "fault_code": 0, "trip_time_s": math.nan}
+    cols = result.columns
+    wall = scenario.wall_position()
+    pressure_mode = scenario.pressure_demand is not None
+    t_stop = reference_stop_time(scenario, t) if len(t) else math.inf
+    verdict = judge(t, cols, error=result.error or "", k=float(scenario.merged("controller")["k"]), wall=wall,
+                    reference_stop_s=t_stop, tracking_from=scenario.tracking_from(), pressure_mode=pressure_mode)
+    out.update(stable=verdict.stable, instability=verdict.instability, oscillation_frequency_Hz=verdict.frequency_Hz,
+               verdict=verdict.as_dict())
     if len(t) < 2:
         return out
-    cols = result.columns
     if "fault" in cols:
         trip = np.nonzero(cols["fault"] > 0)[0]
         if len(trip):
             out.update(fault_code=int(cols["fault"][trip[0]]), trip_time_s=float(t[trip[0]]))
+    if "u_valve_a" in cols and "u_valve_b" in cols:
+        out.update(valve_hf_rms_V=valve_hf_rms(t, cols["u_valve_a"], cols["u_valve_b"]),
+                   valve_at_limit_fraction=valve_at_limit_fraction(cols["u_valve_a"], cols["u_valve_b"]))
     if "pa" in cols:
         out.update(max_chamber_pressure_Pa=float(max(cols["pa"].max(), cols["pb"].max())),
                    min_chamber_pressure_Pa=float(min(cols["pa"].min(), cols["pb"].min())))
     t_from = scenario.tracking_from()
-    if scenario.pressure_demand is not None:
+    if pressure_mode:
         d = scenario.pressure_demand
         tw = window(t, t, t_from)
         pa = window(t, cols["pa"], t_from)
@@ -85,21 +158,37 @@ def summarise(scenario, result) -> dict:
                    phase_lag_deg=-float(np.degrees(phase)),
                    pb_rms_error_Pa=_rms(window(t, cols["pb"] - cols["pb_demand"], t_from)))
         return out
-    wall = scenario.wall_position()
     t_contact = first_time(t, cols["f_contact"] > 0) if wall is not None and "f_contact" in cols else math.nan
     t_to = float(t[-1]) if math.isnan(t_contact) else t_contact
     err = window(t, cols["x"] - cols["xd"], t_from, t_to)
     err = err[:-1] if not math.isnan(t_contact) else err      # up to, not including, contact
     out.update(tracking_window_s=[t_from, t_to], tracking_rms_m=_rms(err), tracking_max_m=_max_abs(err))
+    steady = _steady_window(t, t_stop) if verdict.stable else None
+    out["steady_window_s"] = list(steady) if steady else math.nan
+    sel = (t >= steady[0]) if steady else None
+    in_contact = wall is not None and "f_contact" in cols and bool(np.any(cols["f_contact"][t >= t[-1] - STEADY_WINDOW] > 0))
+    if not in_contact:
+        out["steady_position_error_m"] = float(np.mean(cols["x"][sel] - cols["xd"][sel])) if steady else math.nan
     if wall is not None:
         k = scenario.merged("controller")["k"]
         xd_end = scenario.reference(t[-1])[0]
+        kdx = float(k * max(xd_end - wall, 0.0))
+        f_steady = float(np.mean(cols["f_contact"][sel])) if steady else math.nan
         out.update(contact_time_s=t_contact,
                    peak_contact_force_N=float(cols["f_contact"].max()),
-                   steady_contact_force_N=steady_value(t, cols["f_contact"], 0.5),
-                   k_times_dx_N=float(k * max(xd_end - wall, 0.0)),
-                   settling_time_s=(settling_time(t, cols["f_contact"], t_contact)
-                                    if not math.isnan(t_contact) else math.nan))
+                   steady_contact_force_N=f_steady,
+                   k_times_dx_N=kdx,
+                   steady_force_error_N=f_steady - kdx,
+                   settling_time_s=(settling_time(t, cols["f_contact"], t_contact, SETTLING_BAND, f_steady)
+                                    if steady and not math.isnan(t_contact) else math.nan))
         if "f_act" in cols:
-            out["steady_actuator_force_N"] = steady_value(t, cols["f_act"], 0.5)
+            out["steady_actuator_force_N"] = float(np.mean(cols["f_act"][sel])) if steady else math.nan
     return out
+
+
+def _steady_window(t, t_stop: float):
+    """The steady window (start, end), or None where the run ends too soon after the
+    reference stops (see ``verdict.rest_window``)."""
+    from .verdict import rest_window
+    return rest_window(float(t[-1]), t_stop, STEADY_WINDOW)
+
