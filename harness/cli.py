@@ -4,11 +4,15 @@ Every command has its own options; an option a command does not use is an error.
 checked before anything is built or simulated: a mistake gets one line naming the option,
 the value and what is allowed, and exit code 2.  Exit codes: 0 done, 1 a run failed,
 2 bad input, 3 the controller went to its safe state (a monitor trip) where no trip was
-expected, 4 an optional dependency is missing.
+expected, 4 an optional dependency is missing, 5 a run completed but is unstable (its
+verdict, ``harness.paper.verdict``: a sustained oscillation, the force saturated at the
+end, or a steady force off k dx; ``sweep`` and ``envelope`` report unstable cases in their
+tables and still exit 0).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from dataclasses import replace
@@ -19,7 +23,7 @@ from .cli_input import (FMU_KINDS, UsageError, declarations_of, number_list, che
 from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary
 from .paper.scenarios import SCENARIOS
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING, EXIT_UNSTABLE = 0, 1, 2, 3, 4, 5
 EXIT_SIGNAL = 128
 """Stopped by a signal: 128 + its number (130 Ctrl-C, 143 SIGTERM), as shells report it."""
 SHORTHANDS = {"m": "controller.m", "b": "controller.b", "k": "controller.k",
@@ -212,6 +216,7 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+
     except MissingExtra as e:
         print(f"python -m harness {args.command}: {e}", file=sys.stderr)
         return EXIT_MISSING
@@ -325,6 +330,9 @@ def cmd_run(args) -> int:
         print(f"{name}: the controller went to its safe state at t = {summary['trip_time_s']:.4f} s "
               f"({fault_name(summary['fault_code'])})", file=sys.stderr)
         return EXIT_TRIPPED
+    if not summary.get("stable", True):
+        print(f"{name}: unstable: {summary['instability']}", file=sys.stderr)
+        return EXIT_UNSTABLE
     return EXIT_OK
 
 
@@ -344,15 +352,18 @@ def cmd_all(args) -> int:
                      progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer())
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
+    unstable = [k for k, r in runs.items() if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
     print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
-          f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip)"
+          f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip, {len(unstable)} unstable)"
           + ("" if Path(table).is_file() else "; no envelope table (python -m harness envelope)"))
     for k in failed:
         print(f"  {k}: failed: {runs[k]['result'].error}", file=sys.stderr)
     for k in tripped:
         s = runs[k]["summary"]
         print(f"  {k}: safe state at {s['trip_time_s']:.3f} s ({fault_name(s['fault_code'])})", file=sys.stderr)
-    return EXIT_FAILED if failed else EXIT_TRIPPED if tripped else EXIT_OK
+    for k in unstable:
+        print(f"  {k}: unstable: {runs[k]['summary']['instability']}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_TRIPPED if tripped else EXIT_UNSTABLE if unstable else EXIT_OK
 
 
 class MissingExtra(RuntimeError):
@@ -409,7 +420,8 @@ def _table_counts(table: Path, cases: list) -> dict:
     rows = [r for r in sw.read_table(table) if r["case_id"] in ids]
     failed = [r for r in rows if r["error"]]
     tripped = [r for r in rows if not r["error"] and r.get("fault_code") not in (0, 0.0)]
-    return {"rows": rows, "failed": failed, "tripped": tripped}
+    unstable = [r for r in rows if not r["error"] and r not in tripped and r.get("stable") != 1.0]
+    return {"rows": rows, "failed": failed, "tripped": tripped, "unstable": unstable}
 
 
 def _dask_run_fmus(args) -> dict:
@@ -433,9 +445,10 @@ def cmd_sweep(args) -> int:
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))
     t0 = time.perf_counter()
-    stats = sw.sweep(args.scenario, cases, table, {k: fmus[k] for k in ("plant", "controller")},
-                     scheduler=args.scheduler, workers=args.workers, step=args.step, duration=args.duration,
-                     base=base, coupling=args.coupling, progress=lambda k, n: bar(stats_done(k, n, len(cases))))
+    with _table_checked():
+        stats = sw.sweep(args.scenario, cases, table, {k: fmus[k] for k in ("plant", "controller")},
+                         scheduler=args.scheduler, workers=args.workers, step=args.step, duration=args.duration,
+                         base=base, coupling=args.coupling, progress=lambda k, n: bar(stats_done(k, n, len(cases))))
     wall = time.perf_counter() - t0
     counts = _table_counts(table, cases)
     rows = counts["rows"]
@@ -448,8 +461,19 @@ def cmd_sweep(args) -> int:
     rate = f"; {60 * stats['ran'] / wall:.1f} cases per minute" if stats["ran"] else ""
     print(f"wrote {table}" + (f" and {parquet}" if parquet else "") + "".join(f", {p}" for p in plots[:1])
           + f": {len(cases)} cases, {stats['ran']} run now, {stats['skipped']} already in the table; "
-          f"{len(counts['failed'])} failed, {len(counts['tripped'])} with a monitor trip{rate}")
+          f"{len(counts['failed'])} failed, {len(counts['tripped'])} with a monitor trip, "
+          f"{len(counts['unstable'])} unstable otherwise (the table's stable and instability columns){rate}")
     return _report_cases(counts)
+
+
+@contextlib.contextmanager
+def _table_checked():
+    """A table written with other columns is refused in one line, as bad input."""
+    from .tools.sweep import TableMismatch
+    try:
+        yield
+    except TableMismatch as e:
+        raise UsageError(f"--name: {e}") from None
 
 
 def stats_done(k: int, n: int, total: int) -> int:
@@ -463,6 +487,9 @@ def _report_cases(counts: dict) -> int:
     for r in counts["tripped"][:10]:
         print(f"  case {_case_text(r)}: safe state at {r['trip_time_s']:.3f} s "
               f"({fault_name(r['fault_code'])})", file=sys.stderr)
+    for r in counts.get("unstable", [])[:10]:
+        print(f"  case {_case_text(r)}: unstable: {r['instability']}", file=sys.stderr)
+    # an unstable case is what a sweep measures, not a failure of the command
     return EXIT_FAILED if counts["failed"] else EXIT_TRIPPED if counts["tripped"] else EXIT_OK
 
 
@@ -505,11 +532,12 @@ def cmd_envelope(args) -> int:
     cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke)
     bar = Progress("envelope", len(cases))
     t0 = time.perf_counter()
-    stats = env.run_envelope({k: fmus[k] for k in ("plant", "controller")}, table, masses=masses,
-                             stiffnesses=stiffs, zeta=args.zeta, centres=centres, walls=walls,
-                             couplings=couplings, duration=args.duration, step=args.step, base=base,
-                             workers=args.workers, scheduler=args.scheduler,
-                             progress=lambda k, n: bar(stats_done(k, n, len(cases))))
+    with _table_checked():
+        stats = env.run_envelope({k: fmus[k] for k in ("plant", "controller")}, table, masses=masses,
+                                 stiffnesses=stiffs, zeta=args.zeta, centres=centres, walls=walls,
+                                 couplings=couplings, duration=args.duration, step=args.step, base=base,
+                                 workers=args.workers, scheduler=args.scheduler,
+                                 progress=lambda k, n: bar(stats_done(k, n, len(cases))))
     counts = _table_counts(table, cases)
     rows = counts["rows"]
     plots = env.plot(rows, table.with_suffix(""), args.zeta, PAPER_SETS) if rows else []

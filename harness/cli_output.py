@@ -6,6 +6,8 @@ import math
 import sys
 import time
 
+from .paper.metrics import SETTLING_BAND, STEADY_KEYS, STEADY_WINDOW
+
 
 class Progress:
     """n/N and elapsed time on stderr: a bar redrawn in place on a terminal, one line per
@@ -70,15 +72,26 @@ SUMMARY_LINES = (
     ("pb_rms_error_Pa", "pressure error of chamber b, RMS", 1e-3, "kPa"),
     ("contact_time_s", "first contact at", 1, "s"),
     ("peak_contact_force_N", "peak contact force", 1, "N"),
-    ("steady_contact_force_N", "steady contact force (last 0.5 s)", 1, "N"),
-    ("steady_actuator_force_N", "steady actuator force (last 0.5 s)", 1, "N"),
+    ("steady_contact_force_N", "steady contact force", 1, "N"),
+    ("steady_actuator_force_N", "steady actuator force", 1, "N"),
     ("k_times_dx_N", "k dx (ramp end - wall)", 1, "N"),
-    ("settling_time_s", "contact force settles within 0.5 N after", 1, "s"),
+    ("steady_force_error_N", "steady contact force - k dx", 1, "N"),
+    ("steady_position_error_m", "steady position error x - xd", 1e3, "mm"),
+    ("settling_time_s", f"contact force settles within {SETTLING_BAND:g} N after", 1, "s"),
     ("max_chamber_pressure_Pa", "highest chamber pressure", 1e-3, "kPa"),
+    ("valve_hf_rms_V", "valve commands above 50 Hz, RMS (larger)", 1, "V"),
+    ("valve_at_limit_fraction", "valve commands at 0 V or 10 V", 100, "% of samples"),
 )
+"""Summary key, label, scale, unit of each headline line (a key the run has not is left out)."""
+
+
+def _missing(v) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
 
 
 def print_summary(summary: dict, stream=None) -> None:
+    """The headline figures; the steady ones a run could not have (the reference had not
+    stopped long enough before the end, or the run is unstable) say "none"."""
     stream = stream or sys.stdout
     if "tracking_window_s" in summary:
         a, b = summary["tracking_window_s"]
@@ -87,10 +100,25 @@ def print_summary(summary: dict, stream=None) -> None:
         else:
             stream.write(f"  no tracking window: the run ends at {b:.3f} s, before the start transient "
                          f"is over ({a:.3f} s)\n")
+    if "steady_window_s" in summary:
+        w = summary["steady_window_s"]
+        if isinstance(w, (list, tuple)):
+            stream.write(f"  steady window {w[0]:.3f} .. {w[1]:.3f} s (the reference has stopped)\n")
+        elif summary.get("stable", True):
+            stream.write(f"  no steady window: the reference stops less than {STEADY_WINDOW:g} s before the end, or never\n")
+        else:
+            stream.write("  no steady values: the run is unstable\n")
     for key, label, scale, unit in SUMMARY_LINES:
-        v = summary.get(key)
-        if v is not None and not (isinstance(v, float) and math.isnan(v)):
+        if key not in summary:
+            continue
+        v = summary[key]
+        if not _missing(v):
             stream.write(f"  {label:42s} {v * scale:10.4g} {unit}\n")
+        elif key in STEADY_KEYS:
+            stream.write(f"  {label:42s} {'none':>10s}\n")
+    if "stable" in summary:
+        stream.write(f"  stable: {'true' if summary['stable'] else 'false'}"
+                     + (f" ({summary['instability']})" if summary.get("instability") else "") + "\n")
     if summary.get("fault_code"):
         stream.write(f"  controller safe state since {summary['trip_time_s']:.4f} s "
                      f"(monitor code {summary['fault_code']}: {fault_name(summary['fault_code'])})\n")

@@ -10,12 +10,14 @@ scenarios moved to the case's position:
 - contact with a wall at w (the Figs. 6-8 scenario): hold w - 20 mm, ramp at 30 mm/s to
   w + 4.4 mm (the paper's depth), hold.
 
-A case is stable when it completes, the controller's monitor does not trip, and there is
-no sustained oscillation over the last ``WINDOW`` seconds: in free motion the tracking
-error stays within ``ERR_MAX``; in contact the piston is at rest (peak-to-peak position
-below ``X_PP``, chamber pressures below ``P_PP``) and the steady actuator force is within
-0.5 N + 3 % of k dx (dx = the reference's end minus the piston's steady position).
-The figures are measured, never adjusted: an unstable case is shown as one.
+A case is stable when the run's verdict (``harness.paper.verdict``, the one every run's
+summary carries) says so: it completes, the controller's monitor does not trip, the force
+is not saturated at the end, and there is no sustained oscillation over the last
+``WINDOW`` seconds: in free motion the tracking error stays within ``ERR_MAX``; in contact
+the contact force, position, chamber pressures and valve commands are at rest and the
+steady actuator force is within 0.5 N + 3 % of k dx (dx = the reference's end minus the
+piston's steady position).  The figures are measured, never adjusted: an unstable case is
+shown as one.
 """
 from __future__ import annotations
 
@@ -24,20 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-WINDOW = 0.7
-"""Seconds at the end of a run over which oscillation and steady force are measured (at
-least one period of the free-motion sine)."""
-ERR_MAX = 3e-3
-"""Free motion: largest tracking error |x - xd| (m) over the window that is not a sustained
-oscillation (the paper's tracking is about 1 mm RMS)."""
+from ..paper.verdict import ERR_MAX, FORCE_ABS, FORCE_REL, P_PP, WINDOW, X_PP  # noqa: F401 - the thresholds, defined once
+
 FREQUENCY, AMPLITUDE, END_MARGIN = 1.5, 0.025, 0.005
 """Free motion: sine frequency (Hz), largest amplitude (m), closest approach to an end stop (m)."""
-X_PP = 0.5e-3
-"""Largest peak-to-peak position (m) over the window that counts as at rest."""
-P_PP = 20e3
-"""Largest peak-to-peak chamber pressure (Pa) over the window that counts as at rest."""
-FORCE_ABS, FORCE_REL = 0.5, 0.03
-"""Steady actuator force within FORCE_ABS + FORCE_REL |k dx| of k dx (N, 1)."""
 APPROACH, SPEED, T_START, DEPTH = 0.020, 0.030, 0.2, 0.0044
 """Reference: start APPROACH before the target, ramp at SPEED from T_START; contact depth."""
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -72,36 +64,12 @@ def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS,
 
 
 def measure(scenario, result, summary) -> dict:
-    """The stability columns of one run (module level: the sweep ships it to the workers)."""
-    row = {"stable": 0.0, "x_err_max_m": math.nan, "x_pp_m": math.nan, "p_pp_Pa": math.nan,
-           "force_error_N": math.nan, "reason": ""}
-    t = result.time
-    if result.error or len(t) < 2:
-        row["reason"] = "failed"
-        return row
-    last = t >= t[-1] - WINDOW
-    x = result["x"][last]
-    row["x_err_max_m"] = float(np.max(np.abs(x - result["xd"][last])))
-    row["x_pp_m"] = float(np.ptp(x))
-    row["p_pp_Pa"] = float(max(np.ptp(result["pa"][last]), np.ptp(result["pb"][last])))
-    reasons = []
-    if summary["fault_code"]:
-        reasons.append(f"monitor trip (code {summary['fault_code']}) at {summary['trip_time_s']:.2f} s")
-    contact = scenario.wall_position() is not None
-    if not contact and row["x_err_max_m"] > ERR_MAX:
-        reasons.append(f"tracking error {row['x_err_max_m'] * 1e3:.3g} mm at the end")
-    if contact and (row["x_pp_m"] > X_PP or row["p_pp_Pa"] > P_PP):
-        reasons.append(f"oscillation {row['x_pp_m'] * 1e3:.2g} mm / {row['p_pp_Pa'] / 1e3:.3g} kPa peak to peak")
-    if contact:
-        k = scenario.merged("controller")["k"]
-        kdx = k * (scenario.reference(t[-1])[0] - float(np.mean(x)))
-        err = float(np.mean(result["f_act"][last])) - kdx
-        row["force_error_N"] = err
-        if abs(err) > FORCE_ABS + FORCE_REL * abs(kdx):
-            reasons.append(f"steady force {err:+.1f} N off k dx = {kdx:.1f} N")
-    row["stable"] = float(not reasons)
-    row["reason"] = "; ".join(reasons)
-    return row
+    """The stability columns of one run, read from the verdict in its ``summary`` (module
+    level: the sweep ships it to the workers).  ``stable`` 1.0 / 0.0 and ``reason`` are the
+    verdict's; the measures it rests on are NaN where the run had none (no rest window)."""
+    v = summary["verdict"]
+    return {"stable": float(bool(summary["stable"])), "x_err_max_m": v["tracking_error_max_m"],
+            "x_pp_m": v["position_pp_m"], "p_pp_Pa": v["pressure_pp_Pa"], "force_error_N": v["force_error_N"], "reason": summary["instability"]}
 
 
 def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,

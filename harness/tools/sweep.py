@@ -21,10 +21,12 @@ import tempfile
 import traceback
 from pathlib import Path
 
-METRICS = ("peak_contact_force_N", "steady_contact_force_N", "steady_actuator_force_N", "k_times_dx_N",
-           "tracking_rms_m", "contact_time_s", "settling_time_s", "max_chamber_pressure_Pa", "fault_code",
-           "trip_time_s", "wall_time_s", "error")
-"""Columns of a sweep row after the case's settings (from ``harness.paper.metrics.summarise``)."""
+METRICS = ("stable", "peak_contact_force_N", "steady_contact_force_N", "steady_actuator_force_N", "k_times_dx_N",
+           "steady_force_error_N", "steady_position_error_m", "tracking_rms_m", "contact_time_s", "settling_time_s",
+           "max_chamber_pressure_Pa", "valve_hf_rms_V", "valve_at_limit_fraction", "oscillation_frequency_Hz",
+           "fault_code", "trip_time_s", "wall_time_s", "instability", "error")
+"""Columns of a sweep row after the case's settings (from ``harness.paper.metrics.summarise``;
+``stable`` as 1.0 / 0.0, ``instability`` the verdict's reason, empty for a stable case)."""
 
 
 LABELS = ("master.", "envelope.")
@@ -96,13 +98,31 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
             scenario = replace(scenario, duration=duration)
         result, summary = run_scenario(scenario, _fmus_on_worker(fmu_bytes), step=step, coupling=coupling, loop=loop)
         row.update({m: summary.get(m, math.nan) for m in METRICS})
+        row["stable"] = float(bool(summary["stable"]))
         if extra is not None:
             row.update(extra(scenario, result, summary))
         row["error"] = (result.error or "").replace("\n", " ")[:500]
     except Exception as e:  # noqa: BLE001 - a failing case is data, the sweep goes on
         row.update({m: math.nan for m in METRICS[:-1]})
+        row.update(stable=0.0, instability="run failed")
         row["error"] = f"{type(e).__name__}: {e}".replace("\n", " ")[:500] or traceback.format_exc(limit=1)
     return row
+
+
+class TableMismatch(ValueError):
+    """An existing table was written with other columns (an older version, other cases):
+    appending would misplace every cell."""
+
+
+def check_header(table: Path, columns: list) -> None:
+    """Refuse to append to ``table`` if its header is not ``columns``."""
+    if not Path(table).is_file():
+        return
+    with open(table, newline="") as f:
+        header = next(csv.reader(f), None)
+    if header is not None and header != list(columns):
+        raise TableMismatch(f"{table} was written with other columns ({len(header)} against {len(columns)}): "
+                            "remove it or give another --name")
 
 
 def done_ids(table: Path) -> set:
@@ -125,10 +145,12 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
     table.parent.mkdir(parents=True, exist_ok=True)
     done = done_ids(table)
     pending = [c for c in cases if case_id(c) not in done]
-    columns = ["case_id"] + sorted({k for c in cases for k in c}) + list(METRICS[:-1]) + list(columns) + ["error"]
+    columns = (["case_id"] + sorted({k for c in cases for k in c}) + list(METRICS[:-1])
+               + [c for c in columns if c not in METRICS] + ["error"])
     stats = {"cases": len(cases), "skipped": len(cases) - len(pending), "failed": 0, "tripped": 0, "ran": 0}
     if not pending:
         return stats
+    check_header(table, columns)
     cluster = None
     if scheduler:
         client = Client(scheduler)
