@@ -346,15 +346,18 @@ def cmd_all(args) -> int:
     if args.envelope_table is not None and not args.envelope_table.is_file():
         raise UsageError(f"--envelope-table {args.envelope_table}: no such file")
     fmus = fmus_for(args)
-    from .paper.study import run_study, study_plan
+    from .paper.study import EXPECTED_UNSTABLE, run_study, study_plan
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
     runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
                      progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer())
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
     unstable = [k for k, r in runs.items() if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
+    expected = [k for k in unstable if k in EXPECTED_UNSTABLE]
+    unstable = [k for k in unstable if k not in EXPECTED_UNSTABLE]
     print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
-          f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip, {len(unstable)} unstable)"
+          f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip, {len(unstable)} unstable"
+          + (f", and {', '.join(expected)} unstable as expected" if expected else "") + ")"
           + ("" if Path(table).is_file() else "; no envelope table (python -m harness envelope)"))
     for k in failed:
         print(f"  {k}: failed: {runs[k]['result'].error}", file=sys.stderr)

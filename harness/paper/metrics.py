@@ -107,6 +107,11 @@ def _max_abs(x) -> float:
     return float(np.max(np.abs(x))) if len(x) else math.nan
 
 
+def _mode(scenario) -> str:
+    from fmu_src.pneumatic_impedance.controller.variables import MODES
+    return MODES[int(scenario.merged("controller")["mode"]) - 1]
+
+
 def reference_stop_time(scenario, t) -> float:
     """When ``scenario``'s reference stands still from (inf if it moves at the end)."""
     from .verdict import reference_stop
@@ -131,7 +136,8 @@ def summarise(scenario, result) -> dict:
     pressure_mode = scenario.pressure_demand is not None
     t_stop = reference_stop_time(scenario, t) if len(t) else math.inf
     verdict = judge(t, cols, error=result.error or "", k=float(scenario.merged("controller")["k"]), wall=wall,
-                    reference_stop_s=t_stop, tracking_from=scenario.tracking_from(), pressure_mode=pressure_mode)
+                    reference_stop_s=t_stop, tracking_from=scenario.tracking_from(), pressure_mode=pressure_mode,
+                    force_law=_mode(scenario) == "impedance")
     out.update(stable=verdict.stable, instability=verdict.instability, oscillation_frequency_Hz=verdict.frequency_Hz,
                verdict=verdict.as_dict())
     if len(t) < 2:

@@ -10,7 +10,13 @@ from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS
 
 
 def _f(x, fmt="{:.2f}"):
-    return "n/a" if x is None else fmt.format(x)
+    """A figure, or "none" where the run had none (null: not settled, or unstable)."""
+    return "none" if x is None or x != x else fmt.format(x)
+
+
+def _verdict(summary: dict) -> str:
+    """The run's stability verdict in a few words."""
+    return "stable" if summary.get("stable", True) else "unstable: " + summary.get("instability", "")[:120]
 
 
 def _row(cells):
@@ -119,7 +125,7 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
         rows.append([fig.replace("fig", "Fig. "), f"{imp['m']:g} / {imp['b']:g} / {imp['k']:g}",
                      f"{PAPER_PEAK_FORCE[fig]:g} N", f"{r['summary']['peak_contact_force_N']:.1f} N",
                      f"{min(peaks):.1f} .. {max(peaks):.1f} N",
-                     f"{r['summary']['steady_contact_force_N']:.1f} N", f"{r['summary']['k_times_dx_N']:.2f} N",
+                     _f(r['summary']['steady_contact_force_N'], "{:.1f} N"), f"{r['summary']['k_times_dx_N']:.2f} N",
                      f"{fd:.2f} N", f"{lo:.1f} .. {hi:.1f} N",
                      f"{r['summary']['tracking_rms_m'] * 1e3:.2f} mm"])
     md += ["## Figs. 6-8: free motion to contact", "", runs["contact_fig7"]["scenario"].description, "",
@@ -153,10 +159,11 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
            "force-feedback law (3)-(4) (load cell in the loop), with a plain stiff position controller "
            "through the same pressure loops, and with the spool compensation switched off:", "",
            _table(["controller", "peak contact force", "steady contact force", "tracking RMS before contact",
-                   "monitor trip"],
+                   "monitor trip", "verdict"],
                   [[label, f"{s[k].get('peak_contact_force_N', float('nan')):.1f} N",
-                    f"{s[k].get('steady_contact_force_N', float('nan')):.1f} N",
-                    f"{s[k].get('tracking_rms_m', float('nan')) * 1e3:.2f} mm", trip(k)] for label, k in comp]), ""]
+                    _f(s[k].get("steady_contact_force_N"), "{:.1f} N"),
+                    f"{s[k].get('tracking_rms_m', float('nan')) * 1e3:.2f} mm", trip(k), _verdict(s[k])]
+                   for label, k in comp]), ""]
     md += [f"![{k}](figures/{k}.png)" for _, k in comp[1:]] + [""]
     md += envelope_section(envelope)
 
@@ -168,7 +175,7 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
                "One parameter at a time; the controller's estimate of the same quantity follows "
                "(matched model), except for the wall, which the controller does not know.", "",
                _table(["change", "peak contact force", "steady contact force"],
-                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N", f"{base['steady_contact_force_N']:.1f} N"]]
+                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N", _f(base["steady_contact_force_N"], "{:.1f} N")]]
                       + [[runs[k]["label"], _f(s[k].get("peak_contact_force_N"), "{:.1f} N"),
                           _f(s[k].get("steady_contact_force_N"), "{:.1f} N")] for k in sens]), ""]
 

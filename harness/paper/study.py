@@ -51,6 +51,9 @@ COMPARISONS = {
                                       {"valve_compensation": False}),
 }
 """The comparisons the paper argues for: run key -> (title in words, controller overrides)."""
+EXPECTED_UNSTABLE = ("contact_direct_law",)
+"""Runs the report shows because they are unstable: the paper's law (20) applied directly
+oscillates on the Fig. 7 set.  Their verdict is reported, not counted against ``all``."""
 LABELS = {"fig6": "Fig. 6 set (m = 0.5 kg)", "fig7": "Fig. 7 set (m = 1 kg)", "fig8": "Fig. 8 set (m = 2 kg)"}
 
 

@@ -17,14 +17,18 @@ a run that ends sooner is not judged on them (``verdict.criteria`` says so).  Th
   stays within ``CONTACT_PP_ABS`` + ``CONTACT_PP_REL`` k dx, the position's within
   ``X_PP``, the chamber pressures' within ``P_PP``, the valve commands' within
   ``VALVE_PP``, and the steady actuator force is k dx within ``FORCE_ABS`` +
-  ``FORCE_REL`` |k dx| (dx = the reference's end minus the piston's mean position);
+  ``FORCE_REL`` |k dx| (dx = the reference's end minus the piston's mean position; the
+  load-cell-free law only: the load-cell law's actuator force carries the measured force);
 - in free motion: the tracking error |x - xd| stays within ``ERR_MAX`` over the last
   ``WINDOW`` (whether or not the reference moves), and, once the reference has stopped,
   position, pressures and valve commands are at rest as above.
 
 Peak to peak is taken after removing the straight-line trend over the window, so a slow
-drift or a ramp is not counted as an oscillation; the frequency is the dominant peak of
-the detrended signal's spectrum.  The pressure mode (the controller tracks pressure
+drift or a ramp is not counted as an oscillation; a signal oscillates (:func:`sustained`)
+when that peak to peak exceeds its limit over the window and over its second half, and it
+crosses its trend line at least ``MIN_CROSSINGS`` times (a decaying transient or a single
+stick-slip step does not); the frequency is the dominant peak of the detrended signal's
+spectrum.  The pressure mode (the controller tracks pressure
 demands, the piston on the wall) is judged on failure, trip and saturation only.
 """
 from __future__ import annotations
@@ -180,13 +184,17 @@ def _oscillation(name, t, signals, scale, unit) -> Oscillation:
 
 
 def judge(t, cols: dict, *, error: str = "", k: float = math.nan, wall: Optional[float] = None,
-          reference_stop_s: float = math.inf, tracking_from: float = 0.0, pressure_mode: bool = False) -> Verdict:
+          reference_stop_s: float = math.inf, tracking_from: float = 0.0, pressure_mode: bool = False,
+          force_law: bool = True) -> Verdict:
     """The verdict of one run from its time ``t`` and recorded ``cols`` (name -> array).
 
     ``error``: the run's error ("" if it completed); ``k``: the target stiffness; ``wall``:
     the wall's position (None: no wall); ``reference_stop_s``: when the reference stopped
     (:func:`reference_stop`); ``tracking_from``: start of the tracking-error window (the
-    reference's start transient); ``pressure_mode``: judge failure, trip and saturation only."""
+    reference's start transient); ``pressure_mode``: judge failure, trip and saturation only;
+    ``force_law``: the controller holds the actuator force at k dx (the load-cell-free law;
+    False for the load-cell law (3)-(4), whose actuator force also carries the measured
+    contact force, so the steady-force criterion does not apply)."""
     v = Verdict()
     t = np.asarray(t, dtype=float)
     cols = {name: np.asarray(x) for name, x in cols.items()}
@@ -205,7 +213,7 @@ def judge(t, cols: dict, *, error: str = "", k: float = math.nan, wall: Optional
     if pressure_mode:
         v.criteria = "pressure mode"
     else:
-        _judge_motion(v, t, cols, k, wall, reference_stop_s, tracking_from)
+        _judge_motion(v, t, cols, k if force_law else math.nan, wall, reference_stop_s, tracking_from)
     v.stable = not v.reasons
     return v
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..paper.experiment import setup_for
+from ..paper.metrics import valve_at_limit_fraction, valve_hf_rms
 from ..cosim.collector import collector_paused
 from ..cosim.master import run
 from .rig_budget import budget, controller_samples
@@ -70,6 +71,13 @@ def monolithic(setup, split: dict | None = None, library=None) -> float:
         for key, value in (("source", ts), ("controller", tc), ("plant", tp)):
             split[key] = split.get(key, 0.0) + value
     return wall
+
+
+def valve_activity(result) -> dict:
+    """The standard valve-activity figures (``harness.paper.metrics``) of the benchmark's
+    closed-loop run: its speed figures mean little if the valves chatter."""
+    u = (result["u_valve_a"], result["u_valve_b"])
+    return {"valve_hf_rms_V": valve_hf_rms(result.time, *u), "valve_at_limit_fraction": valve_at_limit_fraction(*u)}
 
 
 def ssp_for_masters(fmus: dict) -> Path:
@@ -175,6 +183,8 @@ def table(f: dict, duration: float, h: float) -> str:
     acc = f["plant_accuracy"]
     rows += [("plant at 1 ms vs DOP853 rtol 1e-11: max |dx|", f"{acc['max_dx_m'] * 1e6:.2f} um", ""),
              ("plant at 1 ms vs DOP853 rtol 1e-11: max |dpa|", f"{acc['max_dpa_Pa']:.2f} Pa", "")]
+    rows += [("valve commands above 50 Hz, RMS (larger valve)", f"{f['valve_hf_rms_V']:.3f} V", "the closed-loop run"),
+             ("valve commands at 0 V or 10 V", f"{100 * f['valve_at_limit_fraction']:.2f} %", "of its samples")]
     w = [max(len(r[i]) for r in rows + [("quantity", "median", "range or note")]) for i in range(3)]
     lines = [f"  {'quantity':{w[0]}}  {'median':>{w[1]}}  range or note", "  " + "-" * (sum(w) + 4)]
     lines += [f"  {a:{w[0]}}  {b:>{w[1]}}  {c}" for a, b, c in rows]
@@ -298,7 +308,9 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
     stage("memory")
     acc = plant_accuracy()
     stage("accuracy")
+    activity = valve_activity(recorded)
     figures = {
+        **activity,
         "wall_s": _stats(walls), "rtf": _stats([duration / w for w in walls]),
         "lean_wall_s": _stats(lean_walls), "lean_rtf": _stats([duration / w for w in lean_walls]),
         "loop_s": _stats(loops), "start_up_s": _stats([w - lp for w, lp in zip(walls, loops)]),
