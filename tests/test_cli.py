@@ -157,6 +157,9 @@ def test_a_run_with_set_names_the_settings_used_and_takes_its_window_from_the_ru
     assert 0.5 + 0.019 / 0.03 < s["contact_time_s"] < 0.5 + 0.021 / 0.03
     assert s["tracking_window_s"][1] == s["contact_time_s"]
     assert s["tracking_rms_m"] < 1e-3
+    # the run ends at 1.5 s, before the ramp does (1.83 s): no steady values, and it says so
+    assert s["steady_window_s"] is None and s["steady_contact_force_N"] is None and s["settling_time_s"] is None
+    assert "steady contact force" in r.stdout and "none" in r.stdout.split("steady contact force", 1)[1].splitlines()[0]
     assert (tmp_path / "results" / "contact.png").stat().st_size > 1000
 
 
@@ -185,6 +188,40 @@ def test_a_trip_to_the_safe_state_is_reported_and_exits_3(fmus, tmp_path):
     assert "safe state at t = 0.1" in r.stderr
     s = json.loads((tmp_path / "results" / "contact.json").read_text())["summary"]
     assert s["fault_code"] == 2 and 0.1 <= s["trip_time_s"] <= 0.102
+
+
+@pytest.mark.fmu
+def test_a_settled_contact_run_is_stable_and_exits_0(fmus, tmp_path):
+    r = cli("run", "contact", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "stable: true" in r.stdout and "unstable" not in r.stderr
+    s = json.loads((tmp_path / "results" / "contact.json").read_text())["summary"]
+    assert s["stable"] is True and s["instability"] == ""
+    a, b = s["steady_window_s"]
+    assert b == s["simulated_s"] and a >= 0.5 + 0.040 / 0.030              # after the ramp has ended
+    assert s["steady_contact_force_N"] > 0 and s["settling_time_s"] >= 0
+    assert s["steady_force_error_N"] == pytest.approx(s["steady_contact_force_N"] - s["k_times_dx_N"])
+    assert s["valve_hf_rms_V"] >= 0 and 0 <= s["valve_at_limit_fraction"] < 1
+
+
+@pytest.mark.fmu
+def test_an_unstable_run_says_why_in_one_line_has_no_steady_values_and_exits_5(fmus, tmp_path):
+    # the paper's law (20) applied directly on the Fig. 8 set oscillates (docs/modelling.md);
+    # with the monitor off the run goes on to the end instead of venting
+    r = cli("run", "contact", "--set", "controller.reference_model=false", "--m", "2", "--b", "800", "--k", "3200",
+            "--set", "controller.monitor_on=false", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 5, r.stdout + r.stderr
+    lines = [line for line in r.stderr.splitlines() if "unstable" in line]
+    assert len(lines) == 1 and lines[0].startswith("contact: unstable: ") and "Traceback" not in r.stderr
+    s = json.loads((tmp_path / "results" / "contact.json").read_text())["summary"]
+    assert s["stable"] is False and s["instability"] and s["instability"] in lines[0]
+    for key in ("settling_time_s", "steady_contact_force_N", "steady_actuator_force_N", "steady_force_error_N",
+                "steady_window_s"):
+        assert s.get(key) is None, key
+    assert "stable: false" in r.stdout
+    for label in ("settles within", "steady contact force "):       # printed, and empty
+        line = next(line for line in r.stdout.splitlines() if label in line)
+        assert line.split()[-1] == "none", line
 
 
 @pytest.mark.fmu
