@@ -42,3 +42,12 @@ def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
     # a rerun resumes: nothing is computed again
     assert sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)["skipped"] == 4
     assert len(sw.read_table(table)) == 4
+    # every row carries the verdict and the valve activity; a failed case is not stable
+    assert rows[0.0]["stable"] == 0.0
+    for m in (0.5, 1.0, 2.0):
+        assert rows[m]["stable"] in (0.0, 1.0) and rows[m]["valve_hf_rms_V"] >= 0
+        assert (rows[m]["stable"] == 1.0) == (rows[m]["instability"] != rows[m]["instability"])   # empty: NaN
+    # cases of another grid would misplace every cell of this table: refused, not appended
+    with pytest.raises(sw.TableMismatch, match="other columns"):
+        sw.sweep("contact", [{"plant.moving_mass": 0.7}], table, roles, workers=1, duration=0.1)
+    assert len(sw.read_table(table)) == 4

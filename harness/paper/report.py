@@ -127,11 +127,11 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
                      f"{min(peaks):.1f} .. {max(peaks):.1f} N",
                      _f(r['summary']['steady_contact_force_N'], "{:.1f} N"), f"{r['summary']['k_times_dx_N']:.2f} N",
                      f"{fd:.2f} N", f"{lo:.1f} .. {hi:.1f} N",
-                     f"{r['summary']['tracking_rms_m'] * 1e3:.2f} mm"])
+                     f"{r['summary']['tracking_rms_m'] * 1e3:.2f} mm", _verdict(r["summary"])])
     md += ["## Figs. 6-8: free motion to contact", "", runs["contact_fig7"]["scenario"].description, "",
            _table(["set", "m / b / k", "paper peak", "our peak", "our peak, plant rtol 1e-6 .. 1e-8",
                    "our steady", "k dx (ramp end - wall)", "k (ramp end - x_end)", "static-friction band",
-                   "tracking RMS before contact"], rows), "",
+                   "tracking RMS before contact", "verdict"], rows), "",
            "The plant's tolerance changes the trajectory only within the step-size test's error, yet a "
            "peak can move by newtons: where the piston bounces on the wall under stick-slip friction, "
            "the height of the peak depends on small details of the impact. The range column says how far "
@@ -174,10 +174,11 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
         md += ["## Sensitivity to the unsourced plant parameters (Fig. 7 set)", "",
                "One parameter at a time; the controller's estimate of the same quantity follows "
                "(matched model), except for the wall, which the controller does not know.", "",
-               _table(["change", "peak contact force", "steady contact force"],
-                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N", _f(base["steady_contact_force_N"], "{:.1f} N")]]
+               _table(["change", "peak contact force", "steady contact force", "verdict"],
+                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N", _f(base["steady_contact_force_N"], "{:.1f} N"),
+                        _verdict(base)]]
                       + [[runs[k]["label"], _f(s[k].get("peak_contact_force_N"), "{:.1f} N"),
-                          _f(s[k].get("steady_contact_force_N"), "{:.1f} N")] for k in sens]), ""]
+                          _f(s[k].get("steady_contact_force_N"), "{:.1f} N"), _verdict(s[k])] for k in sens]), ""]
 
     diffs = []
     for f in PAPER_SETS:

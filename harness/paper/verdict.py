@@ -178,9 +178,19 @@ def sustained(t, x, limit: float) -> bool:
 
 
 def _oscillation(name, t, signals, scale, unit) -> Oscillation:
-    """The largest detrended peak to peak among ``signals`` and its dominant frequency."""
+    """The oscillation of the largest of ``signals``: its dominant frequency, and its peak to
+    peak about the trend line fitted together with a sine of that frequency (a straight line
+    alone, fitted to a non-whole number of periods, would tilt and widen it)."""
+    t = np.asarray(t, dtype=float)
     best = max(signals, key=lambda x: np.ptp(detrended(t, x)))
-    return Oscillation(name, dominant_frequency(t, best), float(np.ptp(detrended(t, best))), unit, scale)
+    f = dominant_frequency(t, best)
+    y = detrended(t, best)
+    if math.isfinite(f):
+        tau, w = t - t[0], 2 * np.pi * f
+        basis = np.column_stack([np.ones_like(tau), tau, np.sin(w * tau), np.cos(w * tau)])
+        (c, slope, _, _), *_ = np.linalg.lstsq(basis, np.asarray(best, dtype=float), rcond=None)
+        y = np.asarray(best, dtype=float) - (c + slope * tau)
+    return Oscillation(name, f, float(np.ptp(y)), unit, scale)
 
 
 def judge(t, cols: dict, *, error: str = "", k: float = math.nan, wall: Optional[float] = None,
