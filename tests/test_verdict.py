@@ -97,7 +97,7 @@ def test_a_monitor_trip_saturation_and_a_failed_run_are_unstable():
 def test_a_run_that_ends_before_the_reference_has_stopped_is_not_judged_at_rest():
     ringing = contact_cols(20.0 + 8.0 * np.sin(2 * np.pi * 50 * T))
     v = vd.judge(T, ringing, k=K, wall=WALL, reference_stop_s=3.5)
-    assert v.stable and v.window_s is None and "nothing judged at rest" in v.criteria
+    assert v.stable and v.window_s is None and "not judged at rest" in v.criteria
 
 
 def test_free_motion_tracking_error_names_the_oscillation():

@@ -223,12 +223,12 @@ def judge(t, cols: dict, *, error: str = "", k: float = math.nan, wall: Optional
     if pressure_mode:
         v.criteria = "pressure mode"
     else:
-        _judge_motion(v, t, cols, k if force_law else math.nan, wall, reference_stop_s, tracking_from)
+        _judge_motion(v, t, cols, k, wall, reference_stop_s, tracking_from, force_law)
     v.stable = not v.reasons
     return v
 
 
-def _judge_motion(v: Verdict, t, cols, k, wall, t_stop, tracking_from) -> None:
+def _judge_motion(v: Verdict, t, cols, k, wall, t_stop, tracking_from, force_law: bool) -> None:
     t_end = float(t[-1])
     last = (t >= t_end - WINDOW) & (t >= tracking_from)
     touched = wall is not None and "f_contact" in cols and bool(np.any(cols["f_contact"][t >= t_end - WINDOW] > 0))
@@ -237,7 +237,7 @@ def _judge_motion(v: Verdict, t, cols, k, wall, t_stop, tracking_from) -> None:
     rest = rest_window(t_end, t_stop)
     before = len(v.reasons)
     if rest is not None:
-        _judge_at_rest(v, t, cols, k, touched, rest)
+        _judge_at_rest(v, t, cols, k, touched, rest, force_law)
     if not touched and math.isfinite(v.tracking_error_max_m) and v.tracking_error_max_m > ERR_MAX:
         text = f"tracking error {v.tracking_error_max_m * 1e3:.3g} mm at the end"
         if not any(o.signal == "position" for o in v.oscillations):
@@ -252,12 +252,12 @@ def _judge_motion(v: Verdict, t, cols, k, wall, t_stop, tracking_from) -> None:
     else:
         when = ("still moves at the end" if math.isinf(t_stop)
                 else f"stops at {t_stop:.4g} s, less than {WINDOW:g} s before the end")
-        v.criteria = f"{kind}, {'nothing judged' if touched else 'tracking only'} at rest: the reference {when}"
+        v.criteria = f"{kind}: {'not judged at rest' if touched else 'tracking only'}; the reference {when}"
 
 
-def _judge_at_rest(v: Verdict, t, cols, k, contact: bool, rest: tuple) -> None:
+def _judge_at_rest(v: Verdict, t, cols, k, contact: bool, rest: tuple, force_law: bool) -> None:
     """The criteria that need the reference to have stopped: nothing oscillates, and in
-    contact the steady actuator force is k dx."""
+    contact (``force_law``: the load-cell-free law) the steady actuator force is k dx."""
     sel = t >= rest[0]
     v.window_s = [float(rest[0]), float(rest[1])]
     ts = t[sel]
@@ -270,7 +270,7 @@ def _judge_at_rest(v: Verdict, t, cols, k, contact: bool, rest: tuple) -> None:
         v.contact_force_pp_N = pp(("f_contact",))
         if "x" in cols and "xd" in cols and math.isfinite(k):
             v.k_dx_N = float(k * (cols["xd"][-1] - np.mean(cols["x"][sel])))
-            if "f_act" in cols:
+            if "f_act" in cols and force_law:
                 v.force_error_N = float(np.mean(cols["f_act"][sel])) - v.k_dx_N
     limits = {"contact force": CONTACT_PP_ABS + CONTACT_PP_REL * abs(v.k_dx_N if math.isfinite(v.k_dx_N) else 0.0),
               "position": X_PP, "chamber pressure": P_PP, "valve command": VALVE_PP}
