@@ -216,7 +216,6 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
-
     except MissingExtra as e:
         print(f"python -m harness {args.command}: {e}", file=sys.stderr)
         return EXIT_MISSING
@@ -423,7 +422,7 @@ def _table_counts(table: Path, cases: list) -> dict:
     rows = [r for r in sw.read_table(table) if r["case_id"] in ids]
     failed = [r for r in rows if r["error"]]
     tripped = [r for r in rows if not r["error"] and r.get("fault_code") not in (0, 0.0)]
-    unstable = [r for r in rows if not r["error"] and r not in tripped and r.get("stable") != 1.0]
+    unstable = [r for r in rows if not r["error"] and r.get("fault_code") in (0, 0.0) and r.get("stable") != 1.0]
     return {"rows": rows, "failed": failed, "tripped": tripped, "unstable": unstable}
 
 
