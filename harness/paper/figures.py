@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 from ..cosim.master import Result  # noqa: E402
 
 FAULT_NAMES = {1: "a measurement not finite", 2: "a measurement out of range", 3: "position frozen",
-               4: "pressure tracking lost"}
+               4: "pressure tracking lost", 5: "valve commands oscillating"}
 """Monitor codes of the controller's ``fault`` output."""
 
 

@@ -105,11 +105,11 @@ class ImpedanceController(ModelDefaults):
         self.compensators = ([SpoolCompensator(p["valve_frequency_est"], p["valve_damping_est"],
                                                p["valve_compensation_frequency"], self.ts)
                               for _ in range(2)] if p["valve_compensation"] else [])
-        self.monitor = MeasurementMonitor(p)
+        self.messages = []          # warnings for the host's log, drained by the FMU adapter
+        self.monitor = MeasurementMonitor(p, self.messages)
         # inputs the monitor judges: the FMU takes any value of them (a failed sensor), with
         # a warning, instead of refusing it, so that the controller reaches its safe state
         self.watched_inputs = ("x_meas", "pa_meas", "pb_meas") if self.monitor.on else ()
-        self.messages = []          # warnings for the host's log, drained by the FMU adapter
         self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
         self.force_estimate = LowPassFilter(p["force_estimate_cutoff"], self.ts)
@@ -131,7 +131,7 @@ class ImpedanceController(ModelDefaults):
     def sample(self, u: dict) -> dict:
         """One sample period with inputs ``u`` (names of ``CONTROLLER_VARIABLES``)."""
         p, cyl = self.params, self.cyl
-        if self.monitor.fault or self.monitor.check(u):
+        if self.monitor.fault or self.monitor.check(u, self.state.outputs):   # the last sample's outputs
             return self._safe_state()
         x = u["x_meas"]
         v = self.velocity.update(x)

@@ -71,10 +71,13 @@ CONTROLLER_VARIABLES = Declarations((
     # --- plausibility monitor and safe state (monitor.py) ---
     Var("monitor_on", P, "1", "Watch the measurements; on an implausible one vent both chambers (valves at 0 V), latched", True, type="Boolean", group="monitor"),
     Var("monitor_x_margin", P, "m", "Position beyond [0, stroke] by more than this is implausible", 0.005, 0.0, 1.0, group="monitor"),
-    Var("frozen_timeout", P, "s", "A position unchanged during more than this much reference motion is implausible (frozen sensor or stall)", 0.5, 0.0, 1e3, strict_min=True, group="monitor"),
+    Var("frozen_timeout", P, "s", "A position unchanged during more than this much reference motion is implausible (frozen sensor), counting only the samples whose stall the pressures do not explain: a stall is explained where the actuator force of the measured pressures presses in the direction of the reference's travel by more than fc_pos_est / fc_neg_est, or the force demand saturates that way, and the pressure readings are not frozen too", 0.5, 0.0, 1e3, strict_min=True, group="monitor"),
     Var("frozen_motion", P, "m", "How far xd must move during a frozen position to trip the monitor", 1e-3, 0.0, 1.0, strict_min=True, group="monitor"),
     Var("tracking_fault_pressure", P, "Pa", "A chamber pressure this far from its demand for longer than tracking_fault_timeout trips the monitor: pressure control lost (stuck valve, lost supply, leak)", 50e3, 0.0, 1e7, strict_min=True, nominal=1e5, group="monitor"),
     Var("tracking_fault_timeout", P, "s", "How long a chamber pressure may stay further than tracking_fault_pressure from its demand before the monitor trips", 0.1, 0.0, 1e3, strict_min=True, group="monitor"),
+    Var("oscillation_amplitude", P, "V", "A valve command, as the spool follows it (two lags at valve_frequency_est), swinging back by more than this (peak to peak) against its last extreme is a reversal; reversals of one valve within oscillation_time / 2 of each other, at least four of them over more than oscillation_time, are a sustained valve oscillation (warned once). Default 5 V: half the 0..10 V range, the spool driven from one side of closed (5 V) to the other again and again, a limit cycle; the chatter that sensor noise gives the sliding-mode loop swings it as far only now and then, not four times in a row", 5.0, 0.0, 10.0, strict_min=True, group="monitor"),
+    Var("oscillation_time", P, "s", "How long valve reversals of more than oscillation_amplitude must go on (each within half of this of the last) to be a sustained oscillation: only oscillations faster than 1 / oscillation_time count", 0.2, 0.0, 1e3, strict_min=True, group="monitor"),
+    Var("vent_on_oscillation", P, "1", "true: a sustained valve oscillation trips the monitor (safe state, fault 5); false: a warning only", False, type="Boolean", group="monitor"),
     # --- inputs ---
     Var("x_meas", I, "m", "Measured position", 0.075, -1.0, 11.0, group="inputs"),
     Var("pa_meas", I, "Pa", "Measured pressure of chamber a, absolute", 101325.0, 0.0, 1e7, nominal=1e5, group="inputs"),
@@ -96,7 +99,7 @@ CONTROLLER_VARIABLES = Declarations((
     Var("s_a", O, "Pa", "Sliding surface (8) of chamber a", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
     Var("s_b", O, "Pa", "Sliding surface (8) of chamber b", nominal=1e4, depends_on=ALL_INPUTS, group="outputs"),
     Var("force_saturated", O, "1", "0: the force demand is within what the supply and the piston areas give; +1 / -1: it exceeds it in +x / -x and the actuator force saturates", None, -1, 1, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
-    Var("fault", O, "1", "0 ok; safe state (both chambers vented) since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost", None, 0, 4, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
+    Var("fault", O, "1", "0 ok; safe state (both chambers vented) since: 1 a measurement not finite, 2 out of its plausible range, 3 position frozen, 4 pressure tracking lost, 5 valve commands oscillating (only with vent_on_oscillation)", None, 0, 5, type="Integer", depends_on=ALL_INPUTS, group="outputs"),
 ))
 
 
