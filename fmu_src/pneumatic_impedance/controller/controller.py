@@ -55,6 +55,23 @@ def _same(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(x == b[k] or (x != x and b[k] != b[k]) for k, x in a.items())
 
 
+def _on_grid(h: float, ts: float) -> bool:
+    """The communication step is a whole multiple or a whole divisor of the sample period
+    (within ``GRID_TOL`` of a period): every sample instant then is a communication point,
+    or every communication point a sample instant."""
+    n = round(h / ts) if h >= ts else round(ts / h)
+    return n >= 1 and abs((h if h >= ts else ts) - n * (ts if h >= ts else h)) <= GRID_TOL * ts
+
+
+def _off_grid_message(h: float, ts: float) -> str:
+    return (f"communication step {h:.6g} s is neither a whole multiple nor a whole divisor of the sample "
+            f"period {ts:.6g} s: the samples fall on the controller's own grid, inside the steps, so a "
+            f"sample uses the measurements set at the start of its step (up to {h:.6g} s old) and its "
+            "valve commands change inside a step (the plant gets them at the next communication point, "
+            "up to one step late): the loop's delay varies from sample to sample; take a step that "
+            f"divides {ts:.6g} s or is a whole multiple of it; reported once")
+
+
 def _initial_outputs() -> dict:
     return {"u_valve_a": VALVE_CENTRE_VOLTS, "u_valve_b": VALVE_CENTRE_VOLTS, "fd": 0.0, "pad": 0.0,
             "pbd": 0.0, "v_est": 0.0, "a_est": 0.0, "s_a": 0.0, "s_b": 0.0, "fault": 0, "force_saturated": 0}
@@ -80,6 +97,10 @@ class ControllerState:
     saturation_reported: bool = False
     long_step_reported: bool = False
     late_inputs_reported: bool = False
+    off_grid_reported: bool = False
+    stale_inputs: bool = False
+    """At a sample instant: the inputs held there were set at least half a sample period before it
+    (the step that ended on it was that long)."""
 
 
 class ImpedanceController(ModelDefaults):
@@ -217,13 +238,17 @@ class ImpedanceController(ModelDefaults):
             self.params.update(tuned)
             del self.messages[n_messages:]        # the redone sample reports for itself
             st = self.state
-            if st.n_samples and not st.late_inputs_reported:   # past the start: a Jacobi master
+            # past the start (a Jacobi master), and the inputs the outputs were read with were
+            # stale: set at least half a sample before the instant.  With shorter steps they were
+            # set at the communication point just before it, the commands read differ little
+            # from the redone sample's and are the plant's for one short step only: stable
+            if st.n_samples and st.stale_inputs and not st.late_inputs_reported:
                 st.late_inputs_reported = True
                 self.messages.append(
                     "the inputs of an instant were set after its outputs had been read: with "
-                    "computational_delay = false the commands read then were computed from the previous "
-                    "instant's measurements, and a plant given them (as a Jacobi master gives them) "
-                    "loses stability; set computational_delay = true for such a master; reported once")
+                    "computational_delay = false the commands read then were computed from measurements "
+                    f"set half a sample period ({0.5 * self.ts:.6g} s) or more before the instant, and a plant "
+                    "given them (as a Jacobi master gives them) makes the loop unstable; set computational_delay = true for such a master; reported once")
         st.before_sample = [self.get_state(), len(self.messages)]
         self.sample(u)
         st.sampled_now, st.sample_inputs = True, dict(u)
@@ -251,19 +276,23 @@ class ImpedanceController(ModelDefaults):
             raise ValueError(f"communication step {h!r} s must be positive")
         st = self.state
         check_samples(h, self.ts, st.phase)      # bounded work per call, refused before any change
-        if h > self.ts * (1.0 + GRID_TOL) and not st.long_step_reported:
-            st.long_step_reported = True
-            self.messages.append(
-                f"communication step {h:.6g} s is longer than the sample period {self.ts:.6g} s: the "
-                "samples inside a step run on measurements held from its start (stale), which can "
-                f"destabilise the loop; exchange the measurements at least every {self.ts:.6g} s "
-                "(communication step <= sample_period); reported once")
         if st.phase == 0.0:                       # t is a sample instant
             if st.sampled_now and not _same(u, st.sample_inputs):
                 self.output_at(u)                 # its inputs changed after its outputs were read
             if not self.state.sampled_now:
                 self._run_sample(u)
-        st = self.state
+        st = self.state                           # (a redo above restores the state before it)
+        if h > self.ts * (1.0 + GRID_TOL) and not st.long_step_reported:
+            st.long_step_reported = True
+            self.messages.append(
+                f"communication step {h:.6g} s is longer than the sample period {self.ts:.6g} s: the "
+                "samples inside a step run on measurements held from its start (stale), which can make "
+                "the loop unstable (the paper's sets are at 2 ms with a 1 ms sample); exchange the "
+                f"measurements at least every {self.ts:.6g} s (communication step <= sample_period); "
+                "reported once")
+        if not st.off_grid_reported and not _on_grid(h, self.ts):
+            st.off_grid_reported = True
+            self.messages.append(_off_grid_message(h, self.ts))
         end = (st.phase + h) / self.ts            # the step's end, in periods after the last instant
         whole = round(end)
         on_instant = whole >= 1 and abs(end - whole) <= GRID_TOL
@@ -274,6 +303,8 @@ class ImpedanceController(ModelDefaults):
         if on_instant:
             self._publish()
         st.phase = 0.0 if on_instant else (end - last) * self.ts
+        if on_instant:
+            st.stale_inputs = h >= 0.5 * self.ts * (1.0 - GRID_TOL)
         st.sampled_now, st.before_sample, st.sample_inputs = False, None, None
 
     feedthrough = output_at
