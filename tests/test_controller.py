@@ -142,8 +142,10 @@ def test_samples_fall_on_the_sample_grid_however_the_master_cuts_time():
 
 
 def _without_reports(state):
-    """The state but for the flags that a warning was given."""
-    return dict(state, own={k: v for k, v in state["own"].items() if not k.endswith("_reported")})
+    """The state but for the flags that a warning was given and the note of how long the
+    master's last step to an instant was (both about the master's timing, not the loop)."""
+    return dict(state, own={k: v for k, v in state["own"].items()
+                            if not k.endswith("_reported") and k != "stale_inputs"})
 
 
 def test_between_sample_instants_the_outputs_hold_the_last_sample():
