@@ -152,12 +152,19 @@ def build_parser() -> argparse.ArgumentParser:
             ("out", "fmu", "dask"))
     e.add_argument("--set", action="append", default=[], metavar="FMU.NAME=VALUE", dest="settings",
                    help="a parameter every case starts from (repeatable)")
-    e.add_argument("--masses", default="0.25,0.5,1,2,4", metavar="M1,M2,..", help="target inertias m (kg)")
-    e.add_argument("--stiffnesses", default="400,800,1600,3200,6400", metavar="K1,K2,..", help="target stiffnesses k (N/m)")
+    e.add_argument("--masses", default="0.25,1,4", metavar="M1,M2,..", help="target inertias m (kg)")
+    e.add_argument("--stiffnesses", default="400,1600,6400", metavar="K1,K2,..", help="target stiffnesses k (N/m)")
     e.add_argument("--zeta", type=float, default=5.0, help="damping ratio: b = 2 zeta sqrt(k m)")
-    e.add_argument("--centres", default="0.03,0.075,0.12", metavar="X1,X2,..",
+    e.add_argument("--centres", default="0.03,0.12", metavar="X1,X2,..",
                    help="free motion: positions (m) the piston moves to and holds")
-    e.add_argument("--walls", default="0.03,0.075,0.12", metavar="X1,X2,..", help="contact: wall positions (m)")
+    e.add_argument("--walls", default="0.03,0.12", metavar="X1,X2,..", help="contact: wall positions (m)")
+    e.add_argument("--wall-stiffnesses", default="1e3,1e5,1e7", metavar="K1,K2,..",
+                   help="contact: wall stiffnesses (N/m); 'base' leaves the plant's (or --set's)")
+    e.add_argument("--frictions", default="0,0/1,1,2", metavar="P[/E],..",
+                   help="plant Coulomb friction P and the controller's compensation E as multiples of their "
+                        "defaults (E = P where not given); 'base' leaves them")
+    e.add_argument("--noise", default="off,on", metavar="off,on",
+                   help="sensor noise and quantisation of the plant (its defaults); 'base' leaves them")
     e.add_argument("--couplings", default="gauss-seidel,jacobi", metavar="KIND,..", help="master kinds")
     e.add_argument("--duration", type=float, default=2.5, help="simulated time of each case (s)")
     e.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
@@ -529,9 +536,10 @@ def cmd_envelope(args) -> int:
     bad = [c for c in couplings if c not in env.COUPLINGS]
     if bad or not couplings:
         raise UsageError(f"--couplings {args.couplings!r}: a list of {', '.join(env.COUPLINGS)}")
+    axes = _envelope_axes(args, base)
     fmus = _dask_run_fmus(args)
     table = args.out / "envelope" / f"{args.name}.csv"
-    cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke)
+    cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke, *axes)
     bar = Progress("envelope", len(cases))
     t0 = time.perf_counter()
     with _table_checked():
@@ -539,7 +547,8 @@ def cmd_envelope(args) -> int:
                                  stiffnesses=stiffs, zeta=args.zeta, centres=centres, walls=walls,
                                  couplings=couplings, duration=args.duration, step=args.step, base=base,
                                  workers=args.workers, scheduler=args.scheduler,
-                                 progress=lambda k, n: bar(stats_done(k, n, len(cases))))
+                                 progress=lambda k, n: bar(stats_done(k, n, len(cases))),
+                                 wall_stiffnesses=axes[0], frictions=axes[1], noises=axes[2])
     counts = _table_counts(table, cases)
     rows = counts["rows"]
     plots = env.plot(rows, table.with_suffix(""), args.zeta, PAPER_SETS) if rows else []
@@ -548,10 +557,49 @@ def cmd_envelope(args) -> int:
           f"({stats['ran']} run now, {time.perf_counter() - t0:.0f} s), {len(counts['failed'])} failed")
     for line in summary:
         print("  " + " | ".join(str(c) for c in line))
+    head, by_axis = env.axis_rows(rows)
+    if by_axis:
+        print("  " + " | ".join(head))
+        for line in by_axis:
+            print("  " + " | ".join(str(c) for c in line))
     unstable = sum(r["stable"] != 1.0 for r in rows)
     print(f"  {unstable} of {len(rows)} cases unstable (reasons in the table's 'reason' column)")
     # unstable cases are the measurement, not a failure of the command; a case that did not run is
     return EXIT_FAILED if counts["failed"] else EXIT_OK
+
+
+def _envelope_axes(args, base: dict) -> tuple:
+    """(wall stiffnesses, frictions, noises) of the envelope's further axes; (None,) for an
+    axis left to the base settings.  An axis and a --set of the same setting conflict."""
+    from .tools import envelope as env
+    axes = []
+    for option, text, keys in (("--wall-stiffnesses", args.wall_stiffnesses, ("plant.wall_stiffness",)),
+                               ("--frictions", args.frictions,
+                                tuple(f"{f}.{n}" for f, n in env.FRICTION_SETTINGS)),
+                               ("--noise", args.noise, ("plant.noise_on", "plant.quantization_on"))):
+        if text.strip() == "base":
+            axes.append((None,))
+            continue
+        clash = [k for k in keys if k in base]
+        if clash:
+            raise UsageError(f"{option} sets {', '.join(clash)} itself: give '{option} base' to keep --set's value")
+        if option == "--wall-stiffnesses":
+            values = number_list(option, text, positive=True)
+            for v in values:
+                parse_value(option, "plant.wall_stiffness", repr(v), f"{v:g}")
+        elif option == "--frictions":
+            try:
+                values = env.parse_frictions(text)
+            except ValueError as e:
+                raise UsageError(f"--frictions {text!r}: item {e}: a list of P or P/E, multiples >= 0 of the "
+                                 "default Coulomb friction (plant) and its compensation (controller)") from None
+        else:
+            words = [w.strip() for w in text.split(",") if w.strip()]
+            if not words or any(w not in ("off", "on") for w in words):
+                raise UsageError(f"--noise {text!r}: a list of off, on (or base)")
+            values = [w == "on" for w in dict.fromkeys(words)]
+        axes.append(tuple(values))
+    return tuple(axes)
 
 
 def _split_base(base: dict):

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -249,12 +250,47 @@ def test_the_envelope_command_on_a_small_grid(fmus, tmp_path):
     pytest.importorskip("dask.distributed")
     from harness.tools.sweep import read_table
     r = cli("envelope", "--masses", "0.5", "--stiffnesses", "800", "--centres", "0.075", "--walls", "0.075",
-            "--couplings", "gauss-seidel", "--workers", "1", *user_fmus(fmus), cwd=tmp_path)
+            "--couplings", "gauss-seidel", "--workers", "1", "--wall-stiffnesses", "base", "--frictions", "base",
+            "--noise", "base", *user_fmus(fmus), cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     rows = read_table(tmp_path / "results" / "envelope" / "envelope.csv")
     assert len(rows) == 2 and {r["envelope.contact"] for r in rows} == {0.0, 1.0}
     for row in rows:                      # every row says whether and why, with its fault columns
-        assert row["stable"] in (0.0, 1.0) and row["fault_code"] in (0.0, 1.0, 2.0, 3.0, 4.0)
+        assert row["stable"] in (0.0, 1.0) and row["fault_code"] in (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
         no_reason = row["reason"] != row["reason"]          # an empty cell reads as NaN
         assert (row["stable"] == 1.0) == no_reason
     assert (tmp_path / "results" / "envelope" / "envelope.png").stat().st_size > 1000
+
+
+def test_the_envelope_runs_along_wall_stiffness_friction_and_noise(fmus, tmp_path):
+    """Each further axis sets what it names on every case of the grid, and the command prints
+    a line per value of each axis."""
+    pytest.importorskip("dask.distributed")
+    from harness.tools.sweep import read_table
+    r = cli("envelope", "--masses", "1", "--stiffnesses", "1600", "--centres", "0.075", "--walls", "0.075",
+            "--couplings", "gauss-seidel", "--workers", "1", "--duration", "0.4", "--wall-stiffnesses", "1e3,1e7",
+            "--frictions", "0/1,2", "--noise", "on", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = read_table(tmp_path / "results" / "envelope" / "envelope.csv")
+    free = [row for row in rows if row["envelope.contact"] == 0.0]
+    walls = [row for row in rows if row["envelope.contact"] == 1.0]
+    assert len(free) == 2 and len(walls) == 4
+    assert sorted({row["plant.wall_stiffness"] for row in walls}) == [1e3, 1e7]
+    for row in rows:
+        assert row["envelope.noise"] == 1.0
+        assert str(row["plant.noise_on"]) == str(row["plant.quantization_on"]) == "True"   # booleans as written
+        scale, told = row["envelope.friction"], row["envelope.friction_estimate"]
+        assert (scale, told) in ((0.0, 1.0), (2.0, 2.0))
+        default = PLANT_VARIABLES["coulomb_friction_neg"].start
+        assert row["plant.coulomb_friction_neg"] == default * scale and row["controller.fc_neg_est"] == default * told
+    for heading in ("wall stiffness (N/m) | 1000", "wall stiffness (N/m) | 1e+07", "plant / compensation | 0 / 1",
+                    "plant / compensation | 2 / 2", "sensor noise and quantisation | on"):
+        assert heading in r.stdout, r.stdout
+
+
+def test_an_envelope_axis_and_a_set_of_the_same_setting_conflict(tmp_path):
+    r = cli("envelope", "--set", "plant.wall_stiffness=1e5", cwd=tmp_path)
+    assert r.returncode == 2 and "--wall-stiffnesses" in r.stderr and "base" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = cli("envelope", "--frictions", "1/x", cwd=tmp_path)
+    assert r.returncode == 2 and "--frictions" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -28,7 +28,8 @@ def closed_loop(reference, controller, plant, duration, step=1e-3):
     p = PlantSimulator({"x0": reference(0.0)[0], "pa0": pa0, "pb0": pb0, **plant})
     c = ImpedanceController(controller)
     n = int(round(duration / step))
-    rec = {k: np.empty(n + 1) for k in ("t", "x", "xd", "f_act", "f_contact", "fault", "force_saturated")}
+    rec = {k: np.empty(n + 1) for k in ("t", "x", "xd", "f_act", "f_contact", "pa", "pb", "fault",
+                                        "force_saturated", "u_valve_a", "u_valve_b")}
     for i in range(n + 1):
         t = i * step
         xd, xd_dot, xd_ddot = reference(t)
@@ -37,8 +38,9 @@ def closed_loop(reference, controller, plant, duration, step=1e-3):
                  xd_ddot=xd_ddot, f_loadcell=o["f_loadcell"], pa_demand=2e5, pb_demand=2e5)
         out = c.output_at(u)
         for key, value in (("t", t), ("x", o["x"]), ("xd", xd), ("f_act", o["f_act"]),
-                           ("f_contact", o["f_contact"]), ("fault", out["fault"]),
-                           ("force_saturated", out["force_saturated"])):
+                           ("f_contact", o["f_contact"]), ("pa", o["pa"]), ("pb", o["pb"]),
+                           ("fault", out["fault"]), ("force_saturated", out["force_saturated"]),
+                           ("u_valve_a", out["u_valve_a"]), ("u_valve_b", out["u_valve_b"])):
             rec[key][i] = value
         if i == n:
             break

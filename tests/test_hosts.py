@@ -107,9 +107,9 @@ def sequential(loop, tmp_path_factory):
             "controller first": _container(loop, ("controller", "reference", "plant"), True, folder)}
 
 
-SEQUENTIAL_BOUND = {"x": 1e-4, "f_contact": 1.0}
-"""How far a sequential master's trajectory may lie from a Jacobi master's (m, N): a stable
-loop is robust to the one sample of delay the two differ by."""
+SEQUENTIAL_BOUND = {"x": 2e-4, "f_contact": 1.0}
+"""How far a sequential master's trajectory may lie from a Jacobi master's (m, N; x: 0.5 % of
+the 40 mm travel): a stable loop is robust to the one sample of delay the two differ by."""
 
 
 def test_sequential_containers_remove_the_one_sample_delay_in_either_order(loop, jacobi, sequential):

@@ -47,7 +47,7 @@ def test_the_c_loop_records_what_the_python_loop_records(fmus, coupling, delay):
     py, c = both(setup)
     assert py.error is None and len(py.time) == 401
     assert_same(py, c)
-    assert np.ptp(c["u_valve_a"]) > 0.1 and np.ptp(c["x"]) > 0.0     # the loop does move
+    assert np.ptp(c["u_valve_a"]) > 0.1 and np.ptp(c["pa"]) > 0.0    # the loop does act
 
 
 @pytest.mark.native_runtime

@@ -25,8 +25,8 @@ def test_settling_time():
 
 
 def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
-    cases = [{"controller.m": 0.5}, {"controller.m": 1.0}, {"controller.m": 2.0},
-             {"controller.m": 0.0}]                      # the last is illegal: m must be at least 1 g
+    line = [{"controller.m": m, "controller.b": 400.0 * m, "controller.k": 1600.0 * m} for m in (0.5, 1.0, 2.0)]
+    cases = line + [{"controller.m": 0.0}]               # the last is illegal: m must be at least 1 g
     table = tmp_path / "sweep.csv"
     roles = {k: fmus[k] for k in ("plant", "controller")}
     stats = sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)
@@ -38,7 +38,7 @@ def test_a_four_case_sweep_on_a_local_cluster(fmus, tmp_path):
     for m in (0.5, 1.0, 2.0):
         assert rows[m]["error"] == ""
         assert all(math.isfinite(rows[m][k]) for k in ("peak_contact_force_N", "max_chamber_pressure_Pa"))
-    assert rows[0.5]["peak_contact_force_N"] < rows[2.0]["peak_contact_force_N"]
+    assert rows[0.5]["peak_contact_force_N"] < rows[2.0]["peak_contact_force_N"]     # as in Figs. 6-8
     # a rerun resumes: nothing is computed again
     assert sw.sweep("contact", cases, table, roles, workers=2, duration=2.5)["skipped"] == 4
     assert len(sw.read_table(table)) == 4

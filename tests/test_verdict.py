@@ -9,7 +9,8 @@ import pytest
 
 from harness.cosim.master import Result
 from harness.paper import verdict as vd
-from harness.paper.metrics import summarise, valve_at_limit_fraction, valve_hf_rms
+from harness.paper.metrics import summarise
+from harness.paper.valves import valve_at_limit_fraction, valve_hf_rms
 from harness.paper.scenarios import CONTACT
 
 K, WALL, XD = 1600.0, 0.0556, 0.060
@@ -132,7 +133,8 @@ def test_steady_values_only_once_the_reference_has_stopped():
     settled = summarise(CONTACT, _result(4.0, lambda t, x: np.where(x >= WALL, 7.0, 0.0)))
     assert settled["stable"] and settled["steady_window_s"][0] >= STOP
     assert settled["steady_contact_force_N"] == pytest.approx(7.0)
-    assert settled["steady_force_error_N"] == pytest.approx(7.0 - settled["k_times_dx_N"])
+    assert settled["steady_force_error_N"] == pytest.approx(7.0 - settled["target_contact_force_N"])
+    assert settled["target_contact_force_N"] < settled["k_times_dx_N"]      # the wall (3e5 N/m) in series
     assert settled["settling_time_s"] >= 0
     early = summarise(CONTACT, _result(STOP + 0.2, lambda t, x: np.where(x >= WALL, 7.0, 0.0)))
     for key in ("steady_contact_force_N", "steady_actuator_force_N", "steady_force_error_N", "settling_time_s"):
@@ -153,3 +155,46 @@ def test_valve_activity_above_50_hz_and_at_the_limits():
     assert share == pytest.approx(np.mean((clipped == 0) | (clipped == 10)))
     assert 0.2 < share < 0.6 and valve_at_limit_fraction(slow, slow) == 0.0
     assert math.isnan(valve_hf_rms(np.arange(0, 2, 0.02), slow[::20], slow[::20]))   # 50 Hz is beyond Nyquist
+
+
+def test_broadband_jitter_from_sensor_noise_is_no_oscillation_but_a_limit_cycle_in_it_is():
+    """Noise makes the contact force jitter over the whole band: not periodic, so not an
+    oscillation of the loop; the same jitter with a limit cycle riding on it is one."""
+    rng = np.random.default_rng(7)
+    jitter = 2.0 * rng.standard_normal(len(T))          # ~12 N peak to peak, broadband
+    assert vd.periodic_share(T, jitter) < 0.2
+    assert judge(contact_cols(7.0 + jitter)).stable
+    cycle = 7.0 + jitter + 10.0 * np.sin(2 * np.pi * 75 * T)
+    assert vd.periodic_share(T, cycle - 7.0) > vd.PERIODIC_SHARE
+    v = judge(contact_cols(cycle))
+    assert not v.stable and v.oscillations[0].frequency_Hz == pytest.approx(75, rel=0.05)
+
+
+def test_a_limit_cycle_with_harmonics_is_periodic():
+    square = np.sign(np.sin(2 * np.pi * 30 * T))
+    assert vd.periodic_share(T, square) > vd.PERIODIC_SHARE
+
+
+def test_contact_lost_at_rest_is_unstable():
+    bounce = np.where((T > 3.2) & (np.sin(2 * np.pi * 3 * T) > 0.95), 0.0, 7.0)
+    v = judge(contact_cols(bounce))
+    assert not v.stable and "contact lost at rest" in v.instability
+
+
+def test_a_tracking_error_at_the_references_frequency_is_forced_not_an_oscillation():
+    """A sine tracked with an error that follows it (friction the compensation does not
+    know): a question of accuracy; an error at a frequency of its own is an oscillation."""
+    t = np.arange(0, 2.5 + 5e-4, 1e-3)
+    xd = 0.075 + 0.025 * np.sin(2 * np.pi * 1.5 * t)
+    lagging = 0.075 + 0.025 * np.sin(2 * np.pi * 1.5 * t - 0.4)            # ~10 mm behind
+    ringing = xd + 0.005 * np.sin(2 * np.pi * 31.0 * t)
+    assert vd.forced(t, lagging - xd, xd) and not vd.forced(t, ringing - xd, xd)
+    cols = {"x": lagging, "xd": xd, "fault": np.zeros(len(t)), "force_saturated": np.zeros(len(t))}
+    assert vd.judge(t, cols, k=800.0).stable
+    v = vd.judge(t, {**cols, "x": ringing}, k=800.0)
+    assert not v.stable and v.oscillations[0].frequency_Hz == pytest.approx(31.0, rel=0.05)
+
+
+def test_a_slow_transient_still_settling_is_no_sustained_oscillation():
+    slow = 7.0 + 6.0 * np.cos(2 * np.pi * 0.9 * (T - 3.0))                # under one period left
+    assert judge(contact_cols(slow)).stable

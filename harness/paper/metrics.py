@@ -6,6 +6,9 @@ from typing import Optional
 
 import numpy as np
 
+from .valves import valve_at_limit_fraction, valve_hf_rms
+from .verdict import judge, reference_stop
+
 
 def rms(x) -> float:
     x = np.asarray(x, dtype=float)
@@ -48,46 +51,6 @@ def settling_time(t, f, t_from: float, band: float = 0.5, final: Optional[float]
     return float(t[outside[-1]] - t_from) if len(outside) else 0.0
 
 
-VALVE_HF_CUTOFF = 50.0
-"""Hz: valve activity above this is chatter, not actuation (the loop's own bandwidth is
-about 8 Hz, the spool's 95 Hz)."""
-VALVE_HF_ORDER = 4
-"""Order of the Butterworth high-pass that isolates it (run forward and back: no phase)."""
-VALVE_LIMITS, VALVE_LIMIT_TOL = (0.0, 10.0), 1e-9
-"""The valve command's span (V) and how close to an end counts as at the limit."""
-
-
-def valve_hf_rms(t, *commands) -> float:
-    """RMS (V) of the valve commands above ``VALVE_HF_CUTOFF`` over the whole run, the larger
-    over the valves: a 4th-order Butterworth high-pass (scipy ``sosfiltfilt``).  NaN where
-    the run is too short or sampled too coarsely to see 50 Hz."""
-    from scipy.signal import butter, sosfiltfilt
-    t = np.asarray(t, dtype=float)
-    if len(t) < 2:
-        return math.nan
-    fs = 1.0 / float(np.median(np.diff(t)))
-    if fs <= 2.0 * VALVE_HF_CUTOFF:
-        return math.nan
-    sos = butter(VALVE_HF_ORDER, VALVE_HF_CUTOFF, btype="highpass", fs=fs, output="sos")
-    pad = 3 * (2 * len(sos) + 1)
-    if len(t) <= pad:
-        return math.nan
-    return max(rms(sosfiltfilt(sos, np.asarray(u, dtype=float))) for u in commands)
-
-
-def valve_at_limit_fraction(*commands) -> float:
-    """Share of samples (0..1) at which any valve command is at 0 V or 10 V (within
-    ``VALVE_LIMIT_TOL``): how often the loop asks for more than a valve gives."""
-    us = [np.asarray(u, dtype=float) for u in commands]
-    if not us or not len(us[0]):
-        return math.nan
-    lo, hi = VALVE_LIMITS
-    at = np.zeros(len(us[0]), dtype=bool)
-    for u in us:
-        at |= (np.abs(u - lo) <= VALVE_LIMIT_TOL) | (np.abs(u - hi) <= VALVE_LIMIT_TOL)
-    return float(np.mean(at))
-
-
 STEADY_WINDOW = 0.5
 """Seconds over which steady values are averaged: the last STEADY_WINDOW of the run, all of
 it after the reference stopped (else the steady values are null)."""
@@ -114,7 +77,6 @@ def _mode(scenario) -> str:
 
 def reference_stop_time(scenario, t) -> float:
     """When ``scenario``'s reference stands still from (inf if it moves at the end)."""
-    from .verdict import reference_stop
     ref = np.array([scenario.reference(float(ti)) for ti in t]).reshape(-1, 3)
     return reference_stop(t, ref[:, 1], ref[:, 2])
 
@@ -126,7 +88,6 @@ def summarise(scenario, result) -> dict:
     (``Scenario.tracking_from``) to the first wall contact; steady values over the last
     ``STEADY_WINDOW`` s, only once the reference has stopped and only for a stable run; the
     monitor's first trip from the ``fault`` output."""
-    from .verdict import judge
     t = result.time
     out = {"completed": result.error is None, "error": result.error or "",
            "simulated_s": float(t[-1]) if len(t) else 0.0, "wall_time_s": result.wall_time,
@@ -179,17 +140,28 @@ def summarise(scenario, result) -> dict:
         k = scenario.merged("controller")["k"]
         xd_end = scenario.reference(t[-1])[0]
         kdx = float(k * max(xd_end - wall, 0.0))
+        target = contact_force_target(k, scenario.merged("plant")["wall_stiffness"], xd_end - wall)
         f_steady = float(np.mean(cols["f_contact"][sel])) if steady else math.nan
         out.update(contact_time_s=t_contact,
                    peak_contact_force_N=float(cols["f_contact"].max()),
                    steady_contact_force_N=f_steady,
                    k_times_dx_N=kdx,
-                   steady_force_error_N=f_steady - kdx,
+                   target_contact_force_N=target,
+                   steady_force_error_N=f_steady - target,
                    settling_time_s=(settling_time(t, cols["f_contact"], t_contact, SETTLING_BAND, f_steady)
                                     if steady and not math.isnan(t_contact) else math.nan))
         if "f_act" in cols:
             out["steady_actuator_force_N"] = float(np.mean(cols["f_act"][sel])) if steady else math.nan
     return out
+
+
+def contact_force_target(k: float, wall_stiffness: float, depth: float) -> float:
+    """The contact force the target impedance gives at rest on a wall of ``wall_stiffness``
+    that the reference ends ``depth`` beyond: the target spring k and the wall in series,
+    k kw / (k + kw) depth (k dx for a rigid wall; less on a compliant one); 0 without depth."""
+    if depth <= 0.0:
+        return 0.0
+    return float(k * wall_stiffness / (k + wall_stiffness) * depth) if k > 0.0 else 0.0
 
 
 def _steady_window(t, t_stop: float):

@@ -13,21 +13,27 @@ The window is the last ``WINDOW`` seconds.  For the criteria that need the pisto
 (everything but free-motion tracking) it must lie wholly after the reference stopped;
 a run that ends sooner is not judged on them (``verdict.criteria`` says so).  Then:
 
-- in contact (the wall pushes somewhere in the window): the contact force's peak to peak
+- in contact (the wall pushes somewhere in the window): the wall pushes throughout the
+  window once the reference has stopped (contact is never lost at rest), the contact force's peak to peak
   stays within ``CONTACT_PP_ABS`` + ``CONTACT_PP_REL`` k dx, the position's within
   ``X_PP``, the chamber pressures' within ``P_PP``, the valve commands' within
   ``VALVE_PP``, and the steady actuator force is k dx within ``FORCE_ABS`` +
   ``FORCE_REL`` |k dx| (dx = the reference's end minus the piston's mean position; the
   load-cell-free law only: the load-cell law's actuator force carries the measured force);
 - in free motion: the tracking error |x - xd| stays within ``ERR_MAX`` over the last
-  ``WINDOW`` (whether or not the reference moves), and, once the reference has stopped,
+  ``WINDOW`` (whether or not the reference moves), unless it is the loop's forced response
+  to a moving reference (periodic at the reference's frequency: :func:`forced`, an error of
+  accuracy, not of stability), and, once the reference has stopped,
   position, pressures and valve commands are at rest as above.
 
 Peak to peak is taken after removing the straight-line trend over the window, so a slow
 drift or a ramp is not counted as an oscillation; a signal oscillates (:func:`sustained`)
 when that peak to peak exceeds its limit over the window and over its second half, and it
 crosses its trend line at least ``MIN_CROSSINGS`` times (a decaying transient or a single
-stick-slip step does not); the frequency is the dominant peak of the detrended signal's
+stick-slip step does not), and it is periodic (``PERIODIC_SHARE`` of its power at one
+frequency and its harmonics: the broadband jitter that sensor noise drives is not an
+oscillation), with at least two periods in the window (slower is a transient still
+settling); the frequency is the dominant peak of the detrended signal's
 spectrum.  The pressure mode (the controller tracks pressure
 demands, the piston on the wall) is judged on failure, trip and saturation only.
 """
@@ -38,6 +44,8 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+
+from .valves import valve_actuation
 
 WINDOW = 1.0
 """Seconds at the end of a run over which sustained oscillation and the steady force are
@@ -57,9 +65,23 @@ P_PP = 20e3
 VALVE_PP = 2.0
 """At rest: largest peak-to-peak valve command (V, of the 0..10 V span) over the window; a
 settled loop holds its valves near the null (a few tens of mV)."""
+PERIODIC_SHARE = 0.5
+"""A sustained oscillation is periodic: at least this share of the detrended signal's power
+lies at its dominant frequency and that frequency's harmonics (each within
+``PERIODIC_BAND``).  The broadband jitter that sensor noise drives is not an oscillation."""
+PERIODIC_BAND = 0.05
+"""Half-width of the bands about the dominant frequency and its harmonics, as a share of the
+dominant frequency (at least three bins of the window's spectrum)."""
+HARMONICS = 3
+"""Harmonics counted with the dominant frequency (a limit cycle is periodic, not a sine)."""
+FORCED_BAND = 0.1
+"""A tracking error within this share of the reference's frequency (or a multiple) is forced."""
 MIN_CROSSINGS = 4
 """A sustained oscillation crosses its trend line at least this often over the window (two
 periods): a single stick-slip step is not one."""
+VALVE_COMMANDS = ("u_valve_a", "u_valve_b")
+"""Judged below ``valves.VALVE_HF_CUTOFF`` (``valves.valve_actuation``): above it a command's
+swing is chatter (reported as valve activity), not an oscillation of the loop."""
 SIGNALS = (("contact force", ("f_contact",), 1.0, "N"), ("position", ("x",), 1e3, "mm"),
            ("chamber pressure", ("pa", "pb"), 1e-3, "kPa"), ("valve command", ("u_valve_a", "u_valve_b"), 1.0, "V"))
 """What can oscillate at rest: name, recorded columns (the larger of them counts), display
@@ -174,7 +196,46 @@ def sustained(t, x, limit: float) -> bool:
         return False
     late = t >= t[0] + 0.5 * (t[-1] - t[0])
     crossings = int(np.count_nonzero(np.diff(np.sign(y[y != 0])) != 0))
-    return bool(np.ptp(y[late]) > limit and crossings >= MIN_CROSSINGS)
+    if not (np.ptp(y[late]) > limit and crossings >= MIN_CROSSINGS and periodic_share(t, y) >= PERIODIC_SHARE):
+        return False
+    # at least MIN_CROSSINGS / 2 periods in the window: slower is a transient still settling
+    return bool(dominant_frequency(t, y) * (t[-1] - t[0]) >= 0.5 * MIN_CROSSINGS)
+
+
+def forced(t, error, reference) -> bool:
+    """Whether a tracking ``error`` is the loop's response to a moving ``reference``: periodic at
+    the reference's own frequency or one of its first ``HARMONICS`` multiples (within
+    ``FORCED_BAND``).  That is a tracking error (how accurate the loop is: a friction the
+    compensation does not know, say), not an oscillation of the loop."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 8 or not np.ptp(detrended(t, reference)) > 0.0:
+        return False
+    f_ref, f_err = dominant_frequency(t, reference), dominant_frequency(t, error)
+    if not (math.isfinite(f_ref) and math.isfinite(f_err)) or periodic_share(t, detrended(t, error)) < PERIODIC_SHARE:
+        return False
+    return any(abs(f_err - h * f_ref) <= FORCED_BAND * h * f_ref for h in range(1, HARMONICS + 1))
+
+
+def periodic_share(t, y) -> float:
+    """Share (0..1) of the power of the (detrended) signal ``y`` at its dominant frequency and
+    its first ``HARMONICS`` multiples, each within ``PERIODIC_BAND``: near 1 for a limit
+    cycle, small for broadband noise."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if len(y) < 8:
+        return 0.0
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    power = np.abs(np.fft.rfft((y - y.mean()) * np.hanning(len(y)))) ** 2
+    freq = np.fft.rfftfreq(len(y), dt)
+    total = float(power[1:].sum())
+    if not total > 0.0:
+        return 0.0
+    f0 = float(freq[1 + int(np.argmax(power[1:]))])
+    bins = freq[1] - freq[0]
+    near = np.zeros(len(freq), dtype=bool)
+    for h in range(1, HARMONICS + 1):
+        near |= np.abs(freq - h * f0) <= max(PERIODIC_BAND * f0, 3.0 * bins)
+    near[0] = False
+    return float(power[near].sum() / total)
 
 
 def _oscillation(name, t, signals, scale, unit) -> Oscillation:
@@ -208,6 +269,9 @@ def judge(t, cols: dict, *, error: str = "", k: float = math.nan, wall: Optional
     v = Verdict()
     t = np.asarray(t, dtype=float)
     cols = {name: np.asarray(x) for name, x in cols.items()}
+    for name in VALVE_COMMANDS:      # judged on what moves the spool, not on sensor-noise chatter
+        if name in cols:
+            cols[name] = valve_actuation(t, cols[name])
     if error or len(t) < 2:
         v.stable, v.criteria = False, "failed"
         end = f" at t = {t[-1]:.4g} s" if len(t) else ""
@@ -238,7 +302,8 @@ def _judge_motion(v: Verdict, t, cols, k, wall, t_stop, tracking_from, force_law
     before = len(v.reasons)
     if rest is not None:
         _judge_at_rest(v, t, cols, k, touched, rest, force_law)
-    if not touched and math.isfinite(v.tracking_error_max_m) and v.tracking_error_max_m > ERR_MAX:
+    if not touched and math.isfinite(v.tracking_error_max_m) and v.tracking_error_max_m > ERR_MAX \
+            and not forced(t[last], cols["x"][last] - cols["xd"][last], cols["xd"][last]):
         text = f"tracking error {v.tracking_error_max_m * 1e3:.3g} mm at the end"
         if not any(o.signal == "position" for o in v.oscillations):
             osc = _oscillation("position (tracking error x - xd)", t[last], [cols["x"][last] - cols["xd"][last]],
@@ -281,5 +346,10 @@ def _judge_at_rest(v: Verdict, t, cols, k, contact: bool, rest: tuple, force_law
             osc = _oscillation(name, ts, [cols[c][sel] for c in names], scale, unit)
             v.oscillations.append(osc)
             v.reasons.append(osc.text())
+    if contact and "f_contact" in cols:
+        lost = float(np.mean(cols["f_contact"][sel] <= 0.0))
+        if lost > 0.0:
+            v.reasons.append(f"contact lost at rest: no contact force in {100 * lost:.3g} % of the last "
+                             f"{rest[1] - rest[0]:.3g} s")
     if math.isfinite(v.force_error_N) and abs(v.force_error_N) > FORCE_ABS + FORCE_REL * abs(v.k_dx_N):
         v.reasons.append(f"steady actuator force {v.force_error_N:+.1f} N off k dx = {v.k_dx_N:.1f} N")

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..paper.experiment import setup_for
-from ..paper.metrics import valve_at_limit_fraction, valve_hf_rms
+from ..paper.valves import valve_at_limit_fraction, valve_hf_rms
 from ..cosim.collector import collector_paused
 from ..cosim.master import run
 from .rig_budget import budget, controller_samples

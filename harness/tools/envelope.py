@@ -48,18 +48,70 @@ def position_settings(contact: bool, position: float, stroke: float) -> dict:
             "reference.frequency": FREQUENCY, "reference.t_start": T_START}
 
 
-def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS, stroke: float = 0.150) -> list:
-    """Sweep cases (settings dicts) for every impedance, position and master kind."""
+FRICTIONS = ((0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (2.0, 2.0))
+"""Default friction axis: (plant Coulomb friction, controller's compensation), each as a
+multiple of the declared defaults: none, none while the compensation tells the default,
+the default, twice the default (told the truth)."""
+WALL_STIFFNESSES = (1e3, 1e5, 1e7)
+"""Default wall stiffnesses (N/m): the ends and the middle of 1e3-1e7 (the linearisation,
+``linearise.py``, takes the range two points a decade)."""
+NOISES = (False, True)
+"""Default noise axis: ideal sensors, and the plant's default noise and quantisation."""
+FRICTION_SETTINGS = (("plant", "coulomb_friction_pos"), ("plant", "coulomb_friction_neg"),
+                     ("controller", "fc_pos_est"), ("controller", "fc_neg_est"))
+
+
+def friction_settings(plant_scale: float, estimate_scale: float) -> dict:
+    """The plant's Coulomb friction and the controller's compensation as multiples of their
+    declared defaults."""
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
+    decl = {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES}
+    return {f"{fmu}.{name}": (plant_scale if fmu == "plant" else estimate_scale) * decl[fmu][name].start
+            for fmu, name in FRICTION_SETTINGS}
+
+
+def parse_frictions(text: str) -> list:
+    """``"0,0/1,1,2"`` -> [(0, 0), (0, 1), (1, 1), (2, 2)]: PLANT[/ESTIMATE] multiples of the
+    defaults, the estimate the plant's where it is not given.  ValueError on a bad item."""
+    out = []
+    for item in (i.strip() for i in text.split(",")):
+        plant, _, estimate = item.partition("/")
+        values = (float(plant), float(estimate or plant))
+        if not all(math.isfinite(v) and v >= 0.0 for v in values):
+            raise ValueError(item)
+        out.append(values)
+    return out
+
+
+def cases(masses, stiffnesses, zeta: float, centres, walls, couplings=COUPLINGS, stroke: float = 0.150,
+          wall_stiffnesses=(None,), frictions=(None,), noises=(None,)) -> list:
+    """Sweep cases (settings dicts) for every impedance, position, master kind, wall stiffness
+    (contact only), friction and sensor noise; None on an axis leaves that setting to the
+    sweep's base."""
     out = []
     for coupling in couplings:
         for contact, positions in ((False, centres), (True, walls)):
             for pos in positions:
-                for m in masses:
-                    for k in stiffnesses:
-                        out.append({"master.coupling": coupling, "envelope.contact": float(contact),
-                                    "envelope.position": pos, "controller.m": m, "controller.k": k,
-                                    "controller.b": 2 * zeta * math.sqrt(k * m),
-                                    **position_settings(contact, pos, stroke)})
+                for wall_k in (wall_stiffnesses if contact else (None,)):
+                    for friction in frictions:
+                        for noise in noises:
+                            extra = {}
+                            if wall_k is not None:
+                                extra.update({"envelope.wall_stiffness": wall_k, "plant.wall_stiffness": wall_k})
+                            if friction is not None:
+                                extra.update({"envelope.friction": friction[0],
+                                              "envelope.friction_estimate": friction[1],
+                                              **friction_settings(*friction)})
+                            if noise is not None:
+                                extra.update({"envelope.noise": float(noise), "plant.noise_on": bool(noise),
+                                              "plant.quantization_on": bool(noise)})
+                            for m in masses:
+                                for k in stiffnesses:
+                                    out.append({"master.coupling": coupling, "envelope.contact": float(contact),
+                                                "envelope.position": pos, "controller.m": m, "controller.k": k,
+                                                "controller.b": 2 * zeta * math.sqrt(k * m),
+                                                **position_settings(contact, pos, stroke), **extra})
     return out
 
 
@@ -74,13 +126,15 @@ def measure(scenario, result, summary) -> dict:
 
 def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,
                  couplings=COUPLINGS, duration: float = 2.5, step: float = 1e-3, base=None,
-                 workers=None, scheduler=None, progress=None) -> dict:
+                 workers=None, scheduler=None, progress=None, wall_stiffnesses=(None,), frictions=(None,),
+                 noises=(None,)) -> dict:
     """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts."""
     from .sweep import sweep
     from ..paper.scenarios import CONTACT
     from .sweep import split_settings
     stroke = CONTACT.with_settings(*split_settings(base or {})).merged("plant")["stroke"]
-    return sweep("contact", cases(masses, stiffnesses, zeta, centres, walls, couplings, stroke), table, fmus,
+    todo = cases(masses, stiffnesses, zeta, centres, walls, couplings, stroke, wall_stiffnesses, frictions, noises)
+    return sweep("contact", todo, table, fmus,
                  scheduler=scheduler, workers=workers, step=step, duration=duration, progress=progress,
                  base=base, extra=measure, columns=MEASURES)
 
@@ -128,6 +182,44 @@ def summary_rows(rows: list) -> tuple:
                         ", ".join(f"{p * 1e3:.0f}" for p in sorted({r["envelope.position"] for r in sel})),
                         f"{sum(r['stable'] == 1.0 for r in sel)} of {len(sel)}",
                         "; ".join(everywhere), first])
+    return head, out
+
+
+AXES = (("envelope.wall_stiffness", "wall stiffness (N/m)", lambda r: f"{r['envelope.wall_stiffness']:g}"),
+        ("envelope.friction", "Coulomb friction (x default): plant / compensation",
+         lambda r: f"{r['envelope.friction']:g} / {r['envelope.friction_estimate']:g}"),
+        ("envelope.noise", "sensor noise and quantisation", lambda r: "on" if r["envelope.noise"] else "off"))
+"""The envelope's further axes: column, heading, and the label of a row's value."""
+
+
+def _finite(values) -> list:
+    return [v for v in values if isinstance(v, float) and math.isfinite(v)]
+
+
+def axis_rows(rows: list) -> tuple:
+    """(head, rows): for each further axis the table has, per value, the stable cases, the
+    largest valve activity above 50 Hz (V RMS) and time at a valve limit, the largest steady
+    contact-force error off the target's (the friction deadband: ``target_contact_force_N``,
+    the target spring and the wall in series), and the first failure."""
+    head = ["axis", "value", "stable cases", "valve HF RMS max (V)", "at a limit max (%)",
+            "|steady contact force - target| max (N)", "first failure"]
+    out = []
+    for column, heading, label in AXES:
+        sel = [r for r in rows if isinstance(r.get(column), float) and math.isfinite(r[column])]
+        for value in sorted({label(r) for r in sel}, key=lambda v: [float(x) if x[0].isdigit() else x
+                                                                      for x in v.replace("/", " ").split()]):
+            group = [r for r in sel if label(r) == value]
+            bad = next((r for r in group if r["stable"] != 1.0), None)
+            hf = _finite(r.get("valve_hf_rms_V") for r in group)
+            lim = _finite(r.get("valve_at_limit_fraction") for r in group)
+            dev = _finite(r.get("steady_force_error_N") for r in group)
+            out.append([heading, value, f"{sum(r['stable'] == 1.0 for r in group)} of {len(group)}",
+                        f"{max(hf):.3f}" if hf else "none", f"{100 * max(lim):.2f}" if lim else "none",
+                        f"{max(abs(d) for d in dev):.2f}" if dev else "none",
+                        "none" if bad is None else
+                        f"m = {bad['controller.m']:g}, k = {bad['controller.k']:g}, {bad['master.coupling']}, "
+                        f"{'contact' if bad['envelope.contact'] else 'free'} at {bad['envelope.position'] * 1e3:.0f} mm: "
+                        f"{(bad['reason'] or bad['error'])[:80]}"])
     return head, out
 
 

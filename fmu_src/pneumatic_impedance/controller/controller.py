@@ -205,6 +205,10 @@ class ImpedanceController(ModelDefaults):
             return impedance_force(x, v, a, u["xd"], u["xd_dot"], u["xd_ddot"], p["m"], p["b"], p["k"],
                                    p["mass_est"], p["viscous_est"], ff), None          # (20) as printed
         f_actuator = self.cyl.force(u["pa_meas"], u["pb_meas"], p["p_atm"])            # (18)
+        # the estimate closes a loop of gain mass_est / m (the reference model's response to
+        # it, through the model force): its cut-off scales with m / mass_est below 1, so that
+        # a target lighter than the estimated mass keeps the loop's gain where its phase fails
+        self.force_estimate.set_cutoff(p["force_estimate_cutoff"] * min(1.0, p["m"] / p["mass_est"]))
         fe = self.force_estimate.update(
             environment_force(a, v, f_actuator, p["mass_est"], p["viscous_est"], ff))  # (18)
         xr, vr, ar = self.reference.step(fe, u["xd"], u["xd_dot"], u["xd_ddot"],

@@ -50,11 +50,18 @@ class LowPassFilter:
     """First-order low-pass wc / (s + wc), discretised exactly for a held input (ZOH):
     y[k] = p y[k-1] + (1 - p) u[k], p = exp(-wc T).  The first sample sets the output."""
 
-    __slots__ = ("pole", "y")
+    __slots__ = ("pole", "cutoff", "ts", "y")
 
     def __init__(self, cutoff_hz: float, sample_period: float):
+        self.cutoff, self.ts = cutoff_hz, sample_period
         self.pole = math.exp(-2.0 * math.pi * cutoff_hz * sample_period)
         self.y = None
+
+    def set_cutoff(self, cutoff_hz: float) -> None:
+        """Move the cut-off between samples (the output stays where it is)."""
+        if cutoff_hz != self.cutoff:
+            self.cutoff = cutoff_hz
+            self.pole = math.exp(-2.0 * math.pi * cutoff_hz * self.ts)
 
     def update(self, u: float) -> float:
         self.y = u if self.y is None else self.pole * self.y + (1.0 - self.pole) * u
