@@ -56,11 +56,13 @@ def test_without_coulomb_friction_contact_settles_to_k_dx(controller):
     assert rec["fault"].max() == 0
 
 
-@pytest.mark.parametrize("m", [0.1, 0.15])
-def test_targets_down_to_an_eighth_of_the_estimated_mass_settle_on_a_stiff_wall(m):
+@pytest.mark.parametrize("stiffness", [1e5, 1e7])
+@pytest.mark.parametrize("m", [0.075, 0.15])
+def test_targets_down_to_an_eighth_of_the_estimated_mass_settle_on_a_stiff_wall(m, stiffness):
     """Lighter than the moving mass: the force estimate's loop has the gain mass_est / m, and
-    its cut-off scales with m / mass_est to keep it in bounds."""
-    rec, messages, v = contact(paper_line(m), NO_FRICTION, stiffness=1e6)
+    its cut-off scales with m / mass_est to keep it in bounds (the plant's default friction;
+    without it a light preload bounces: docs/modelling.md)."""
+    rec, messages, v = contact(paper_line(m), {}, stiffness=stiffness)
     assert v.stable, v.instability
     assert rec["fault"].max() == 0
 
