@@ -8,11 +8,14 @@
 #include "params.h"
 #include "pymath.h"
 
-enum { X = 0, V = 1, PA = 2, PB = 3 };
-#define SLIDE_POS 1.0
-#define STUCK 0.0
-#define SLIDE_NEG (-1.0)
-#define STICK_EDGE 4.9406564584124654e-324  /* dynamics.STICK_EDGE: the smallest positive double */
+/* the integrated states (dynamics.X .. PB) and their number */
+enum { PLANT_X = 0, PLANT_V = 1, PLANT_PA = 2, PLANT_PB = 3 };
+#define PLANT_N 4
+/* the friction modes (dynamics.SLIDE_POS, STUCK, SLIDE_NEG) */
+#define PLANT_SLIDE_POS 1.0
+#define PLANT_STUCK 0.0
+#define PLANT_SLIDE_NEG (-1.0)
+#define PLANT_STICK_EDGE 4.9406564584124654e-324  /* dynamics.STICK_EDGE: the smallest positive double */
 
 /* PlantModel.chamber_rate: (dP/dt, net mass flow in) of one chamber, eq. (6);
  * ps: the supply pressure (the parameter, or atmospheric after the supply fault) */
@@ -68,16 +71,16 @@ static double stop_force(const PlantParams *P, double x, double v)
 /* PlantModel.applied_force: actuator (18) + environment + f_ext */
 static double applied_force(const PlantParams *P, const double *y, double f_ext)
 {
-    double x = y[X], v = y[V];
-    return cylinder_force(P, y[PA], y[PB]) + wall_force(P, x, v) + stop_force(P, x, v) + f_ext;
+    double x = y[PLANT_X], v = y[PLANT_V];
+    return cylinder_force(P, y[PLANT_PA], y[PLANT_PB]) + wall_force(P, x, v) + stop_force(P, x, v) + f_ext;
 }
 
 /* PlantModel.friction */
 static double friction(const PlantParams *P, double mode, double v, double f_applied)
 {
-    if (mode == SLIDE_POS)
+    if (mode == PLANT_SLIDE_POS)
         return -P->b_visc * v - P->fc_pos;
-    if (mode == SLIDE_NEG)
+    if (mode == PLANT_SLIDE_NEG)
         return -P->b_visc * v + P->fc_neg;
     return -f_applied;  /* stuck: static friction balances the applied force */
 }
@@ -86,39 +89,39 @@ static double friction(const PlantParams *P, double mode, double v, double f_app
 static double mode_from_rest(const PlantParams *P, double f_applied)
 {
     if (f_applied > P->fs_pos)
-        return SLIDE_POS;
+        return PLANT_SLIDE_POS;
     if (f_applied < -P->fs_neg)
-        return SLIDE_NEG;
+        return PLANT_SLIDE_NEG;
     if (P->fs_pos == 0.0 && P->fs_neg == 0.0)
-        return SLIDE_POS;
-    return STUCK;
+        return PLANT_SLIDE_POS;
+    return PLANT_STUCK;
 }
 
 /* PlantModel.break_away_pos / break_away_neg: never zero, the edge of the band inside it */
 static double break_away_pos(const PlantParams *P, double f_applied)
 {
     double d = f_applied - P->fs_pos;
-    return d != 0.0 ? d : -STICK_EDGE;
+    return d != 0.0 ? d : -PLANT_STICK_EDGE;
 }
 
 static double break_away_neg(const PlantParams *P, double f_applied)
 {
     double d = f_applied + P->fs_neg;
-    return d != 0.0 ? d : STICK_EDGE;
+    return d != 0.0 ? d : PLANT_STICK_EDGE;
 }
 
 /* PlantModel.piston_chamber_rates: (x', v', pa', pb') */
 static void piston_chamber_rates(Raise *r, const PlantParams *P, double ps, const double *y, double mode,
                                  double z_a, double z_b, double f_ext, double *out)
 {
-    double x = y[X];
-    double v = mode == STUCK ? 0.0 : y[V];
+    double x = y[PLANT_X];
+    double v = mode == PLANT_STUCK ? 0.0 : y[PLANT_V];
     double va = P->dead_volume_a + P->area_a * x;
     double vb = P->dead_volume_b + P->area_b * (P->stroke - x);
     double dpa, dpb, unused, acc;
-    chamber_rate(r, P, ps, z_a, y[PA], va, P->area_a * v, &dpa, &unused);
-    chamber_rate(r, P, ps, z_b, y[PB], vb, -P->area_b * v, &dpb, &unused);
-    if (mode == STUCK) {
+    chamber_rate(r, P, ps, z_a, y[PLANT_PA], va, P->area_a * v, &dpa, &unused);
+    chamber_rate(r, P, ps, z_b, y[PLANT_PB], vb, -P->area_b * v, &dpb, &unused);
+    if (mode == PLANT_STUCK) {
         acc = 0.0;
     } else {
         double f_app = applied_force(P, y, f_ext);

@@ -4,9 +4,9 @@
 #define PLANT_ODE_H
 
 #include "pymath.h"
+#include "system.h"
 
-#define N 4
-#define MAX_EVENTS 8
+#define ODE_MAX_EVENTS 8  /* event functions at most */
 
 /* Dormand-Prince coefficients (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2) */
 static const double C2 = 1.0 / 5, C3 = 3.0 / 10, C4 = 4.0 / 5, C5 = 8.0 / 9;
@@ -20,14 +20,10 @@ static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -
 static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920, E5 = -17253.0 / 339200,
                     E6 = 22.0 / 525, E7 = -1.0 / 40;
 
-struct System;  /* the plant (simulator.c) */
-static void rhs(Raise *r, struct System *sys, double t, const double *y, double *dydt);
-static double event(struct System *sys, int i, const double *y);
-
 typedef struct {
-    double t, y[N], h_next;
+    double t, y[PLANT_N], h_next;
     int event;          /* index of the event that fired, -1: t_end reached */
-    double dydt[N];     /* f(t_end, y) when t_end was reached */
+    double dydt[PLANT_N];     /* f(t_end, y) when t_end was reached */
 } OdeResult;
 
 /* StepBudget */
@@ -48,22 +44,22 @@ static void budget_spend(Raise *r, StepBudget *b, double t, double h)
 static void dopri_step(Raise *r, struct System *sys, double t, const double *y, const double *k1, double h,
                        double t_end, double *y_new, double *k7, double *err)
 {
-    double k2[N], k3[N], k4[N], k5[N], k6[N], s[N];
+    double k2[PLANT_N], k3[PLANT_N], k4[PLANT_N], k5[PLANT_N], k6[PLANT_N], s[PLANT_N];
     int i;
-    for (i = 0; i < N; i++) s[i] = y[i] + h * A21 * k1[i];
+    for (i = 0; i < PLANT_N; i++) s[i] = y[i] + h * A21 * k1[i];
     rhs(r, sys, t + C2 * h, s, k2);
-    for (i = 0; i < N; i++) s[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+    for (i = 0; i < PLANT_N; i++) s[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
     rhs(r, sys, t + C3 * h, s, k3);
-    for (i = 0; i < N; i++) s[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+    for (i = 0; i < PLANT_N; i++) s[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
     rhs(r, sys, t + C4 * h, s, k4);
-    for (i = 0; i < N; i++) s[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+    for (i = 0; i < PLANT_N; i++) s[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
     rhs(r, sys, t + C5 * h, s, k5);
-    for (i = 0; i < N; i++)
+    for (i = 0; i < PLANT_N; i++)
         s[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
     rhs(r, sys, t_end, s, k6);
-    for (i = 0; i < N; i++) y_new[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
+    for (i = 0; i < PLANT_N; i++) y_new[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
     rhs(r, sys, t_end, y_new, k7);
-    for (i = 0; i < N; i++)
+    for (i = 0; i < PLANT_N; i++)
         err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
 }
 
@@ -73,11 +69,11 @@ static double error_norm(Raise *r, const double *err, const double *y0, const do
 {
     double s = 0.0;
     int i;
-    for (i = 0; i < N; i++) {
+    for (i = 0; i < PLANT_N; i++) {
         double sc = atol[i] + rtol * py_max(py_abs(y0[i]), py_abs(y1[i]));
         s += py_pow(r, err[i] / sc, 2.0);
     }
-    return py_sqrt(r, s / N);
+    return py_sqrt(r, s / PLANT_N);
 }
 
 /* _locate: Illinois regula falsi on the step length; tau just past the root, y(tau) */
@@ -85,9 +81,9 @@ static double locate(Raise *r, struct System *sys, int ev, double t0, const doub
                      double h, double g0, double g1, const double *y1, double tol, double *y_hi)
 {
     double lo = 0.0, hi = h, g_lo = g0, g_hi = g1;
-    double y_tau[N], k7[N], err[N];
+    double y_tau[PLANT_N], k7[PLANT_N], err[PLANT_N];
     int side = 0, it, i;
-    for (i = 0; i < N; i++) y_hi[i] = y1[i];
+    for (i = 0; i < PLANT_N; i++) y_hi[i] = y1[i];
     for (it = 0; it < 60; it++) {
         double tau, g_tau;
         if (hi - lo <= tol)
@@ -106,7 +102,7 @@ static double locate(Raise *r, struct System *sys, int ev, double t0, const doub
         } else {
             hi = tau;
             g_hi = g_tau;
-            for (i = 0; i < N; i++) y_hi[i] = y_tau[i];
+            for (i = 0; i < PLANT_N; i++) y_hi[i] = y_tau[i];
             if (side == 1)
                 g_lo *= 0.5;
             side = 1;
@@ -141,13 +137,13 @@ static void integrate(Raise *r, struct System *sys, double t, const double *y_in
                       double rtol, const double *atol, double h_max, int n_events, double event_tol,
                       double h_min, StepBudget *budget, const double *dydt_in, OdeResult *res)
 {
-    double y[N], k1[N], y_new[N], k7[N], err[N], g_old[MAX_EVENTS];
+    double y[PLANT_N], k1[PLANT_N], y_new[PLANT_N], k7[PLANT_N], err[PLANT_N], g_old[ODE_MAX_EVENTS];
     int i;
-    for (i = 0; i < N; i++) y[i] = y_in[i];
+    for (i = 0; i < PLANT_N; i++) y[i] = y_in[i];
     if (dydt_in == NULL)
         rhs(r, sys, t, y, k1);
     else
-        for (i = 0; i < N; i++) k1[i] = dydt_in[i];
+        for (i = 0; i < PLANT_N; i++) k1[i] = dydt_in[i];
     for (i = 0; i < n_events; i++) g_old[i] = event(sys, i, y);
     h = py_min(py_max(h, h_min), h_max);
     while (t < t_end) {
@@ -184,11 +180,11 @@ static void integrate(Raise *r, struct System *sys, double t, const double *y_in
         }
         factor = en == 0.0 ? 5.0 : py_min(5.0, py_max(0.2, 0.9 * py_pow(r, en, -0.2)));
         t = t_new;
-        for (i = 0; i < N; i++) {
+        for (i = 0; i < PLANT_N; i++) {
             y[i] = y_new[i];
             k1[i] = k7[i];
         }
-        for (i = 0; i < N; i++)
+        for (i = 0; i < PLANT_N; i++)
             if (!isfinite(y[i])) {
                 char bt[40];
                 py_raise(r, PY_FLOATING_POINT_ERROR, "non-finite state at t = %s s", py_fmt(bt, sizeof bt, "%.9g", t));
@@ -197,7 +193,7 @@ static void integrate(Raise *r, struct System *sys, double t, const double *y_in
         h = py_min(h_try * factor, h_max);
     }
     res->t = t;
-    for (i = 0; i < N; i++) {
+    for (i = 0; i < PLANT_N; i++) {
         res->y[i] = y[i];
         res->dydt[i] = k1[i];
     }

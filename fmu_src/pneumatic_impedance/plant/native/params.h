@@ -1,5 +1,5 @@
 /* The plant's parameters as the compiled step reads them: values the Python model
- * derived once (``native.PARAMETERS`` names them in this order, all doubles), so the
+ * derived once (``compiled.PARAMETERS`` names them in this order, all doubles), so the
  * constants themselves (areas, flow constants, leak area, spool poles) are Python's. */
 #ifndef PLANT_PARAMS_H
 #define PLANT_PARAMS_H

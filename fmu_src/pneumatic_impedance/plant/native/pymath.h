@@ -1,7 +1,7 @@
 /* Python's float semantics in C, so that the compiled plant step gives the Python
  * plant's results bit for bit (it mirrors CPython 3's floatobject.c and mathmodule.c).
  *
- * Compiled with -O2 -fno-builtin -ffp-contract=off (see native.py): every libm
+ * Compiled with -O2 -fno-builtin -ffp-contract=off (compiled.py CFLAGS): every libm
  * function is called as CPython calls it (no pow(x, 2) -> x*x, no sin+cos -> sincos,
  * no fused multiply-add), and C evaluates a + b + c as (a + b) + c like Python.
  * Python's exceptions become a longjmp to the innermost handler (``Raise``).
