@@ -7,6 +7,7 @@ faults, state saved and restored across the two kinds, a failing step and its
 rollback).  Every output and the whole state must be equal after every step: a change
 to the C (``plant/native/``) or to the Python without the other fails here.
 """
+import ctypes
 import importlib
 import importlib.util
 import json
@@ -247,6 +248,25 @@ def test_a_library_that_cannot_be_loaded_leaves_the_python_step_and_says_so(tmp_
     assert len(sim.messages) == 1 and "the Python step runs" in sim.messages[0]
     sim.step(1e-3, 6.0, 4.0)                                   # and it steps
     assert sim.outputs["pa"] > PlantSimulator({}, library=None).outputs["pa"]
+
+
+def test_a_library_built_for_another_boundary_is_refused_at_load_with_the_first_difference(library, tmp_path):
+    import shutil
+    import subprocess
+    source = tmp_path / "native"
+    shutil.copytree(compiled.SOURCE_DIR, source)
+    params = source / "params.h"
+    text = params.read_text()
+    assert "F(area_a) F(area_b)" in text
+    params.write_text(text.replace("F(area_a) F(area_b)", "F(area_b) F(area_a)"))   # same size, swapped
+    out = tmp_path / compiled.LIBRARY
+    subprocess.run([*compiled.find_compiler(), *compiled.CFLAGS, str(source / "simulator.c"), "-o", str(out), "-lm"],
+                   check=True)
+    with pytest.raises(OSError, match=r"another boundary.*'PlantParams', 'area_b', 0, 8.*'PlantParams', 'area_a', 0, 8"):
+        compiled.load(out)
+    sim = PlantSimulator({}, library=out)
+    assert sim.step_path == "python" and "another boundary" in sim.messages[0]
+    assert compiled.layout()[0] == ("PlantParams", "", 0, ctypes.sizeof(compiled.PlantParams))
 
 
 @pytest.mark.parametrize("case", ["no Coulomb friction", "no Coulomb friction in +x", "on the breakaway edge in +x"])

@@ -28,19 +28,106 @@ LIBRARY = "pneumatic_plant_step.so"
 """File name of the compiled step in the FMU's binaries/linux64."""
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-fno-builtin",
           "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra")
-PARAMETERS = ("area_a", "area_b", "area_rod", "dead_volume_a", "dead_volume_b", "stroke",
-              "p_atm", "rt", "c1", "c2", "cr", "sqrt_t", "linear_ratio", "e1", "e2", "lin_slope",
-              "area_max", "leak_area", "r_fill", "r_exhaust", "r_volume",
-              "wn2", "alpha", "two_alpha", "w", "kind",
-              "mass", "b_visc", "fc_pos", "fc_neg", "fs_pos", "fs_neg", "k_stop", "c_stop",
-              "wall_on", "x_wall", "k_wall", "c_wall",
-              "rtol", "h_max", "max_steps", "atol0", "atol1", "atol2", "atol3", "p_max")
-"""The fields of ``PlantParams`` (native/params.h), in its order."""
-IO_STATE, IO_SIZE = 25, 38
-"""``io`` of plant_step (native/simulator.c, IO_*): the state, the step, the 13 true outputs."""
+_D = ctypes.c_double
+# The step's boundary: the C structs of native/params.h and native/step_io.h, mirrored here
+# field by field and checked against the library's own layout table at load (``load``).
+
+
+class PlantParams(ctypes.Structure):
+    """native/params.h ``PlantParams``: the model's derived values (``CompiledStep``), the
+    integration settings, ``p_max``."""
+    _fields_ = [*((name, _D) for name in (
+        "area_a", "area_b", "area_rod", "dead_volume_a", "dead_volume_b", "stroke",
+        "p_atm", "rt", "c1", "c2", "cr", "sqrt_t", "linear_ratio", "e1", "e2", "lin_slope",
+        "area_max", "leak_area", "r_fill", "r_exhaust", "r_volume",
+        "wn2", "alpha", "two_alpha", "w", "kind",
+        "mass", "b_visc", "fc_pos", "fc_neg", "fs_pos", "fs_neg", "k_stop", "c_stop",
+        "wall_on", "x_wall", "k_wall", "c_wall",
+        "rtol", "h_max", "max_steps")), ("atol", _D * 4), ("p_max", _D)]
+
+
+class PlantStepState(ctypes.Structure):
+    """native/step_io.h ``PlantStepState``: the ``PlantState`` fields the step reads and
+    writes; ``last_*`` are ``PlantState.last_rates``, valid where ``last_valid`` is 1."""
+    _fields_ = [("t", _D), ("y", _D * 4), ("spools", _D * 4), ("mode", _D), ("z_cmd", _D * 2), ("h", _D),
+                ("f_ext", _D), ("n_events", _D), ("ps", _D), ("last_valid", _D), ("last_rates", _D * 4),
+                ("last_mode", _D), ("last_f_ext", _D), ("last_ps", _D)]
+
+
+class PlantStepInputs(ctypes.Structure):
+    """native/step_io.h ``PlantStepInputs``: the state and the communication step (s)."""
+    _fields_ = [("state", PlantStepState), ("step", _D)]
+
+
+class PlantTrueOutputs(ctypes.Structure):
+    """native/step_io.h ``PlantTrueOutputs``: ``PlantSimulator._true_values``, in its order."""
+    _fields_ = [(name, _D) for name in ("x", "v", "a", "pa", "pb", "mdot_a", "mdot_b", "f_act", "f_contact",
+                                        "f_friction", "spool_a", "spool_b", "stuck")]
+
+
+class PlantStepOutputs(ctypes.Structure):
+    """native/step_io.h ``PlantStepOutputs``: the state advanced, the true outputs."""
+    _fields_ = [("state", PlantStepState), ("true_values", PlantTrueOutputs)]
+
+
+BOUNDARY = (PlantParams, PlantStepState, PlantStepInputs, PlantTrueOutputs, PlantStepOutputs)
+"""The structs at the boundary, in the order of the C's layout table (``plant_layout``)."""
+
+
+class _LayoutEntry(ctypes.Structure):
+    _fields_ = [("structure", ctypes.c_char_p), ("field", ctypes.c_char_p), ("offset", ctypes.c_long),
+                ("size", ctypes.c_long)]
+
+
+def layout() -> list:
+    """The layout of ``BOUNDARY`` as ``plant_layout`` gives the C's: for each struct
+    (name, "", 0, size), then (name, field, offset, size) for each field in order."""
+    rows = []
+    for struct_type in BOUNDARY:
+        rows.append((struct_type.__name__, "", 0, ctypes.sizeof(struct_type)))
+        rows += [(struct_type.__name__, name, getattr(struct_type, name).offset, getattr(struct_type, name).size)
+                 for name, _ in struct_type._fields_]
+    return rows
+
+
+def _doubles(ctype) -> int:
+    """How many doubles the ctypes type is, a struct without padding or an array of them;
+    TypeError for anything else (the step packs and reads its structs as flat doubles)."""
+    if ctype is _D:
+        return 1
+    if issubclass(ctype, ctypes.Array):
+        return ctype._length_ * _doubles(ctype._type_)
+    if issubclass(ctype, ctypes.Structure):
+        n = sum(_doubles(field_type) for _, field_type in ctype._fields_)
+        if ctypes.sizeof(ctype) == n * ctypes.sizeof(_D):
+            return n
+    raise TypeError(f"{ctype.__name__} is not made of doubles alone")
+
+
+def _double_index(struct_type, path: str, base: int = 0):
+    """Where the field ``path`` (e.g. "state.y") of a struct of doubles is in the struct
+    read as a list of doubles: an index, or a slice for an array or a struct."""
+    name, _, rest = path.partition(".")
+    field = getattr(struct_type, name)
+    offset = base + field.offset
+    if rest:
+        return _double_index(dict(struct_type._fields_)[name], rest, offset)
+    start, n = offset // ctypes.sizeof(_D), field.size // ctypes.sizeof(_D)
+    return start if n == 1 and dict(struct_type._fields_)[name] is _D else slice(start, start + n)
+
+
+_INPUTS = struct.Struct(f"{_doubles(PlantStepInputs)}d")
+"""PlantStepInputs as doubles: the state's fields in their order, then the step."""
+_T, _Y, _SPOOLS, _MODE, _H, _N_EVENTS, _LAST_RATES, _LAST_MODE, _LAST_F_EXT, _LAST_PS, _TRUE = (
+    _double_index(PlantStepOutputs, f) for f in (
+        "state.t", "state.y", "state.spools", "state.mode", "state.h", "state.n_events", "state.last_rates",
+        "state.last_mode", "state.last_f_ext", "state.last_ps", "true_values"))
+_STUCK = _double_index(PlantTrueOutputs, "stuck")
+"""Where the step's results are in PlantStepOutputs read as a list of doubles (and stuck
+in the true outputs)."""
 SPOOL_KINDS = {"under": 0.0, "critical": 1.0, "over": 2.0}
-_NO_LAST_RATES = (0.0,) * 8
-"""io's last-rates fields before the first step: flag 0, rates, mode, f_ext, ps."""
+_NO_LAST_RATES = (0.0,) * (_double_index(PlantStepState, "last_ps") + 1 - _double_index(PlantStepState, "last_valid"))
+"""PlantStepState's last_* fields before the first step: last_valid 0, rates, mode, f_ext, ps."""
 _RAISES = {1: FloatingPointError, 2: TooManySteps, 3: StepSizeUnderflow, 4: OverflowError,
            5: ValueError, 6: ZeroDivisionError}
 _LOADED = {}
@@ -94,18 +181,36 @@ def library_from_fmu(fmu, folder: Path) -> Path | None:
     return Path(folder) / name
 
 
+def _check_layout(lib, path: str) -> None:
+    """OSError unless the library's structs are laid out as ``layout()`` says."""
+    try:
+        plant_layout = lib.plant_layout
+    except AttributeError:
+        raise OSError(f"{path}: built for another boundary (it has no plant_layout)") from None
+    plant_layout.restype = ctypes.c_int
+    entries = ctypes.POINTER(_LayoutEntry)()
+    n = plant_layout(ctypes.byref(entries))
+    theirs = [(e.structure.decode(), e.field.decode(), e.offset, e.size) for e in entries[:n]]
+    ours = layout()
+    if theirs != ours:
+        i = next((i for i, (a, b) in enumerate(zip(theirs, ours)) if a != b), min(len(theirs), len(ours)))
+        have = theirs[i] if i < len(theirs) else "nothing more"
+        want = ours[i] if i < len(ours) else "nothing more"
+        raise OSError(f"{path}: built for another boundary: (struct, field, offset, size) {i} is {have} "
+                      f"in the library but {want} in compiled.py")
+
+
 def load(path: Path):
-    """The library at ``path`` (loaded once per process), checked against this layout."""
+    """The library at ``path`` (loaded once per process), checked against ``layout()``."""
     path = str(Path(path).resolve())
     lib = _LOADED.get(path)
     if lib is None:
         lib = ctypes.CDLL(path)
-        # plant_step(const double *params, double *io, char *message, int size) -> int: called
-        # only from CompiledStep with its own arrays, so without argtypes, whose conversions
-        # cost a third of the call
+        _check_layout(lib, path)
+        # plant_step(const PlantParams *, const PlantStepInputs *, PlantStepOutputs *, char *message,
+        # int size) -> int: called only from CompiledStep with its own structs, so without argtypes,
+        # whose conversions cost a third of the call
         lib.plant_step.restype = ctypes.c_int
-        if lib.plant_n_params() != len(PARAMETERS) or lib.plant_io_size() != IO_SIZE:
-            raise OSError(f"{path}: built for another layout of the plant's parameters or state")
         _LOADED[path] = lib
     return lib
 
@@ -124,35 +229,41 @@ class CompiledStep:
             w=sp.w, kind=SPOOL_KINDS[sp.kind], mass=m.mass, b_visc=m.b_visc, fc_pos=m.fc_pos,
             fc_neg=m.fc_neg, fs_pos=m.fs_pos, fs_neg=m.fs_neg, k_stop=m.k_stop, c_stop=m.c_stop,
             wall_on=float(m.wall_on), x_wall=m.x_wall, k_wall=m.k_wall, c_wall=m.c_wall,
-            rtol=rtol, h_max=h_max, max_steps=float(max_steps), p_max=m.p_max,
-            **{f"atol{i}": a for i, a in enumerate(atol)})
-        self._params = (ctypes.c_double * len(PARAMETERS))(*(values[n] for n in PARAMETERS))
-        self._io = (ctypes.c_double * IO_SIZE)()
-        self._pack_state = struct.Struct(f"{IO_STATE}d").pack_into    # the state into io, in one call
-        self._io_values = memoryview(self._io).cast("B").cast("d").tolist   # io as a list of floats
+            rtol=rtol, h_max=h_max, max_steps=float(max_steps), atol=tuple(atol), p_max=m.p_max)
+        fields = [name for name, _ in PlantParams._fields_]
+        if sorted(values) != sorted(fields) or len(atol) != PlantParams.atol.size // ctypes.sizeof(_D):
+            raise TypeError(f"the values for PlantParams are {sorted(values)} ({len(atol)} atol), "
+                            f"not its fields {sorted(fields)}")
+        self._params = PlantParams(**values)
+        self._inputs = PlantStepInputs()
+        self._outputs = PlantStepOutputs()
+        self._pack_inputs = _INPUTS.pack_into                    # the state into the inputs, in one call
+        self._output_values = memoryview(self._outputs).cast("B").cast("d").tolist   # as a list of floats
         self._message = ctypes.create_string_buffer(512)
         self._message_size = len(self._message)
         self._step = lib.plant_step
+        # the structs by reference, made once: a byref is the cheapest argument to pass
+        self._params_ref, self._inputs_ref = ctypes.byref(self._params), ctypes.byref(self._inputs)
+        self._outputs_ref = ctypes.byref(self._outputs)
 
     def advance(self, s, h: float) -> list:
         """Advance the state ``s`` (a ``PlantState`` whose spool commands, supply and f_ext
         the caller has set) by ``h``; returns the true outputs x .. stuck of
         ``PlantSimulator._true_values``.  On failure raises what the Python step raises,
         with ``s`` as it was."""
-        io = self._io
         last = s.last_rates
         last = _NO_LAST_RATES if last is None else (1.0, *last[0], last[1], last[2], last[3])
-        self._pack_state(io, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events, s.ps,
-                         *last, h)
-        kind = self._step(self._params, io, self._message, self._message_size)
+        self._pack_inputs(self._inputs, 0, s.t, *s.y, *s.spools, s.mode, *s.z_cmd, s.h, s.f_ext, s.n_events,
+                          s.ps, *last, h)
+        kind = self._step(self._params_ref, self._inputs_ref, self._outputs_ref, self._message, self._message_size)
         if kind:
             message = self._message.value.decode("utf-8", "replace")
             if kind == 4 and message.startswith("(34,"):   # float ** float out of range
                 raise OverflowError(errno.ERANGE, os.strerror(errno.ERANGE))
             raise _RAISES.get(kind, FloatingPointError)(message)
-        v = self._io_values()
-        s.t, s.y, s.spools, s.mode, s.h, s.n_events = v[0], v[1:5], v[5:9], int(v[9]), v[12], int(v[14])
-        s.last_rates = [v[17:21], int(v[21]), v[22], v[23]]
-        true = v[25:38]
-        true[12] = int(true[12])
+        v = self._output_values()
+        s.t, s.y, s.spools, s.mode, s.h, s.n_events = v[_T], v[_Y], v[_SPOOLS], int(v[_MODE]), v[_H], int(v[_N_EVENTS])
+        s.last_rates = [v[_LAST_RATES], int(v[_LAST_MODE]), v[_LAST_F_EXT], v[_LAST_PS]]
+        true = v[_TRUE]
+        true[_STUCK] = int(true[_STUCK])
         return true

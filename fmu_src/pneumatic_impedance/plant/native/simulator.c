@@ -3,25 +3,20 @@
  * mirror the Python modules of the same names.  The Python plant is the reference:
  * tests/test_plant_native.py requires both to agree bit for bit.
  *
- * The caller (compiled.py) applies the spool hysteresis and the faults first and reads the
- * sensors after; it passes the state in ``io`` (layout: IO_* below) and
- * gets it back advanced, or untouched with an exception kind (PY_*) and its message. */
+ * The caller (compiled.py) applies the spool hysteresis and the faults first and reads
+ * the sensors after; it passes the state in a PlantStepInputs (step_io.h) and gets it
+ * back advanced in a PlantStepOutputs, or an exception kind (PY_*) and its message. */
+#include <stddef.h>
+
 #include "dynamics.h"
 #include "ode.h"
 #include "params.h"
 #include "pymath.h"
 #include "spool.h"
+#include "step_io.h"
 #include "system.h"
 
 #define EXPORT __attribute__((visibility("default")))
-
-enum {
-    IO_T = 0, IO_Y = 1, IO_SPOOLS = 5, IO_MODE = 9, IO_Z_CMD = 10, IO_H = 12, IO_F_EXT = 13,
-    IO_N_EVENTS = 14, IO_PS = 15, IO_LAST_VALID = 16, IO_LAST_RATES = 17, IO_LAST_MODE = 21,
-    IO_LAST_F_EXT = 22, IO_LAST_PS = 23, IO_STEP = 24,
-    /* true outputs, in simulator.py's order */
-    IO_OUT = 25, IO_SIZE = IO_OUT + 13
-};
 
 /* PlantSimulator._rhs: (x', v', pa', pb') inside the step, the spools from their held response */
 static void rhs(Raise *r, struct System *s, double t, const double *y, double *dydt)
@@ -69,34 +64,36 @@ static void after_event(struct System *s, int event_index, double *y)
 /* contact_force_magnitude (conventions.py) */
 static double contact_force_magnitude(double fe) { return fe < 0.0 ? -fe : 0.0; }
 
-static void advance(Raise *r, const PlantParams *P, double *io)
+static void advance(Raise *r, const PlantParams *P, const PlantStepInputs *in, PlantStepOutputs *out)
 {
+    const PlantStepState *st = &in->state;
+    PlantStepState *next = &out->state;
+    PlantTrueOutputs *o = &out->true_values;
     struct System s;
     StepBudget budget;
     OdeResult res;
-    double y[PLANT_N], last[PLANT_N], *dydt = NULL, t = io[IO_T], h = io[IO_H], t_end, tau;
-    double za = io[IO_SPOOLS], zda = io[IO_SPOOLS + 1], zb = io[IO_SPOOLS + 2], zdb = io[IO_SPOOLS + 3];
-    double spools[4], n_events = io[IO_N_EVENTS], *out = io + IO_OUT, va, vb, v, f_app, unused;
+    double y[PLANT_N], last[PLANT_N], *dydt = NULL, t = st->t, h = st->h, t_end, tau;
+    double za = st->spools[0], zda = st->spools[1], zb = st->spools[2], zdb = st->spools[3];
+    double spools[4], n_events = st->n_events, va, vb, v, f_app, unused;
     double mdot_a, mdot_b;
     int i;
-    for (i = 0; i < PLANT_N; i++) y[i] = io[IO_Y + i];
+    for (i = 0; i < PLANT_N; i++) y[i] = st->y[i];
     s.P = P;
-    s.ps = io[IO_PS];
-    s.f_ext = io[IO_F_EXT];
-    s.mode = io[IO_MODE];
+    s.ps = st->ps;
+    s.f_ext = st->f_ext;
+    s.mode = st->mode;
     if (s.mode == PLANT_STUCK || y[PLANT_V] == 0.0)
         /* inputs jump at communication points: a piston at rest may break away now */
         s.mode = mode_from_rest(P, applied_force(P, y, s.f_ext));
     /* f at the start: the last step's final stage, where nothing it depends on has changed */
-    if (io[IO_LAST_VALID] != 0.0 && io[IO_LAST_MODE] == s.mode && io[IO_LAST_F_EXT] == s.f_ext
-        && io[IO_LAST_PS] == s.ps) {
-        for (i = 0; i < PLANT_N; i++) last[i] = io[IO_LAST_RATES + i];
+    if (st->last_valid != 0.0 && st->last_mode == s.mode && st->last_f_ext == s.f_ext && st->last_ps == s.ps) {
+        for (i = 0; i < PLANT_N; i++) last[i] = st->last_rates[i];
         dydt = last;
     }
-    t_end = t + io[IO_STEP];
+    t_end = t + in->step;
     s.t0 = t;
-    s.a = spool_held(P, za, zda, io[IO_Z_CMD]);
-    s.b = spool_held(P, zb, zdb, io[IO_Z_CMD + 1]);
+    s.a = spool_held(P, za, zda, st->z_cmd[0]);
+    s.b = spool_held(P, zb, zdb, st->z_cmd[1]);
     s.n_friction = s.mode == PLANT_STUCK ? 2 : 1;
     budget.left = P->max_steps;          /* internal steps and events of this doStep */
     budget.subject = "the plant";
@@ -114,9 +111,10 @@ static void advance(Raise *r, const PlantParams *P, double *io)
     }
     t = t_end;
     tau = t_end - s.t0;
-    spool_response(r, P, za, zda, io[IO_Z_CMD], tau, &spools[0], &spools[1]);
-    spool_response(r, P, zb, zdb, io[IO_Z_CMD + 1], tau, &spools[2], &spools[3]);
-    if (!(P->p_atm * 1e-3 < y[PLANT_PA] && y[PLANT_PA] < P->p_max && P->p_atm * 1e-3 < y[PLANT_PB] && y[PLANT_PB] < P->p_max)) {
+    spool_response(r, P, za, zda, st->z_cmd[0], tau, &spools[0], &spools[1]);
+    spool_response(r, P, zb, zdb, st->z_cmd[1], tau, &spools[2], &spools[3]);
+    if (!(P->p_atm * 1e-3 < y[PLANT_PA] && y[PLANT_PA] < P->p_max && P->p_atm * 1e-3 < y[PLANT_PB]
+          && y[PLANT_PB] < P->p_max)) {
         char ba[40], bb[40];
         py_raise(r, PY_FLOATING_POINT_ERROR, "chamber pressures pa = %s Pa, pb = %s Pa left the physical range",
                  py_fmt(ba, sizeof ba, "%.6g", y[PLANT_PA]), py_fmt(bb, sizeof bb, "%.6g", y[PLANT_PB]));
@@ -127,36 +125,38 @@ static void advance(Raise *r, const PlantParams *P, double *io)
     chamber_rate(r, P, s.ps, spools[0], y[PLANT_PA], va, P->area_a * v, &unused, &mdot_a);
     chamber_rate(r, P, s.ps, spools[2], y[PLANT_PB], vb, -P->area_b * v, &unused, &mdot_b);
     f_app = applied_force(P, y, s.f_ext);
-    /* success: nothing can fail any more; write the new state */
-    io[IO_T] = t;
-    for (i = 0; i < PLANT_N; i++) io[IO_Y + i] = y[i];
-    for (i = 0; i < 4; i++) io[IO_SPOOLS + i] = spools[i];
-    io[IO_MODE] = s.mode;
-    io[IO_H] = h;
-    io[IO_N_EVENTS] = n_events;
-    io[IO_LAST_VALID] = 1.0;
-    for (i = 0; i < PLANT_N; i++) io[IO_LAST_RATES + i] = res.dydt[i];
-    io[IO_LAST_MODE] = s.mode;
-    io[IO_LAST_F_EXT] = s.f_ext;
-    io[IO_LAST_PS] = s.ps;
-    out[0] = y[PLANT_X];
-    out[1] = v;
-    out[2] = res.dydt[1];                                   /* a */
-    out[3] = y[PLANT_PA];
-    out[4] = y[PLANT_PB];
-    out[5] = mdot_a;
-    out[6] = mdot_b;
-    out[7] = cylinder_force(P, y[PLANT_PA], y[PLANT_PB]);               /* f_act */
-    out[8] = contact_force_magnitude(wall_force(P, y[PLANT_X], v));
-    out[9] = friction(P, s.mode, v, f_app);
-    out[10] = spools[0];
-    out[11] = spools[2];
-    out[12] = s.mode == PLANT_STUCK ? 1.0 : 0.0;
+    /* success: nothing can fail any more; write the new state and the true outputs */
+    *next = *st;
+    next->t = t;
+    for (i = 0; i < PLANT_N; i++) next->y[i] = y[i];
+    for (i = 0; i < 4; i++) next->spools[i] = spools[i];
+    next->mode = s.mode;
+    next->h = h;
+    next->n_events = n_events;
+    next->last_valid = 1.0;
+    for (i = 0; i < PLANT_N; i++) next->last_rates[i] = res.dydt[i];
+    next->last_mode = s.mode;
+    next->last_f_ext = s.f_ext;
+    next->last_ps = s.ps;
+    o->x = y[PLANT_X];
+    o->v = v;
+    o->a = res.dydt[PLANT_V];
+    o->pa = y[PLANT_PA];
+    o->pb = y[PLANT_PB];
+    o->mdot_a = mdot_a;
+    o->mdot_b = mdot_b;
+    o->f_act = cylinder_force(P, y[PLANT_PA], y[PLANT_PB]);
+    o->f_contact = contact_force_magnitude(wall_force(P, y[PLANT_X], v));
+    o->f_friction = friction(P, s.mode, v, f_app);
+    o->spool_a = spools[0];
+    o->spool_b = spools[2];
+    o->stuck = s.mode == PLANT_STUCK ? 1.0 : 0.0;
 }
 
-/* One communication step: returns PY_OK with ``io`` advanced, or the kind of exception
- * Python would raise with its message in ``message``, ``io`` left as it was. */
-EXPORT int plant_step(const double *params, double *io, char *message, int message_size)
+/* One communication step: returns PY_OK with ``out`` written, or the kind of exception
+ * Python would raise with its message in ``message`` (``out`` then as it was). */
+EXPORT int plant_step(const PlantParams *params, const PlantStepInputs *in, PlantStepOutputs *out, char *message,
+                      int message_size)
 {
     Raise r;
     jmp_buf top;
@@ -167,10 +167,44 @@ EXPORT int plant_step(const double *params, double *io, char *message, int messa
         snprintf(message, (size_t)message_size, "%s", r.message);
         return r.kind;
     }
-    advance(&r, (const PlantParams *)params, io);
+    advance(&r, params, in, out);
     return PY_OK;
 }
 
-/* Layout checks for the caller */
-EXPORT int plant_n_params(void) { return PLANT_N_PARAMS; }
-EXPORT int plant_io_size(void) { return IO_SIZE; }
+/* The layout of the structs at the boundary, which compiled.py checks its ctypes
+ * Structures against at load: for each struct an entry with no field name and the
+ * struct's size, then an entry a field, in order, with its offset and size. */
+typedef struct { const char *structure, *field; long offset, size; } PlantLayoutEntry;
+
+#define PLANT_STR_(x) #x
+#define PLANT_STR(x) PLANT_STR_(x)
+#define LAYOUT_SIZE {PLANT_STR(LAYOUT_OF), "", 0, (long)sizeof(LAYOUT_OF)},
+#define LAYOUT_FIELD(name) \
+    {PLANT_STR(LAYOUT_OF), #name, (long)offsetof(LAYOUT_OF, name), (long)sizeof(((LAYOUT_OF *)0)->name)},
+#define LAYOUT_ARRAY(name, n) LAYOUT_FIELD(name)
+#define LAYOUT_STRUCT(name, type) LAYOUT_FIELD(name)
+
+static const PlantLayoutEntry layout[] = {
+#define LAYOUT_OF PlantParams
+    LAYOUT_SIZE PLANT_PARAMS_FIELDS(LAYOUT_FIELD, LAYOUT_ARRAY, LAYOUT_STRUCT)
+#undef LAYOUT_OF
+#define LAYOUT_OF PlantStepState
+    LAYOUT_SIZE PLANT_STATE_FIELDS(LAYOUT_FIELD, LAYOUT_ARRAY, LAYOUT_STRUCT)
+#undef LAYOUT_OF
+#define LAYOUT_OF PlantStepInputs
+    LAYOUT_SIZE PLANT_STEP_INPUTS_FIELDS(LAYOUT_FIELD, LAYOUT_ARRAY, LAYOUT_STRUCT)
+#undef LAYOUT_OF
+#define LAYOUT_OF PlantTrueOutputs
+    LAYOUT_SIZE PLANT_TRUE_OUTPUTS_FIELDS(LAYOUT_FIELD, LAYOUT_ARRAY, LAYOUT_STRUCT)
+#undef LAYOUT_OF
+#define LAYOUT_OF PlantStepOutputs
+    LAYOUT_SIZE PLANT_STEP_OUTPUTS_FIELDS(LAYOUT_FIELD, LAYOUT_ARRAY, LAYOUT_STRUCT)
+#undef LAYOUT_OF
+};
+
+/* The layout table (into ``*entries``) and its number of entries */
+EXPORT int plant_layout(const PlantLayoutEntry **entries)
+{
+    *entries = layout;
+    return (int)(sizeof layout / sizeof layout[0]);
+}
