@@ -6,9 +6,9 @@ from fmu_src.fmi2_runtime import has_native_runtime
 
 
 def pytest_report_header(config):
-    from fmu_src.pneumatic_impedance.plant import compiled
+    from fmu_src.c_compiler import find_compiler
     return ("plant doStep: " + ("compiled C (the FMUs' build compiles it; tests/test_plant_native.py "
-                                "checks it against the Python step)" if compiled.find_compiler()
+                                "checks it against the Python step)" if find_compiler()
                                 else "the Python step (no C compiler: the compiled one is not built)"))
 
 

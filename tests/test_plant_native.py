@@ -18,6 +18,7 @@ import zipfile
 
 import pytest
 
+from fmu_src.c_compiler import find_compiler
 from fmu_src.pneumatic_impedance.controller.controller import ImpedanceController
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
 from fmu_src.pneumatic_impedance.plant import compiled
@@ -30,7 +31,7 @@ NO_COMPILER = "no C compiler here: only the Python plant step runs (the FMU fall
 
 @pytest.fixture(scope="module")
 def library(tmp_path_factory):
-    if not compiled.find_compiler():
+    if not find_compiler():
         pytest.skip(NO_COMPILER)
     return compiled.compile_library(tmp_path_factory.mktemp("plant_step"))
 
@@ -260,7 +261,7 @@ def test_a_library_built_for_another_boundary_is_refused_at_load_with_the_first_
     assert "F(area_a) F(area_b)" in text
     params.write_text(text.replace("F(area_a) F(area_b)", "F(area_b) F(area_a)"))   # same size, swapped
     out = tmp_path / compiled.LIBRARY
-    subprocess.run([*compiled.find_compiler(), *compiled.CFLAGS, str(source / "simulator.c"), "-o", str(out), "-lm"],
+    subprocess.run([*find_compiler(), *compiled.CFLAGS, str(source / "simulator.c"), "-o", str(out), "-lm"],
                    check=True)
     with pytest.raises(OSError, match=r"another boundary.*'PlantParams', 'area_b', 0, 8.*'PlantParams', 'area_a', 0, 8"):
         compiled.load(out)

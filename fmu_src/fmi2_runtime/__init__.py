@@ -21,14 +21,14 @@ from __future__ import annotations
 import os
 import platform
 import re
-import shlex
-import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
+
+from ..c_compiler import find_compiler
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fmi2_python_runtime.c"
@@ -71,7 +71,7 @@ def compile_runtime(folder: Path) -> Path:
     """Compile the loader and the runtime into ``folder`` (``loader.so`` and
     ``RUNTIME_FILE``); returns ``folder``.  RuntimeBuildError if they cannot be built."""
     platform_folder()
-    cc = shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
+    cc = find_compiler()
     if not cc:
         raise RuntimeBuildError("no C compiler (cc or gcc) on PATH")
     include = Path(sysconfig.get_paths()["include"])

@@ -17,7 +17,7 @@ source that fails or lacks a value at some point (the Python loop reports it whe
 happens), a value conversion C does not mirror (a Real into an Integer), or no C compiler.
 
 The library is compiled at first use with the machine's C compiler (``CC``, else cc or
-gcc) and kept, named by the digest of its source and flags, in the user's cache folder
+gcc: ``fmu_src.c_compiler``) and kept, named by the digest of its source and flags, in the user's cache folder
 (``$XDG_CACHE_HOME`` or ``~/.cache``, ``pneumatic-impedance/``), else in a temporary one.
 """
 from __future__ import annotations
@@ -25,14 +25,14 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import shlex
-import shutil
 import subprocess
 import tempfile
 from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 import numpy as np
+
+from fmu_src.c_compiler import find_compiler
 
 SOURCE = Path(__file__).resolve().parent / "stepping_loop.c"
 CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-fvisibility=hidden",
@@ -76,10 +76,6 @@ class Failure(ctypes.Structure):
     _fields_ = [("what", c_int), ("index", c_long), ("status", c_int)]
 
 
-def _compiler() -> list:
-    return shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
-
-
 def _cache_folder() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     folder = Path(base) / "pneumatic-impedance"
@@ -97,7 +93,7 @@ def _cache_folder() -> Path:
 def build(folder: Path | None = None) -> Path:
     """The compiled loop (built if this source and these flags were not built before);
     RuntimeError if it cannot be built."""
-    cc = _compiler()
+    cc = find_compiler()
     if not cc:
         raise RuntimeError("no C compiler (cc or gcc) on PATH")
     digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]

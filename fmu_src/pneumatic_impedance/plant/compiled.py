@@ -14,8 +14,6 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
-import shlex
-import shutil
 import struct
 import subprocess
 from pathlib import Path
@@ -137,15 +135,11 @@ class CompileError(RuntimeError):
     """The compiled step could not be built here (no compiler, or it failed)."""
 
 
-def find_compiler() -> list:
-    """The machine's C compiler: ``CC``, else cc or gcc on PATH; [] if there is none."""
-    return shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
-
-
 def compile_library(folder: Path) -> Path:
     """Compile the step into ``folder``/LIBRARY with the machine's C compiler
-    (``find_compiler``) and the pinned flags; returns the library's path.  CompileError
-    if it cannot."""
+    (``fmu_src/c_compiler.py``) and the pinned flags; returns the library's path.
+    CompileError if it cannot."""
+    from ...c_compiler import find_compiler   # here, not above: the FMU carries this package alone
     cc = find_compiler()
     if not cc:
         raise CompileError("no C compiler (cc or gcc) on PATH")
