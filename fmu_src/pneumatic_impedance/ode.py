@@ -24,6 +24,23 @@ A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 
 B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
+# The step-size control (``integrate``); native/ode.h has the same constants by name
+STEP_SAFETY = 0.9
+"""Factor on the step size the error estimate predicts for an error norm of 1, so that the
+next step is accepted with some margin."""
+STEP_EXPONENT = -0.2
+"""-1/5: the local error of the embedded 4th-order estimate grows as h**5, so the step
+size for an error norm of 1 is h * norm ** (-1/5)."""
+STEP_MIN_FACTOR = 0.2
+"""The most a step size shrinks by at once (a rejected trial step, or after an accepted one)."""
+STEP_MAX_FACTOR = 5.0
+"""The most a step size grows by after an accepted step (also after one without error)."""
+STEP_FAILED_ERROR_NORM = 1e10
+"""The error norm of a trial step that overflowed or left the physical states: so large
+that the step shrinks by STEP_MIN_FACTOR and is retried."""
+STEP_END_SLACK = 1e-12
+"""A step within this fraction of the time left is stretched to end exactly at t_end."""
+
 Rhs = Callable[[float, List[float]], List[float]]
 Event = Callable[[List[float]], float]
 
@@ -124,7 +141,7 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
         if budget is not None:
             budget.spend(t, h)
         remaining = t_end - t
-        last = h >= remaining * (1.0 - 1e-12)
+        last = h >= remaining * (1.0 - STEP_END_SLACK)
         h_try = remaining if last else h
         t_new = t_end if last else t + h_try
         try:
@@ -133,9 +150,9 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
         except FloatingPointError:
             en = math.inf  # a stage left the physical states (e.g. a negative volume)
         if not math.isfinite(en):
-            en = 1e10  # overflow or an unphysical stage in a too-large trial step: shrink and retry
+            en = STEP_FAILED_ERROR_NORM  # overflow or an unphysical stage in a too-large trial step: shrink and retry
         if en > 1.0:
-            h = h_try * max(0.2, 0.9 * en ** -0.2)
+            h = h_try * max(STEP_MIN_FACTOR, STEP_SAFETY * en ** STEP_EXPONENT)
             if h < h_min:
                 raise StepSizeUnderflow(f"step size {h:.3g} s below {h_min:g} s at t = {t:.9g} s")
             continue
@@ -144,7 +161,8 @@ def integrate(f: Rhs, t: float, y: List[float], t_end: float, h: float, *, rtol:
             if g_old[i] != 0.0 and (g_new == 0.0 or (g_new > 0.0) != (g_old[i] > 0.0)):
                 tau, y_ev = _locate(f, t, y, k1, h_try, g, g_old[i], g_new, y_new, event_tol)
                 return OdeResult(t + tau, y_ev, max(h_try, h_min), names[i], i)
-        factor = 5.0 if en == 0.0 else min(5.0, max(0.2, 0.9 * en ** -0.2))
+        factor = (STEP_MAX_FACTOR if en == 0.0
+                  else min(STEP_MAX_FACTOR, max(STEP_MIN_FACTOR, STEP_SAFETY * en ** STEP_EXPONENT)))
         t = t_new
         y, k1 = y_new, k7
         if not all(map(math.isfinite, y)):

@@ -20,6 +20,10 @@ static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -
 static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920, E5 = -17253.0 / 339200,
                     E6 = 22.0 / 525, E7 = -1.0 / 40;
 
+/* The step-size control: ode.py's constants of the same names, explained there */
+static const double STEP_SAFETY = 0.9, STEP_EXPONENT = -0.2, STEP_MIN_FACTOR = 0.2, STEP_MAX_FACTOR = 5.0,
+                    STEP_FAILED_ERROR_NORM = 1e10, STEP_END_SLACK = 1e-12;
+
 typedef struct {
     double t, y[PLANT_N], h_next;
     int event;          /* index of the event that fired, -1: t_end reached */
@@ -152,14 +156,14 @@ static void integrate(Raise *r, struct System *sys, double t, const double *y_in
         if (budget != NULL)
             budget_spend(r, budget, t, h);
         remaining = t_end - t;
-        last = h >= remaining * (1.0 - 1e-12);
+        last = h >= remaining * (1.0 - STEP_END_SLACK);
         h_try = last ? remaining : h;
         t_new = last ? t_end : t + h_try;
         en = trial_step(r, sys, t, y, k1, h_try, t_new, rtol, atol, y_new, k7, err);
         if (!isfinite(en))
-            en = 1e10;  /* overflow or an unphysical stage in a too-large trial step: shrink and retry */
+            en = STEP_FAILED_ERROR_NORM;  /* overflow or an unphysical stage in a too-large trial step: shrink and retry */
         if (en > 1.0) {
-            h = h_try * py_max(0.2, 0.9 * py_pow(r, en, -0.2));
+            h = h_try * py_max(STEP_MIN_FACTOR, STEP_SAFETY * py_pow(r, en, STEP_EXPONENT));
             if (h < h_min) {
                 char bh[40], bm[40], bt[40];
                 py_raise(r, PY_STEP_SIZE_UNDERFLOW, "step size %s s below %s s at t = %s s",
@@ -178,7 +182,8 @@ static void integrate(Raise *r, struct System *sys, double t, const double *y_in
                 return;
             }
         }
-        factor = en == 0.0 ? 5.0 : py_min(5.0, py_max(0.2, 0.9 * py_pow(r, en, -0.2)));
+        factor = en == 0.0 ? STEP_MAX_FACTOR
+                 : py_min(STEP_MAX_FACTOR, py_max(STEP_MIN_FACTOR, STEP_SAFETY * py_pow(r, en, STEP_EXPONENT)));
         t = t_new;
         for (i = 0; i < PLANT_N; i++) {
             y[i] = y_new[i];
