@@ -291,7 +291,7 @@ def test_a_balanced_start_follows_the_independent_reference_solver(case):
     20 ms steps must give the same positions at the 20 ms points."""
     from harness.tools.reference_solver import reference_run
     p, _ = balanced_case(case)
-    _, ref = reference_run(p, lambda t: (6.0, 4.0), 1e-3, 0.1, rtol=1e-11, method="DOP853")
+    _, ref = reference_run(p, lambda t: (6.0, 4.0), 1e-3, 0.1)
     for h in (1e-3, 20e-3):
         sim = PlantSimulator(p, library=None)
         x = positions(sim, h, 0.0, 0.1)

@@ -16,7 +16,7 @@ from harness.tools.reference_solver import DURATION, HOLD, PLANT, commands, refe
 
 @pytest.fixture(scope="module")
 def reference():
-    t, y = reference_run(PLANT, commands, HOLD, DURATION, rtol=1e-11, method="DOP853")
+    t, y = reference_run(PLANT, commands, HOLD, DURATION)
     return t, y
 
 

@@ -130,7 +130,7 @@ def plant_accuracy() -> dict:
     the step-size test's case, at 1 ms."""
     from .reference_solver import DURATION, HOLD, PLANT, commands, reference_run
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
-    t, y = reference_run(PLANT, commands, HOLD, DURATION, rtol=1e-11, method="DOP853")
+    t, y = reference_run(PLANT, commands, HOLD, DURATION)
     sim = PlantSimulator(PLANT)
     xs, ps = [sim.outputs["x"]], [sim.outputs["pa"]]
     for i in range(int(round(DURATION / 1e-3))):

@@ -115,7 +115,7 @@ def reference_error(params: dict, commands, hold: float, duration: float, step: 
     commands ``commands(t)`` held ``hold`` seconds; max |dx|, |dv|, |dpa|, |dpb|."""
     from .reference_solver import reference_run
     from fmu_src.pneumatic_impedance.plant.simulator import PlantSimulator
-    _, y = reference_run(params, commands, hold, duration, rtol=1e-11, method="DOP853")
+    _, y = reference_run(params, commands, hold, duration)
     sim = PlantSimulator(params, library=None)
     per = int(round(hold / step))
     got = [[sim.outputs[k] for k in ("x", "v", "pa", "pb")]]

@@ -1,6 +1,6 @@
 """An independent integration of the plant (for the step-size test and the benchmark's
-accuracy figure): scipy's DOP853 at tight tolerance, restarted at every friction-mode
-change located by its own event finder.  Shares only the physics (``PlantModel``) with
+accuracy figure): scipy's DOP853 at tight tolerance (rtol 1e-11), restarted at every
+friction-mode change located by its own event finder.  Shares only the physics (``PlantModel``) with
 the FMU.  Also the case both integrate: valve commands held for 5 ms over a 0.6 s run
 with wall contacts, stick phases and flow reversals."""
 import math
@@ -27,11 +27,12 @@ def commands(t):
     return 5 + s, 5 - s
 
 
-def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-10, method="Radau",
+def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-11, method="DOP853",
                   feedback=None):
     """Plant response to valve commands ``commands(t) -> (ua, ub)`` held for ``hold`` seconds,
     or, with ``feedback``, to ``feedback(t, state) -> (ua, ub)`` (a controller in the loop;
-    ``commands`` is then unused).  Returns (times, states) at every multiple of ``hold``."""
+    ``commands`` is then unused).  ``rtol``, ``method``: scipy's ``solve_ivp`` (DOP853 at
+    1e-11 unless told).  Returns (times, states) at every multiple of ``hold``."""
     p = PLANT_VARIABLES.checked(params, "parameter")
     m = PlantModel(p)
     y = np.array([p["x0"], p["v0"], p["pa0"], p["pb0"], 0, 0, 0, 0], dtype=float)
