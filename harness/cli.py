@@ -84,7 +84,8 @@ def _parents() -> dict:
     g.add_argument("--set", action="append", default=[], metavar="FMU.NAME=VALUE", dest="settings",
                    help="any declared parameter, e.g. plant.p_supply=7e5 or controller.psum=5e5 or "
                         "reference.speed=0.05 (repeatable; `params` lists them)")
-    g.add_argument("--step", type=float, default=1e-3, help="communication step (s); the controller samples on its own grid")
+    g.add_argument("--step", type=float, default=1e-3,
+                   help="communication step (s); the controller samples on its own grid")
     g.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
                    help="master kind: outputs in data-flow order, or all outputs of the last point (as Ecos)")
     out = argparse.ArgumentParser(add_help=False)
@@ -153,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--set", action="append", default=[], metavar="FMU.NAME=VALUE", dest="settings",
                    help="a parameter every case starts from (repeatable)")
     e.add_argument("--masses", default="0.25,0.5,1,2,4", metavar="M1,M2,..", help="target inertias m (kg)")
-    e.add_argument("--stiffnesses", default="400,800,1600,3200,6400", metavar="K1,K2,..", help="target stiffnesses k (N/m)")
+    e.add_argument("--stiffnesses", default="400,800,1600,3200,6400", metavar="K1,K2,..",
+                   help="target stiffnesses k (N/m)")
     e.add_argument("--zeta", type=float, default=5.0, help="damping ratio: b = 2 zeta sqrt(k m)")
     e.add_argument("--centres", default="0.03,0.075,0.12", metavar="X1,X2,..",
                    help="free motion: positions (m) the piston moves to and holds")
@@ -177,7 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
     b.set_defaults(func=cmd_bench)
 
-    x = add("ssp", "write <out>/loop.ssp (the three FMUs, the wiring, one SSD per experiment) and <out>/cross-check/", ("out",))
+    x = add("ssp", "write <out>/loop.ssp (the three FMUs, the wiring, one SSD per experiment) and <out>/cross-check/",
+            ("out",))
     x.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
     x.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
     x.set_defaults(func=cmd_ssp)
@@ -351,7 +354,8 @@ def cmd_all(args) -> int:
                      progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer())
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
-    unstable = [k for k, r in runs.items() if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
+    unstable = [k for k, r in runs.items()
+                if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
     expected = [k for k in unstable if k in EXPECTED_UNSTABLE]
     unstable = [k for k in unstable if k not in EXPECTED_UNSTABLE]
     print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
@@ -374,10 +378,11 @@ class MissingExtra(RuntimeError):
 
 def _need_dask() -> None:
     try:
-        import dask.distributed  # noqa: F401
+        import dask.distributed  # noqa: F401 - only whether it is installed
     except ImportError:
         raise MissingExtra("needs dask.distributed, which is not installed: "
-                           "python -m pip install \".[sweep]\" (or: python -m pip install \"dask[distributed]\")") from None
+                           "python -m pip install \".[sweep]\" "
+                           "(or: python -m pip install \"dask[distributed]\")") from None
 
 
 def _sweep_cases(args, scenario) -> list:
@@ -573,7 +578,8 @@ def cmd_faults(args) -> int:
           f"(monitor trips are expected here: {sum(bool(r['fault_code']) for r in rows)} runs tripped)")
     for r in rows:
         state = ("failed: " + r["error"][:120]) if not r["completed"] else \
-            (f"safe state at {r['trip_time_s']:.3f} s ({fault_name(r['fault_code'])})" if r["fault_code"] else "no trip")
+            (f"safe state at {r['trip_time_s']:.3f} s ({fault_name(r['fault_code'])})" if r["fault_code"]
+             else "no trip")
         print(f"  {r['fault']:26s} {state}")
     return EXIT_OK if done == len(rows) else EXIT_FAILED
 

@@ -105,7 +105,8 @@ def print_summary(summary: dict, stream=None) -> None:
         if isinstance(w, (list, tuple)):
             stream.write(f"  steady window {w[0]:.3f} .. {w[1]:.3f} s (the reference has stopped)\n")
         elif summary.get("stable", True):
-            stream.write(f"  no steady window: the reference stops less than {STEADY_WINDOW:g} s before the end, or never\n")
+            stream.write(f"  no steady window: the reference stops less than {STEADY_WINDOW:g} s before the end, "
+                         "or never\n")
         else:
             stream.write("  no steady values: the run is unstable\n")
     for key, label, scale, unit in SUMMARY_LINES:

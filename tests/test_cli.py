@@ -49,7 +49,7 @@ def test_an_option_the_command_does_not_use_is_an_error(tmp_path, args, option):
 def test_params_lists_name_unit_range_default_and_description(tmp_path):
     r = cli("params", "controller", cwd=tmp_path)
     assert r.returncode == 0
-    line = next(l for l in r.stdout.splitlines() if l.split()[:1] == ["psum"])
+    line = next(row for row in r.stdout.splitlines() if row.split()[:1] == ["psum"])
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
     assert "Pa" in line and CONTROLLER_VARIABLES["psum"].range_text() in line and "400000" in line
     assert "Sum of the chamber pressure" in line

@@ -41,9 +41,10 @@ def test_inversion_17_then_13_returns_the_demanded_flow(p, u):
 
 
 def test_inversion_saturates_at_the_valve_limit():
-    area, saturated = invert_flow(1.0, 3e5, OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter")), PS, PATM, area_max=6.3e-6)
+    flow = OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter"))
+    area, saturated = invert_flow(1.0, 3e5, flow, PS, PATM, area_max=6.3e-6)
     assert saturated and area == 6.3e-6
-    area, saturated = invert_flow(-1.0, 3e5, OrificeFlow.from_parameters(PLANT_VARIABLES.defaults("parameter")), PS, PATM, area_max=6.3e-6)
+    area, saturated = invert_flow(-1.0, 3e5, flow, PS, PATM, area_max=6.3e-6)
     assert saturated and area == -6.3e-6
 
 

@@ -89,7 +89,9 @@ def test_the_paper_law_applied_directly_is_what_oscillates_with_a_sample_of_dela
     ref = Sine(0.075, 0.02, 0.5, 0.2)
     direct, _ = closed_loop(ref, {**paper_line(2.0), "reference_model": False}, {}, 1.5)
     realised, _ = closed_loop(ref, paper_line(2.0), {}, 1.5)
-    err = lambda rec: np.sqrt(np.mean(((rec["x"] - rec["xd"])[rec["t"] > 0.5]) ** 2))
+
+    def err(rec):
+        return np.sqrt(np.mean(((rec["x"] - rec["xd"])[rec["t"] > 0.5]) ** 2))
     assert direct["fault"].max() > 0 or err(direct) > 5e-3
     assert realised["fault"].max() == 0 and err(realised) < 0.5e-3
 
@@ -144,8 +146,8 @@ def test_a_communication_step_longer_than_the_sample_period_is_reported_once():
 def test_the_boundary_layer_keeps_its_pole_at_every_chamber_volume(volume):
     """Inside the layer the switching term of (12) gives s' = -(K b / phi) s with b = r R T / V
     (7): the scheduled layer makes K b / phi the declared pole whatever the volume."""
-    loop = SlidingModePressureLoop(OrificeFlow(1.4, 287.0, 293.15, 0.995), 620e3, 101325.0, 287.0 * 293.15, 1.2, 40.0, 1e-3, 200.0,
-                                   6.3e-6, 1e-3, 300.0)
+    loop = SlidingModePressureLoop(OrificeFlow(1.4, 287.0, 293.15, 0.995), 620e3, 101325.0, 287.0 * 293.15, 1.2, 40.0,
+                                   1e-3, 200.0, 6.3e-6, 1e-3, 300.0)
     loop.update(3e5, 3e5, volume, 0.0)
     b = 1.2 * 287.0 * 293.15 / volume
     assert loop.k_switch * b / loop.phi == pytest.approx(200.0, rel=1e-12)

@@ -25,7 +25,9 @@ def test_choked_value_is_c1_pu_over_sqrt_t():
 def test_unchoked_branch_is_continuous_at_cr_and_has_its_maximum_there():
     f = OrificeFlow(1.4, 287.0, T, 0.995)
     pu = 6e5
-    unchoked = lambda r: f.c2 * pu / math.sqrt(T) * r ** (1 / 1.4) * math.sqrt(1 - r ** (0.4 / 1.4))
+
+    def unchoked(r):
+        return f.c2 * pu / math.sqrt(T) * r ** (1 / 1.4) * math.sqrt(1 - r ** (0.4 / 1.4))
     assert unchoked(f.cr) == pytest.approx(f.c1 * pu / math.sqrt(T), rel=1e-12)
     eps = 1e-6
     assert f.psi(pu, (f.cr + eps) * pu) == pytest.approx(f.psi(pu, f.cr * pu), rel=1e-9)

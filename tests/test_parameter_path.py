@@ -27,7 +27,8 @@ def test_the_rest_state_is_the_split_of_the_merged_settings(controller):
     p = CONTROLLER_VARIABLES.checked(controller, "parameter")
     s = rest_state(controller, 0.03)
     assert s["pa0"] + s["pb0"] == pytest.approx(p["psum"])                         # (22)
-    assert Cylinder.from_parameters(p).force(s["pa0"], s["pb0"], p["p_atm"]) == pytest.approx(0, abs=1e-9)  # (23), Fd = 0
+    f_d = Cylinder.from_parameters(p).force(s["pa0"], s["pb0"], p["p_atm"])
+    assert f_d == pytest.approx(0, abs=1e-9)                                        # (23), Fd = 0
     assert (s["x0"], s["v0"]) == (0.03, 0.0)
 
 

@@ -126,7 +126,8 @@ def test_static_equilibrium_against_the_wall_balances_forces():
 
 
 def test_stick_phase_holds_below_breakaway_and_slips_above():
-    fc_pos, fc_neg, ratio = DEFAULTS["coulomb_friction_pos"], DEFAULTS["coulomb_friction_neg"], DEFAULTS["breakaway_ratio"]
+    fc_pos, fc_neg = DEFAULTS["coulomb_friction_pos"], DEFAULTS["coulomb_friction_neg"]
+    ratio = DEFAULTS["breakaway_ratio"]
     base = dict(NO_LEAK, x0=0.075, pa0=2e5, pb0=2e5)
     f0 = PlantModel(dict(DEFAULTS, **base)).cyl.force(2e5, 2e5, DEFAULTS["p_atm"])  # pressures' own push
     for f_ext, moves in ((ratio * fc_pos - f0 - 0.2, False), (ratio * fc_pos - f0 + 0.2, True),

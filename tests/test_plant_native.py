@@ -263,7 +263,8 @@ def test_a_library_built_for_another_boundary_is_refused_at_load_with_the_first_
     out = tmp_path / compiled.LIBRARY
     subprocess.run([*find_compiler(), *compiled.CFLAGS, str(source / "simulator.c"), "-o", str(out), "-lm"],
                    check=True)
-    with pytest.raises(OSError, match=r"another boundary.*'PlantParams', 'area_b', 0, 8.*'PlantParams', 'area_a', 0, 8"):
+    swapped = r"another boundary.*'PlantParams', 'area_b', 0, 8.*'PlantParams', 'area_a', 0, 8"
+    with pytest.raises(OSError, match=swapped):
         compiled.load(out)
     sim = PlantSimulator({}, library=out)
     assert sim.step_path == "python" and "another boundary" in sim.messages[0]

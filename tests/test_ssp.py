@@ -98,7 +98,7 @@ def test_libcosim_runs_the_shipped_ssp_as_our_reader_reads_it(ssp):
     """libcosim applies a component's first ParameterBinding only: with one binding an SSD,
     its run from the archive equals the system built by hand from our reader's Setup."""
     try:
-        import libcosimpy  # noqa: F401
+        import libcosimpy  # noqa: F401 - only whether it is installed
     except ImportError:
         if os.environ.get("CI"):
             raise

@@ -81,8 +81,9 @@ def compile_runtime(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     library = _c_string(str(Path(sysconfig.get_config_var("LIBDIR") or "") / soname))
-    _compile(cc, [SOURCE, START], folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
-                                                 f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
+    _compile(cc, [SOURCE, START], folder / RUNTIME_FILE,
+             [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
+              f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
     _compile(cc, [LOADER], folder / "loader.so", [
         "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={library}", f"-DPYTHON_SONAME={_c_string(soname)}",
         f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))

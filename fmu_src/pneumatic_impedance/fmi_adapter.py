@@ -463,7 +463,7 @@ class DeclaredSlave(Fmi2Slave):
             self.log(f"step from t = {current_time:.9g} s of {step_size:.9g} s failed and was "
                      f"rolled back: {e}", Fmi2Status.discard)
             return DISCARD
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:  # noqa: BLE001 - any other failure refuses the step, not a crash of the host
             return self._refuse(f"step from t = {current_time:.9g} s of {step_size:.9g} s refused: {e}")
         self._inputs_fresh = True
         self.fmi2_time = current_time + step_size
@@ -519,7 +519,7 @@ class DeclaredSlave(Fmi2Slave):
                 model, stale, fresh = self._new_model(self._params(values)), False, state["inputs_fresh"]
                 model.set_state(state["model"])
             phase, error, time = state["phase"], state["error"], state["time"]
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:  # noqa: BLE001 - a state that does not restore is refused, the FMU as it was
             return self._refuse(f"FMU state could not be restored: {e!r}")
         self.values, self.model, self._model_stale, self._inputs_fresh = values, model, stale, fresh
         self._input_dict = None

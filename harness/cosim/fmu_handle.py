@@ -242,7 +242,7 @@ class FmuHandle:
         if self._stepping and not self._has_failed:   # else fmi2Terminate would only be refused
             try:                                      # (in initialization, or in the error state)
                 self.fmu.terminate()
-            except Exception:
+            except Exception:  # noqa: BLE001 - closing goes on: the instance is freed below whatever this did
                 pass
         try:
             if self._slot is not None and self._slot.value:

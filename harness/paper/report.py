@@ -101,7 +101,8 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
     md += ["## Fig. 4: pressure tracking", "",
            runs["pressure"]["scenario"].description, "",
            _table(["quantity", "value"], [
-               [f"RMS error of Pa (after {p4['tracking_window_s'][0]:g} s)", f"{p4['pressure_rms_error_Pa'] / 1e3:.2f} kPa"],
+               [f"RMS error of Pa (after {p4['tracking_window_s'][0]:g} s)",
+                f"{p4['pressure_rms_error_Pa'] / 1e3:.2f} kPa"],
                ["amplitude ratio at 10 Hz (least-squares fit)", f"{p4['amplitude_ratio']:.3f}"],
                ["phase lag at 10 Hz", f"{p4['phase_lag_deg']:.1f} deg"],
                ["RMS error of Pb (held at 200 kPa)", f"{p4['pb_rms_error_Pa'] / 1e3:.2f} kPa"]]),
@@ -175,8 +176,8 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
                "One parameter at a time; the controller's estimate of the same quantity follows "
                "(matched model), except for the wall, which the controller does not know.", "",
                _table(["change", "peak contact force", "steady contact force", "verdict"],
-                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N", _f(base["steady_contact_force_N"], "{:.1f} N"),
-                        _verdict(base)]]
+                      [["none (defaults)", f"{base['peak_contact_force_N']:.1f} N",
+                        _f(base["steady_contact_force_N"], "{:.1f} N"), _verdict(base)]]
                       + [[runs[k]["label"], _f(s[k].get("peak_contact_force_N"), "{:.1f} N"),
                           _f(s[k].get("steady_contact_force_N"), "{:.1f} N"), _verdict(s[k])] for k in sens]), ""]
 

@@ -148,8 +148,8 @@ class Scenario:
         ref, p = self.reference, self.merged("plant")
         if self.pressure_demand is not None:
             d = self.pressure_demand
-            what = (f"chamber a follows {d.mean / 1e3:g} kPa + {d.amplitude / 1e3:g} kPa sin(2 pi {d.frequency:g} Hz t), "
-                    f"chamber b holds {d.p_b / 1e3:g} kPa")
+            what = (f"chamber a follows {d.mean / 1e3:g} kPa + {d.amplitude / 1e3:g} kPa "
+                    f"sin(2 pi {d.frequency:g} Hz t), chamber b holds {d.p_b / 1e3:g} kPa")
         elif isinstance(ref, RampHold):
             what = (f"hold {ref.start * 1e3:g} mm, at {ref.t_start:g} s ramp at {ref.speed * 1e3:g} mm/s "
                     f"to {ref.end * 1e3:g} mm and hold")

@@ -176,7 +176,8 @@ def table(f: dict, duration: float, h: float) -> str:
                  ("fmpy master / Ecos", f"{f['fmpy_over_ecos']:.2f}", "")]
     else:
         rows.append(("Ecos", "not usable here (needs libtbb12)", ""))
-    rows += [(f"wall time of a {d:g} s run", f"{w:.2f} s", f"{w / d:.3f} s per s") for d, w in f["wall_vs_duration_s"].items()]
+    rows += [(f"wall time of a {d:g} s run", f"{w:.2f} s", f"{w / d:.3f} s per s")
+             for d, w in f["wall_vs_duration_s"].items()]
     rows += [(f"wall time with a {st * 1e3:g} ms step ({duration:g} s)", f"{w:.2f} s", "")
              for st, w in f["wall_vs_step_s"].items()]
     rows += [(f"peak memory, fresh process, {d:g} s run", f"{m:.0f} MB", "") for d, m in f["peak_memory_MB"].items()]
@@ -317,7 +318,8 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
         "per_step_us": {k: _stats(v) for k, v in per_step.items()},
         "per_call_us": {k: _stats(v) for k, v in per_call.items()},
         "loops": {**{k: {q: _stats(v) for q, v in d.items()} for k, d in by_loop.items()},
-                  "cpu_ratio": statistics.median(by_loop["c"]["cpu_rtf"]) / statistics.median(by_loop["python"]["cpu_rtf"]),
+                  "cpu_ratio": (statistics.median(by_loop["c"]["cpu_rtf"])
+                                / statistics.median(by_loop["python"]["cpu_rtf"])),
                   "wall_ratio": statistics.median(by_loop["c"]["rtf"]) / statistics.median(by_loop["python"]["rtf"])},
         "monolithic_plant_step": "compiled" if library is not None else "python",
         "monolithic_per_step_us": mono_split,
@@ -328,8 +330,8 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
         "ecos_s": _stats(ecos) if ecos else None,
         "fmpy_ssp_s": _stats(fmpy_ssp) if fmpy_ssp else None,
         "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
-        "controller_alone_per_sample": rig, "wall_vs_duration_s": scaling, "wall_vs_step_s": steps, "peak_memory_MB": mem,
-        "plant_accuracy": acc}
+        "controller_alone_per_sample": rig, "wall_vs_duration_s": scaling, "wall_vs_step_s": steps,
+        "peak_memory_MB": mem, "plant_accuracy": acc}
     print(f"contact experiment (Fig. 7 set), {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions")
     print(table(figures, duration, h))
     if with_profile:

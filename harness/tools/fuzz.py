@@ -66,7 +66,7 @@ def _log(env, name, status, category, message):
 
 
 CALLBACKS = _Callbacks(_LOGGER(_log), _ALLOC(lambda n, s: _libc.calloc(n, s)), _FREE(_libc.free), None, None)
-P, VR, D, I = C.c_void_p, C.POINTER(C.c_uint), C.POINTER(C.c_double), C.POINTER(C.c_int)
+P, VR, D, I = C.c_void_p, C.POINTER(C.c_uint), C.POINTER(C.c_double), C.POINTER(C.c_int)  # noqa: E741 - C types, I: int *
 SIGNATURES = {
     "Instantiate": (P, [C.c_char_p, C.c_int, C.c_char_p, C.c_char_p, C.c_void_p, C.c_int, C.c_int]),
     "FreeInstance": (None, [P]), "SetDebugLogging": (C.c_int, [P, C.c_int, C.c_size_t, C.c_void_p]),
@@ -283,7 +283,8 @@ class Sequence:
     def _read_one(self, inst: Instance, var):
         kind = "Integer" if var.type == "Enumeration" else var.type
         out = _arr(C.c_double if kind == "Real" else C.c_int, [0])
-        st = self.status("Get" + kind, inst, inst.fmu.f["Get" + kind](inst.c, _arr(C.c_uint, [var.valueReference]), 1, out))
+        st = self.status("Get" + kind, inst,
+                         inst.fmu.f["Get" + kind](inst.c, _arr(C.c_uint, [var.valueReference]), 1, out))
         return (_bits(out[0]) if kind == "Real" else out[0]) if st <= WARNING else None
 
     def do_get(self, inst: Instance) -> None:
@@ -295,7 +296,8 @@ class Sequence:
         fn = "Get" + kind
         out = (_arr(C.c_char_p, [None] * n) if kind == "String"
                else _arr(C.c_double if kind == "Real" else C.c_int, [0] * n))
-        good = all(vr < fmu.n and (fmu.vars[vr].type == kind or (kind == "Integer" and fmu.vars[vr].type == "Enumeration"))
+        good = all(vr < fmu.n and (fmu.vars[vr].type == kind
+                                   or (kind == "Integer" and fmu.vars[vr].type == "Enumeration"))
                    for vr in vrs) and kind != "String"
         st = self.status(fn, inst, fmu.f[fn](inst.c, _arr(C.c_uint, vrs), n, out),
                          careful=good and inst.phase == "stepping")   # before: the parameters may not fit
@@ -362,19 +364,22 @@ class Sequence:
             return
         state, saved = r.choice(inst.states)
         size = C.c_size_t(0)
-        if self.status("SerializedFMUstateSize", inst, f["SerializedFMUstateSize"](inst.c, state, C.byref(size))) > WARNING:
+        st = self.status("SerializedFMUstateSize", inst, f["SerializedFMUstateSize"](inst.c, state, C.byref(size)))
+        if st > WARNING:
             return
         n = size.value
         short = r.random() < 0.2
         buf = C.create_string_buffer(max(1, n // 2 if short else n))
-        st = self.status("SerializeFMUstate", inst, f["SerializeFMUstate"](inst.c, state, buf, len(buf) if short else n))
+        st = self.status("SerializeFMUstate", inst,
+                         f["SerializeFMUstate"](inst.c, state, buf, len(buf) if short else n))
         if st > WARNING:
             return
         data = buf.raw[:n]
         if r.random() < 0.3:                         # cut short or garbled
             data = data[:r.randrange(max(1, n))] if r.random() < 0.5 else bytes(reversed(data))
         back = P()
-        if self.status("DeSerializeFMUstate", inst, f["DeSerializeFMUstate"](inst.c, data, len(data), C.byref(back))) <= WARNING:
+        st = self.status("DeSerializeFMUstate", inst, f["DeSerializeFMUstate"](inst.c, data, len(data), C.byref(back)))
+        if st <= WARNING:
             inst.states.append((back.value, saved))
 
     def do_reset(self, inst: Instance) -> None:

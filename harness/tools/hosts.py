@@ -270,9 +270,10 @@ def compare_masters(fmus: dict, workdir: Path, stop_time: float = 4.0, step: flo
     except ImportError:
         pass
     try:
-        for name, order, sequential in [("container, parallel", ("plant", "controller", "reference"), False),
-                                        ("container, sequential plant first", ("reference", "plant", "controller"), True),
-                                        ("container, sequential controller first", ("controller", "reference", "plant"), True)]:
+        for name, order, sequential in [
+                ("container, parallel", ("plant", "controller", "reference"), False),
+                ("container, sequential plant first", ("reference", "plant", "controller"), True),
+                ("container, sequential controller first", ("controller", "reference", "plant"), True)]:
             fmu = build_container({k: loop[k] for k in order}, CLOSED_LOOP, params, record, step, sequential,
                                   workdir / "containers", "seq_" + "_".join(order) if sequential else "par")
             res = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step, output_interval=step,

@@ -52,12 +52,16 @@ def reference_run(params: dict, commands, hold: float, duration: float, rtol=1e-
             def rhs(_t, yy, mode=mode):
                 return m.derivatives(list(yy), mode, z[0], z[1], 0.0)
             if mode == STUCK:
-                e1 = lambda _t, yy: m.applied_force(list(yy), 0.0) - m.fs_pos
-                e2 = lambda _t, yy: m.applied_force(list(yy), 0.0) + m.fs_neg
+                def e1(_t, yy):
+                    return m.applied_force(list(yy), 0.0) - m.fs_pos
+
+                def e2(_t, yy):
+                    return m.applied_force(list(yy), 0.0) + m.fs_neg
                 e1.direction, e2.direction = 1, -1
                 events = [e1, e2]
             else:
-                ev = lambda _t, yy: yy[V]
+                def ev(_t, yy):
+                    return yy[V]
                 ev.direction = -1 if mode == SLIDE_POS else 1
                 events = [ev]
             for e in events:

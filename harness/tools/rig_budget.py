@@ -55,4 +55,5 @@ def budget(samples: np.ndarray, period: float) -> dict:
     """Median, tail and maximum of the per-sample times (us) and the real-time margins."""
     q50, q99, q999 = np.percentile(samples, [50.0, 99.0, 99.9])
     return {"median_us": float(q50) * 1e6, "p99_us": float(q99) * 1e6, "p999_us": float(q999) * 1e6,
-            "max_us": float(samples.max()) * 1e6, "margin_p99": period / float(q99), "margin_p999": period / float(q999)}
+            "max_us": float(samples.max()) * 1e6, "margin_p99": period / float(q99),
+            "margin_p999": period / float(q999)}

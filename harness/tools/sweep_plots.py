@@ -9,7 +9,8 @@ from ..paper.figures import _save, _title, plt
 from ..paper.scenarios import PAPER_PEAK_FORCE, PAPER_SETS
 
 NAMES = {"controller.m": "target inertia m", "controller.b": "target damping b", "controller.k": "target stiffness k",
-         "controller.psum": "pressure sum Psum", "plant.moving_mass": "moving mass", "plant.p_supply": "supply pressure",
+         "controller.psum": "pressure sum Psum", "plant.moving_mass": "moving mass",
+         "plant.p_supply": "supply pressure",
          "plant.wall_stiffness": "wall stiffness", "plant.wall_position": "wall position",
          "peak_contact_force_N": "peak contact force", "steady_contact_force_N": "steady contact force",
          "tracking_rms_m": "tracking error, RMS", "settling_time_s": "settling time",
