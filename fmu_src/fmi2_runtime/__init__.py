@@ -21,14 +21,14 @@ from __future__ import annotations
 import os
 import platform
 import re
-import shlex
-import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
+
+from ..c_compiler import find_compiler
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fmi2_python_runtime.c"
@@ -71,7 +71,7 @@ def compile_runtime(folder: Path) -> Path:
     """Compile the loader and the runtime into ``folder`` (``loader.so`` and
     ``RUNTIME_FILE``); returns ``folder``.  RuntimeBuildError if they cannot be built."""
     platform_folder()
-    cc = shlex.split(os.environ.get("CC", "")) or [c for c in (shutil.which("cc") or shutil.which("gcc"),) if c]
+    cc = find_compiler()
     if not cc:
         raise RuntimeBuildError("no C compiler (cc or gcc) on PATH")
     include = Path(sysconfig.get_paths()["include"])
@@ -81,8 +81,9 @@ def compile_runtime(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     library = _c_string(str(Path(sysconfig.get_config_var("LIBDIR") or "") / soname))
-    _compile(cc, [SOURCE, START], folder / RUNTIME_FILE, [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
-                                                 f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
+    _compile(cc, [SOURCE, START], folder / RUNTIME_FILE,
+             [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
+              f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
     _compile(cc, [LOADER], folder / "loader.so", [
         "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={library}", f"-DPYTHON_SONAME={_c_string(soname)}",
         f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
