@@ -133,7 +133,8 @@ def summarise(scenario, result) -> dict:
     steady = _steady_window(t, t_stop) if verdict.stable else None
     out["steady_window_s"] = list(steady) if steady else math.nan
     sel = (t >= steady[0]) if steady else None
-    in_contact = wall is not None and "f_contact" in cols and bool(np.any(cols["f_contact"][t >= t[-1] - STEADY_WINDOW] > 0))
+    in_contact = (wall is not None and "f_contact" in cols
+                  and bool(np.any(cols["f_contact"][t >= t[-1] - STEADY_WINDOW] > 0)))
     if not in_contact:
         out["steady_position_error_m"] = float(np.mean(cols["x"][sel] - cols["xd"][sel])) if steady else math.nan
     if wall is not None:

@@ -100,7 +100,8 @@ class Oscillation:
 
     def text(self) -> str:
         f = f"{self.frequency_Hz:.3g} Hz" if math.isfinite(self.frequency_Hz) else "no clear frequency"
-        return f"sustained oscillation of {self.signal} at {f}, {self.peak_to_peak * self.scale:.3g} {self.unit} peak to peak"
+        amplitude = f"{self.peak_to_peak * self.scale:.3g} {self.unit}"
+        return f"sustained oscillation of {self.signal} at {f}, {amplitude} peak to peak"
 
 
 @dataclass

@@ -121,7 +121,8 @@ def measure(scenario, result, summary) -> dict:
     verdict's; the measures it rests on are NaN where the run had none (no rest window)."""
     v = summary["verdict"]
     return {"stable": float(bool(summary["stable"])), "x_err_max_m": v["tracking_error_max_m"],
-            "x_pp_m": v["position_pp_m"], "p_pp_Pa": v["pressure_pp_Pa"], "force_error_N": v["force_error_N"], "reason": summary["instability"]}
+            "x_pp_m": v["position_pp_m"], "p_pp_Pa": v["pressure_pp_Pa"], "force_error_N": v["force_error_N"],
+            "reason": summary["instability"]}
 
 
 def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,
@@ -218,7 +219,8 @@ def axis_rows(rows: list) -> tuple:
                         f"{max(abs(d) for d in dev):.2f}" if dev else "none",
                         "none" if bad is None else
                         f"m = {bad['controller.m']:g}, k = {bad['controller.k']:g}, {bad['master.coupling']}, "
-                        f"{'contact' if bad['envelope.contact'] else 'free'} at {bad['envelope.position'] * 1e3:.0f} mm: "
+                        f"{'contact' if bad['envelope.contact'] else 'free'} at "
+                        f"{bad['envelope.position'] * 1e3:.0f} mm: "
                         f"{(bad['reason'] or bad['error'])[:80]}"])
     return head, out
 

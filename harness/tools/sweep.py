@@ -22,7 +22,8 @@ import traceback
 from pathlib import Path
 
 METRICS = ("stable", "peak_contact_force_N", "steady_contact_force_N", "steady_actuator_force_N", "k_times_dx_N",
-           "target_contact_force_N", "steady_force_error_N", "steady_position_error_m", "tracking_rms_m", "contact_time_s", "settling_time_s",
+           "target_contact_force_N", "steady_force_error_N", "steady_position_error_m", "tracking_rms_m",
+           "contact_time_s", "settling_time_s",
            "max_chamber_pressure_Pa", "valve_hf_rms_V", "valve_at_limit_fraction", "oscillation_frequency_Hz",
            "fault_code", "trip_time_s", "wall_time_s", "instability", "error")
 """Columns of a sweep row after the case's settings (from ``harness.paper.metrics.summarise``;

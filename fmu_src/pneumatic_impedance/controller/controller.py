@@ -253,7 +253,8 @@ class ImpedanceController(ModelDefaults):
                     "the inputs of an instant were set after its outputs had been read: with "
                     "computational_delay = false the commands read then were computed from measurements "
                     f"set half a sample period ({0.5 * self.ts:.6g} s) or more before the instant, and a plant "
-                    "given them (as a Jacobi master gives them) makes the loop unstable; set computational_delay = true for such a master; reported once")
+                    "given them (as a Jacobi master gives them) makes the loop unstable; set "
+                    "computational_delay = true for such a master; reported once")
         st.before_sample = [self.get_state(), len(self.messages)]
         self.sample(u)
         st.sampled_now, st.sample_inputs = True, dict(u)
