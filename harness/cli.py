@@ -268,11 +268,19 @@ def _unused_shorthands(args, scenario) -> None:
                              "(add --set plant.wall_on=true for one)")
 
 
-def _fmu_checks(args, need_fmu_dir: bool = True) -> None:
+def _fmu_checks(args, need_fmu_dir: bool = True, scenarios=None) -> None:
+    """The user's FMUs (--plant, --controller) are FMUs, load on this platform and offer
+    what the loop needs of their role (``paper.interface``) for ``scenarios`` (default:
+    every experiment of the paper)."""
+    from .paper.interface import InterfaceError, check_fmu
     for option in ("plant", "controller"):
         path = getattr(args, option, None)
         if path is not None:
             check_fmu_file(f"--{option}", path)
+            try:
+                check_fmu(option, path, scenarios)
+            except InterfaceError as e:
+                raise UsageError(f"--{option} {path}: {e}") from None
     user_all = getattr(args, "plant", None) is not None and getattr(args, "controller", None) is not None
     if need_fmu_dir and not user_all:         # with both FMUs the user's, nothing is built
         check_output("--fmu-dir", args.fmu_dir)
@@ -301,7 +309,7 @@ def cmd_run(args) -> int:
     if args.retry_discard < 0:
         raise UsageError(f"--retry-discard {args.retry_discard}: must be >= 0")
     check_output("--out", args.out)
-    _fmu_checks(args)
+    _fmu_checks(args, scenarios=[scenario])
     fmus = fmus_for(args)
     from .paper import figures
     from .paper.experiment import run_scenario
@@ -426,14 +434,14 @@ def _table_counts(table: Path, cases: list) -> dict:
     return {"rows": rows, "failed": failed, "tripped": tripped, "unstable": unstable}
 
 
-def _dask_run_fmus(args) -> dict:
+def _dask_run_fmus(args, scenario=None) -> dict:
     """The last checks of a run on Dask (workers, the extra, the output folder, the FMU
     options), then the FMUs it runs."""
     if args.workers is not None:
         check_positive("--workers", args.workers)
     _need_dask()
     check_output("--out", args.out)
-    _fmu_checks(args)
+    _fmu_checks(args, scenarios=None if scenario is None else [scenario])
     return fmus_for(args)
 
 
@@ -442,7 +450,7 @@ def cmd_sweep(args) -> int:
     scenario, base = scenario_from(args, args.scenario)
     check_timing(args.step, scenario.duration)
     cases = _sweep_cases(args, scenario)
-    fmus = _dask_run_fmus(args)
+    fmus = _dask_run_fmus(args, scenario)
     from .tools.sweep_plots import heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))

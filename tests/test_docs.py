@@ -110,3 +110,10 @@ def test_readme_results_table_is_what_a_fresh_run_gives(fmus):
     stale = {fig: f"README {rows[fig][2]!r}, measured {value:.3g}" for fig, value in measured.items()
              if abs(_number(rows[fig][2]) - value) > 0.05 * abs(value)}
     assert not stale, f"README results table is stale: {stale}"
+
+
+def test_commands_doc_lists_what_each_role_needs_from_the_loop():
+    from harness.paper import interface
+    text = (ROOT / "docs" / "commands.md").read_text(encoding="utf-8")
+    assert interface.doc_block(text) == interface.markdown_table(), \
+        "docs/commands.md's interface table is stale: run python -m harness.paper.interface"

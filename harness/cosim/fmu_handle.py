@@ -103,8 +103,12 @@ class FmuHandle:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as e:  # noqa: BLE001 - fmpy's "Cannot find shared library", an OSError of dlopen
+            raise CoSimulationError(name, "loading its binary", 0.0, "error",
+                                    [("error", "", str(e).splitlines()[0] if str(e) else type(e).__name__)]) from None
         self.time = 0.0
         self.call("instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
         self.fmu.setDebugLogging(True, [])
