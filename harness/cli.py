@@ -15,6 +15,9 @@ import argparse
 import contextlib
 import sys
 import time
+
+STARTED = time.perf_counter()
+"""When the command started (its modules imported), for "whole command" times."""
 from dataclasses import replace
 from pathlib import Path
 
@@ -121,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--k", type=float, help="target stiffness k (N/m) = --set controller.k=")
     g.add_argument("--wall-position", type=float, help="wall position (m) = --set plant.wall_position=")
     g.add_argument("--wall-stiffness", type=float, help="wall stiffness (N/m) = --set plant.wall_stiffness=")
+    r.add_argument("--no-figures", action="store_true", help="write the data only, no figure (nor matplotlib)")
     r.add_argument("--retry-discard", type=int, default=0, metavar="N",
                    help="on fmi2Discard restore all FMUs and redo the step in up to 2**N sub-steps")
     r.set_defaults(func=cmd_run)
@@ -129,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
             ("out", "fmu"))
     a.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
     a.add_argument("--no-sensitivity", action="store_true", help="leave out the sensitivity runs")
+    a.add_argument("--no-figures", action="store_true", help="data and report only, no figures (nor matplotlib)")
     a.add_argument("--envelope-table", type=Path, metavar="CSV",
                    help="envelope table to include in the report (default: <out>/envelope/envelope.csv if present)")
     a.set_defaults(func=cmd_all)
@@ -326,9 +331,10 @@ def cmd_run(args) -> int:
     for t, fmu, n in result.retries:
         print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
     wrote = [args.out / f"{name}.csv", args.out / f"{name}.json"]
-    if len(result.time) > 1:
+    if len(result.time) > 1 and not args.no_figures:
         wrote += figures.scenario_figure(scenario, result, figure)
-    print("  wrote " + ", ".join(str(w) for w in wrote) + f"; wall time {result.wall_time:.2f} s")
+    print("  wrote " + ", ".join(str(w) for w in wrote) + f"; time: loop {result.loop_time:.2f} s, "
+          f"whole command {time.perf_counter() - STARTED:.2f} s")
     print_summary(summary)
     if result.error:
         print(f"{name}: run failed at t = {summary['simulated_s']:.4g} s: {result.error}", file=sys.stderr)
@@ -356,13 +362,15 @@ def cmd_all(args) -> int:
     from .paper.study import EXPECTED_UNSTABLE, run_study, study_plan
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
     runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
-                     progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer())
+                     progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer(),
+                     draw=not args.no_figures)
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
     unstable = [k for k, r in runs.items() if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
     expected = [k for k in unstable if k in EXPECTED_UNSTABLE]
     unstable = [k for k in unstable if k not in EXPECTED_UNSTABLE]
-    print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, "
+          f"{'' if args.no_figures else 'figures/ and '}data/ "
           f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip, {len(unstable)} unstable"
           + (f", and {', '.join(expected)} unstable as expected" if expected else "") + ")"
           + ("" if Path(table).is_file() else "; no envelope table (python -m harness envelope)"))

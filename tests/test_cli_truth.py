@@ -1,6 +1,6 @@
 """Runs that tell the truth, as a user runs them (a subprocess): a replacement FMU that does
 not fit its role is refused in one line before anything runs."""
-import shutil
+import re
 import zipfile
 
 import pytest
@@ -53,3 +53,42 @@ def test_an_fmu_whose_binary_does_not_load_is_refused_in_one_line(fmus, tmp_path
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "fmpy cannot load its binary" in lines[0], r.stderr
+
+
+# --- a run that does not wait on plotting ----------------------------------------------------------
+def _fmu_dir(fmus):
+    """The session's FMUs as the user's: nothing is built (a build draws the FMUs' icons)."""
+    return ["--plant", str(fmus["plant"]), "--controller", str(fmus["controller"])]
+
+
+@pytest.mark.fmu
+def test_run_without_figures_never_imports_matplotlib_and_says_what_its_times_measure(fmus, tmp_path):
+    r = subprocess_cli_importtime(tmp_path, "run", "contact", "--duration", "0.5", "--no-figures", *_fmu_dir(fmus))
+    assert r.returncode == 0, r.stderr
+    assert "matplotlib" not in r.stderr
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["contact.csv", "contact.json"]
+    line = next(l for l in r.stdout.splitlines() if "wrote" in l)
+    assert re.search(r"time: loop \d+\.\d\d s, whole command \d+\.\d\d s$", line), line
+    r = cli("run", "contact", "--duration", "0.5", *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 0 and (tmp_path / "results" / "contact.png").is_file()
+
+
+@pytest.mark.fmu
+def test_all_without_figures_writes_data_and_a_report_that_says_so(fmus, tmp_path):
+    r = subprocess_cli_importtime(tmp_path, "all", "--no-figures", "--no-sensitivity", *_fmu_dir(fmus))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "matplotlib" not in r.stderr
+    assert not (tmp_path / "results" / "figures").exists()
+    md = (tmp_path / "results" / "report.md").read_text()
+    assert "![" not in md and "(Fig. 4: no figure drawn)" in md
+    assert "<img" not in (tmp_path / "results" / "report.html").read_text()
+
+
+def subprocess_cli_importtime(cwd, *args):
+    import os
+    import subprocess
+    import sys
+    from test_cli import ROOT
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.run([sys.executable, "-X", "importtime", "-m", "harness", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)

@@ -75,6 +75,8 @@ class Result:
     also in each exchange call (``call K: FMU fmi2GetReal, N values``, K its place in the exchange)."""
     retries: List[tuple] = field(default_factory=list)
     """(time, FMU, sub-steps) of every step redone after an fmi2Discard."""
+    loop_time: float = 0.0
+    """Seconds in the stepping loop alone (``wall_time`` adds loading and initialising the FMUs)."""
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -136,6 +138,7 @@ def _run(setup: Setup) -> Result:
     retries: list = []
     i = 0
     loop = "python"
+    loop0 = loop_time = None
     try:
         for name, path in setup.fmus.items():
             handles[name] = FmuHandle(name, path, setup.log)
@@ -207,6 +210,8 @@ def _run(setup: Setup) -> Result:
     except CoSimulationError as e:
         error = str(e)
     finally:
+        if loop0 is not None:
+            loop_time = _time.perf_counter() - loop0
         for hd in handles.values():
             hd.close()
         if data is not None:
@@ -221,7 +226,7 @@ def _run(setup: Setup) -> Result:
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
                 "steps_done": int(rows.sum()) - 1, "loop": loop}
     return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
-                  spent if setup.timing else None, retries)
+                  spent if setup.timing else None, retries, loop_time or 0.0)
 
 
 def _compiled_loop(setup: Setup, plan: Exchange, handles: dict, n_steps: int):

@@ -8,17 +8,28 @@ import math
 import textwrap
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..cosim.master import Result  # noqa: E402
+from ..cosim.master import Result
 
 FAULT_NAMES = {1: "a measurement not finite", 2: "a measurement out of range", 3: "position frozen",
                4: "pressure tracking lost", 5: "valve commands oscillating"}
 """Monitor codes of the controller's ``fault`` output."""
+
+
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend, imported at the first figure drawn (a run
+    without figures never waits for it)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def __getattr__(name: str):
+    if name == "plt":                  # ``from harness.paper.figures import plt``
+        return _pyplot()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _save(fig, path: Path) -> list:
@@ -26,7 +37,7 @@ def _save(fig, path: Path) -> list:
     out = figure_paths(path)
     for file in out:
         fig.savefig(file, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    _pyplot().close(fig)
     return out
 
 
@@ -66,7 +77,7 @@ def _mark_trip(axes, result: Result, label: bool = True) -> None:
 
 
 def pressure_figure(result: Result, path: Path, title: str = "Pressure tracking at 10 Hz") -> list:
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = _pyplot().subplots(figsize=(7, 3.5))
     ax.plot(result.time, result["pa_demand"] / 1e3, label="chamber a, demanded")
     ax.plot(result.time, result["pa"] / 1e3, label="chamber a, actual")
     if "pb" in result.columns:
@@ -80,7 +91,7 @@ def pressure_figure(result: Result, path: Path, title: str = "Pressure tracking 
 
 
 def position_figure(result: Result, path: Path, title: str) -> list:
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.8), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
+    fig, (ax, ax2) = _pyplot().subplots(2, 1, figsize=(7, 4.8), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     ax.plot(result.time, result["xd"] * 1e3, label="desired position")
     ax.plot(result.time, result["x"] * 1e3, label="actual position")
     ax.set(ylabel="position (mm)")
@@ -110,7 +121,7 @@ def contact_figure(result: Result, path: Path, title: str, wall: float) -> list:
     transient (right)."""
     zoom = contact_window(result)
     ncols = 2 if zoom else 1
-    fig, axes = plt.subplots(2, ncols, figsize=(10 if zoom else 7, 5.5), sharex="col", squeeze=False,
+    fig, axes = _pyplot().subplots(2, ncols, figsize=(10 if zoom else 7, 5.5), sharex="col", squeeze=False,
                              gridspec_kw={"width_ratios": [2, 1] if zoom else [1]})
     for col in range(ncols):
         ax1, ax2 = axes[0][col], axes[1][col]
@@ -155,7 +166,7 @@ def contact_overlay(results: dict, path: Path, paper_peaks: dict, labels: dict |
     dashed lines: the paper's peaks."""
     labels = labels or {}
     zooms = [z for z in (contact_window(r) for r in results.values()) if z]
-    fig, axes = plt.subplots(1, 2 if zooms else 1, figsize=(10 if zooms else 7, 3.8), squeeze=False,
+    fig, axes = _pyplot().subplots(1, 2 if zooms else 1, figsize=(10 if zooms else 7, 3.8), squeeze=False,
                              gridspec_kw={"width_ratios": [2, 1] if zooms else [1]})
     for ax in axes[0]:
         for i, (key, res) in enumerate(results.items()):

@@ -287,6 +287,9 @@ def write_report(runs: dict, out: Path, step: float, envelope_table: Path | None
             rel = "figures/envelope.png"
         envelope = (read_table(Path(envelope_table)), rel)
     md = build_markdown(runs, step, envelope)
+    md = re.sub(r"^!\[([^\]]*)\]\(([^)]*)\)$",            # a figure not drawn (all --no-figures)
+                lambda m: m.group(0) if (out / m.group(2)).is_file() else f"({m.group(1)}: no figure drawn)",
+                md, flags=re.M)
     (out / "report.md").write_text(md, encoding="utf-8")
     (out / "report.html").write_text(markdown_to_html(md, out), encoding="utf-8")
     return out / "report.md", out / "report.html"

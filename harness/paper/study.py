@@ -58,12 +58,13 @@ LABELS = {"fig6": "Fig. 6 set (m = 0.5 kg)", "fig7": "Fig. 7 set (m = 1 kg)", "f
 
 
 def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitivity: bool = True,
-              envelope_table: Path | None = None, log=None) -> dict:
+              envelope_table: Path | None = None, log=None, draw: bool = True) -> dict:
     """Run everything, write ``out/data/*.csv|json``, ``out/figures/*`` and ``out/report.{md,html}``.
 
     ``progress(key, n, total)`` is called before each run.  ``envelope_table``: an envelope
     table (``python -m harness envelope``) to include in the report, if it exists; ``log``:
-    the master's message callback (FMU warnings as they come)."""
+    the master's message callback (FMU warnings as they come); ``draw`` False: no figures
+    (a previous run's are removed; the report says where a figure is left out)."""
     out = Path(out)
     data, figs = out / "data", out / "figures"
     runs: dict = {}
@@ -75,7 +76,7 @@ def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitiv
         result, summary = run_scenario(scenario, fmus, data, name=key, step=step, log=log)
         runs[key] = {"result": result, "summary": summary, "scenario": scenario}
         if figure:
-            if result.error or len(result.time) < 2:
+            if result.error or len(result.time) < 2 or not draw:
                 figures.remove_figures(figs / figure)
             else:
                 figures.scenario_figure(scenario, result, figs / figure, title)
@@ -86,7 +87,10 @@ def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitiv
         if label:
             runs[key]["label"] = label
     contact = {f: runs[f"contact_{f}"]["result"] for f in PAPER_SETS}
-    figures.contact_overlay(contact, figs / "contact_overlay", PAPER_PEAK_FORCE, LABELS)
+    if draw:
+        figures.contact_overlay(contact, figs / "contact_overlay", PAPER_PEAK_FORCE, LABELS)
+    else:
+        figures.remove_figures(figs / "contact_overlay")
     write_report(runs, out, step, envelope_table=envelope_table)
     return runs
 
