@@ -120,10 +120,11 @@ def print_summary(summary: dict, stream=None) -> None:
         stream.write(f"  stable: {'true' if summary['stable'] else 'false'}"
                      + (f" ({summary['instability']})" if summary.get("instability") else "") + "\n")
     if summary.get("fault_code"):
-        stream.write(f"  controller safe state since {summary['trip_time_s']:.4f} s "
+        from .paper.safe_state import SAFE_STATE
+        stream.write(f"  controller in its safe state since {summary['trip_time_s']:.4f} s, {SAFE_STATE} "
                      f"(monitor code {summary['fault_code']}: {fault_name(summary['fault_code'])})\n")
 
 
 def fault_name(code: int) -> str:
-    from .paper.figures import FAULT_NAMES
+    from .paper.safe_state import FAULT_NAMES
     return FAULT_NAMES.get(int(code), f"code {code}")

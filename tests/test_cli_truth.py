@@ -92,3 +92,29 @@ def subprocess_cli_importtime(cwd, *args):
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     return subprocess.run([sys.executable, "-X", "importtime", "-m", "harness", *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=600)
+
+
+# --- one description of the safe state ----------------------------------------------------------------
+def _words(text: str) -> str:
+    return " ".join(text.split())
+
+
+@pytest.mark.fmu
+def test_the_safe_state_is_described_the_same_everywhere(fmus, tmp_path):
+    from harness.paper.safe_state import SAFE_STATE
+    from test_cli import ROOT
+    assert SAFE_STATE == "both chambers vented (valves at 0 V)"
+    # the FMU's own trip message, the run's summary and the exit line
+    r = cli("run", "contact", "--duration", "0.3", "--set", "plant.fault_x_spike_time=0.1",
+            "--set", "plant.fault_x_spike=0.2", "--no-figures", *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 3, r.stderr
+    assert f"safe state: {SAFE_STATE}" in r.stderr             # the controller's log
+    assert f"safe state since 0.1" in r.stdout and SAFE_STATE in r.stdout
+    # faults.md, the docs
+    r = cli("faults", "--duration", "0.2", *_fmu_dir(fmus), cwd=tmp_path)
+    faults = (tmp_path / "results" / "faults.md").read_text()
+    assert SAFE_STATE in faults and "closed" not in faults
+    assert SAFE_STATE in _words((ROOT / "docs" / "fmi-behaviour.md").read_text())
+    said = [p for p in (*ROOT.glob("harness/**/*.py"), *ROOT.glob("docs/*.md"), ROOT / "README.md")
+            if re.search(r"valves? (then )?closed|safe state[^.]*clos", _words(p.read_text()))]
+    assert not said

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from . import figures
 from .experiment import run_scenario
+from .safe_state import codes_text
 from .scenarios import CONTACT
 
 
@@ -64,8 +65,7 @@ def _write(rows: list, out: Path, plant: dict) -> None:
     p_atm, ps = plant["p_atm"], plant["p_supply"]
     md = ["# Faults: the Fig. 7 contact experiment with one fault each", "",
           f"Physical bounds: atmosphere {p_atm / 1e3:.1f} kPa, supply {ps / 1e3:.0f} kPa. "
-          "Monitor codes: 1 not finite, 2 out of range, 3 frozen position, 4 pressure tracking lost "
-          "(both valves then closed).", "",
+          + codes_text(), "",
           "| fault | completed | pressures min..max (kPa) | peak / final contact force (N) | x at end (mm) | monitor |",
           "|---|---|---|---|---|---|"]
     for r in rows:

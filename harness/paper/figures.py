@@ -12,9 +12,7 @@ import numpy as np
 
 from ..cosim.master import Result
 
-FAULT_NAMES = {1: "a measurement not finite", 2: "a measurement out of range", 3: "position frozen",
-               4: "pressure tracking lost", 5: "valve commands oscillating"}
-"""Monitor codes of the controller's ``fault`` output."""
+from .safe_state import FAULT_NAMES, SAFE_STATE
 
 
 def _pyplot():
@@ -73,7 +71,7 @@ def _mark_trip(axes, result: Result, label: bool = True) -> None:
     t, code = hit
     for i, ax in enumerate(axes):
         ax.axvline(t, color="C3", lw=1.2, ls=":",
-                   label=f"safe state at {t:.3f} s ({FAULT_NAMES.get(code, f'code {code}')})" if label and i == 0 else None)
+                   label=f"safe state at {t:.3f} s ({FAULT_NAMES.get(code, f'code {code}')}): {SAFE_STATE}" if label and i == 0 else None)
 
 
 def pressure_figure(result: Result, path: Path, title: str = "Pressure tracking at 10 Hz") -> list:

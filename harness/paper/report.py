@@ -6,6 +6,7 @@ import html
 import re
 from pathlib import Path
 
+from .safe_state import SAFE_STATE
 from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS
 
 
@@ -200,7 +201,7 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
            "so every master gets the same trajectory.",
            "- The controller carries a spool-dynamics compensation that the paper does not have (the "
            "comparison table shows the Fig. 7 set without it).",
-           "- Its safe state vents both chambers, so no actuator force remains.", ""]
+           f"- Its safe state: {SAFE_STATE}, so no actuator force remains.", ""]
 
     # parameters
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
