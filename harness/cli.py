@@ -203,7 +203,12 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in SCENARIOS:       # `python -m harness contact` = `run contact`
         argv = ["run"] + argv
-    args, unknown = build_parser().parse_known_args(argv)
+    parser = build_parser()
+    misspelt = _misspelt(parser, argv)
+    if misspelt:
+        print(misspelt, file=sys.stderr)
+        return EXIT_USAGE
+    args, unknown = parser.parse_known_args(argv)
     if unknown:
         print(f"python -m harness {args.command}: error: {' '.join(unknown)}: not an option of "
               f"{args.command} (python -m harness {args.command} --help lists its options)", file=sys.stderr)
@@ -224,6 +229,35 @@ def main(argv=None) -> int:
     except MissingExtra as e:
         print(f"python -m harness {args.command}: {e}", file=sys.stderr)
         return EXIT_MISSING
+
+
+def _misspelt(parser, argv) -> str:
+    """One line for a command (or run's scenario) that is not one, with the nearest names;
+    "" if the words are right (argparse then reports anything else)."""
+    import difflib
+    commands = list(next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices)
+    words = [w for w in argv[:2]]
+    if not words or words[0].startswith("-"):
+        return ""
+    if words[0] not in commands:
+        close = difflib.get_close_matches(words[0], commands + list(SCENARIOS), 3, 0.6)
+        hint = f"; did you mean {' or '.join(close)}?" if close else \
+            f"; the commands are {', '.join(commands)} (python -m harness --help)"
+        return f"python -m harness: error: {words[0]!r} is not a command{hint}"
+    if words[0] == "run" and len(words) > 1 and not words[1].startswith("-") and words[1] not in SCENARIOS:
+        close = difflib.get_close_matches(words[1], list(SCENARIOS), 3, 0.6)
+        hint = f"did you mean {' or '.join(close)}?" if close else f"the scenarios are {', '.join(SCENARIOS)}"
+        return f"python -m harness run: error: {words[1]!r} is not a scenario; {hint}"
+    return ""
+
+
+def _setting_text(key: str, value) -> str:
+    """``FMU.NAME = value`` as the declarations show it: an enumeration by its label."""
+    fmu, _, name = key.partition(".")
+    var = declarations_of(fmu).by_name.get(name)
+    if var is not None and var.labels and not isinstance(value, bool):
+        return f"{key} = {var.label(int(value))}"
+    return f"{key} = {value:g}" if isinstance(value, float) else f"{key} = {value}"
 
 
 def scenario_from(args, name: str):
@@ -321,8 +355,7 @@ def cmd_run(args) -> int:
     name = scenario.name
     print(f"{name}: {scenario.description}")
     if settings:
-        print("  settings: " + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
-                                          for k, v in settings.items()))
+        print("  settings: " + ", ".join(_setting_text(k, v) for k, v in settings.items()))
     print(f"  step {args.step:g} s, {args.coupling} master; FMUs: {fmus['plant']}, {fmus['controller']}")
     figure = args.out / name
     figures.remove_figures(figure)          # never leave a previous run's figure beside this run's data
@@ -562,12 +595,20 @@ def cmd_envelope(args) -> int:
     head, summary = env.summary_rows(rows)
     print(f"wrote {table}" + "".join(f", {p}" for p in plots) + f": {len(cases)} cases "
           f"({stats['ran']} run now, {time.perf_counter() - t0:.0f} s), {len(counts['failed'])} failed")
-    for line in summary:
-        print("  " + " | ".join(str(c) for c in line))
+    for line in _columns(head, summary):
+        print("  " + line)
     unstable = sum(r["stable"] != 1.0 for r in rows)
     print(f"  {unstable} of {len(rows)} cases unstable (reasons in the table's 'reason' column)")
     # unstable cases are the measurement, not a failure of the command; a case that did not run is
     return EXIT_FAILED if counts["failed"] else EXIT_OK
+
+
+def _columns(head: list, rows: list) -> list:
+    """A table as text: the header, a rule and the rows, each column as wide as its widest cell."""
+    cells = [[str(c) for c in r] for r in [head, *rows]]
+    w = [max(len(r[i]) for r in cells) for i in range(len(head))]
+    text = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in cells]
+    return [text[0], "  ".join("-" * x for x in w), *text[1:]]
 
 
 def _split_base(base: dict):

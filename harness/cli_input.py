@@ -120,8 +120,32 @@ def check_timing(step: float, duration: float) -> None:
         raise UsageError(f"--duration {duration:g}: {n:.3g} steps of {step:g} s; a run records every step "
                          f"in memory, at most {MAX_STEPS:g} (a longer run: split it, or a longer --step)")
     if n < 1 or abs(n * step - duration) > 1e-9 * duration:
-        raise UsageError(f"--step {step:g}: must divide the duration {duration:g} s into whole steps "
-                         f"(e.g. --step {duration / max(1, math.ceil(duration / step)):g})")
+        near = nearby_steps(step, duration)
+        hint = f" (e.g. --step {' or --step '.join(f'{s:g}' for s in near)})" if near else ""
+        raise UsageError(f"--step {step:g}: must divide the duration {duration:g} s into whole steps{hint}")
+
+
+def nearby_steps(step: float, duration: float) -> list:
+    """Round steps that divide ``duration`` into whole steps, nearest ``step``: the nearest
+    below it and the nearest above it among numbers of as few significant digits as will do
+    (0.0007 in 4 s: 0.0005 and 0.0008)."""
+    e = math.floor(math.log10(step))
+    for digits in (1, 2, 3):
+        unit = 10.0 ** (e - digits + 1)
+        base = round(step / unit)
+        cands = [float(f"{(base + d) * unit:.{digits + 2}g}") for d in range(1 - base, 10 ** digits)]
+        good = [s for s in cands if s > 0 and _divides(s, duration)]
+        below = [s for s in good if s < step]
+        above = [s for s in good if s > step and s <= duration]
+        near = ([max(below)] if below else []) + ([min(above)] if above else [])
+        if near:
+            return near
+    return []
+
+
+def _divides(step: float, duration: float) -> bool:
+    n = round(duration / step)
+    return n >= 1 and abs(n * step - duration) <= 1e-9 * duration
 
 
 def check_output(option: str, folder: Path) -> None:

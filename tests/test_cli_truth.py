@@ -118,3 +118,72 @@ def test_the_safe_state_is_described_the_same_everywhere(fmus, tmp_path):
     said = [p for p in (*ROOT.glob("harness/**/*.py"), *ROOT.glob("docs/*.md"), ROOT / "README.md")
             if re.search(r"valves? (then )?closed|safe state[^.]*clos", _words(p.read_text()))]
     assert not said
+
+
+# --- smaller points -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("args, line", [
+    (["contac"], "python -m harness: error: 'contac' is not a command; did you mean contact?"),
+    (["rn", "contact"], "python -m harness: error: 'rn' is not a command; did you mean run?"),
+    (["run", "contac"], "python -m harness run: error: 'contac' is not a scenario; did you mean contact?"),
+])
+def test_a_misspelt_command_gets_one_line_with_the_nearest_name(tmp_path, args, line):
+    r = cli(*args, cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [line]
+    assert "usage:" not in r.stderr
+
+
+@pytest.mark.parametrize("args, hint", [
+    (["--step", "0.0007"], "(e.g. --step 0.0005 or --step 0.0008)"),
+    (["--step", "0.003"], "(e.g. --step 0.002 or --step 0.004)"),
+    (["--step", "0.0013", "--duration", "1"], "(e.g. --step 0.001 or --step 0.002)"),
+])
+def test_a_step_that_does_not_divide_the_duration_gets_round_steps_near_it(tmp_path, args, hint):
+    r = cli("run", "contact", *args, cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert r.stderr.strip().endswith("into whole steps " + hint), r.stderr
+
+
+@pytest.mark.fmu
+def test_settings_titles_and_units_of_a_custom_run(fmus, tmp_path):
+    import json
+    r = cli("run", "contact", "--duration", "0.2", "--set", "controller.mode=impedance_loadcell", "--m", "2",
+            "--b", "900", "--k", "3000", *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "controller.mode = impedance_loadcell" in r.stdout
+    first = r.stdout.splitlines()[0]
+    assert first.startswith("contact: Free motion to contact: ") and "Figs. 6-8" not in first
+    svg = (tmp_path / "results" / "contact.svg").read_text()
+    assert "Free motion to contact:" in svg and "Figs. 6-8" not in svg
+    doc = json.loads((tmp_path / "results" / "contact.json").read_text())
+    header = (tmp_path / "results" / "contact.csv").read_text().splitlines()[0].split(",")
+    assert list(doc["units"]) == header
+    assert doc["units"]["time"] == "s" and doc["units"]["x"] == "m" and doc["units"]["pa"] == "Pa"
+    assert doc["units"]["u_valve_a"] == "V" and doc["units"]["xd_dot"] == "m/s"
+    # a paper's set keeps its figure reference, and mode 2 reads as its label
+    r = cli("run", "contact", "--duration", "0.2", "--m", "2", "--b", "800", "--k", "3200", "--no-figures",
+            *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.stdout.startswith("contact: Free motion to contact (Figs. 6-8): ")
+    r = cli("pressure", "--duration", "0.1", "--set", "controller.mode=2", "--no-figures", *_fmu_dir(fmus),
+            cwd=tmp_path)
+    assert "settings: controller.mode = pressure" in r.stdout
+
+
+@pytest.mark.fmu
+def test_the_envelope_summary_has_column_headers(fmus, tmp_path):
+    pytest.importorskip("dask.distributed")
+    r = cli("envelope", "--masses", "0.5", "--stiffnesses", "800", "--centres", "0.075", "--walls", "0.075",
+            "--couplings", "gauss-seidel", "--workers", "1", "--duration", "0.3", *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    head = next(i for i, l in enumerate(lines) if l.split()[:2] == ["master", "condition"])
+    assert "stable cases" in lines[head] and set(lines[head + 1].strip()) <= {"-", " "}
+    assert lines[head + 2].split()[:3] == ["gauss-seidel", "free", "motion"]
+
+
+def test_the_runtime_quotes_the_python_version_whole():
+    """A host Python too old is refused with its version number whole, never cut mid-version
+    (no older CPython here to load: the messages are checked in the runtime's source)."""
+    from test_cli import ROOT
+    src = (ROOT / "fmu_src" / "fmi2_runtime" / "fmi2_python_runtime.c").read_text()
+    assert "%.20s" not in src and src.count("python_version()") >= 3
+    assert re.search(r'strcspn\(full, " "\)', src)

@@ -311,6 +311,19 @@ static int running_minor(void)
     return sscanf(Py_GetVersion(), "%d.%d", &major, &minor) == 2 && major == 3 ? minor : -1;
 }
 
+/* The running Python's version number alone ("3.8.10" of "3.8.10 (default, ...)"), whole:
+ * messages quote it, never cut in its middle. */
+static const char *python_version(void)
+{
+    static char version[32];
+    const char *full = Py_GetVersion();
+    size_t n = strcspn(full, " ");
+    if (n >= sizeof version) n = sizeof version - 1;
+    memcpy(version, full, n);
+    version[n] = '\0';
+    return version;
+}
+
 static char start_error[700];    /* why Python could not be started, if it could not */
 
 int fmi2rt_start_with_config(char *error, size_t size);   /* fmi2_python_start.c */
@@ -359,8 +372,8 @@ __attribute__((constructor)) static void start_python(void)
     if (Py_IsInitialized()) return;      /* a Python host, or another FMU started it */
     int minor = running_minor();
     if (minor < MIN_MINOR) {
-        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %.20s; this FMU needs "
-                 "CPython 3.%d or newer", Py_GetVersion(), MIN_MINOR);
+        snprintf(start_error, sizeof start_error, "the libpython loaded is Python %s; this FMU needs "
+                 "CPython 3.%d or newer", python_version(), MIN_MINOR);
         return;
     }
     void *(*main_state)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyInterpreterState_Main");
@@ -379,7 +392,7 @@ __attribute__((constructor)) static void start_python(void)
         if (saved) setlocale(LC_CTYPE, saved);
         free(saved);
         if (!Py_IsInitialized()) {
-            snprintf(start_error, sizeof start_error, "Python %.20s could not start", Py_GetVersion());
+            snprintf(start_error, sizeof start_error, "Python %s could not start", python_version());
             return;
         }
     }
@@ -501,7 +514,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (running_minor() < MIN_MINOR) {    /* a Python host older than the stable ABI's floor */
         char msg[200];
         snprintf(msg, sizeof msg, "fmi2Instantiate: this FMU needs CPython 3.%d or newer; the host runs "
-                 "Python %.20s", MIN_MINOR, Py_GetVersion());
+                 "Python %s", MIN_MINOR, python_version());
         emit(in, ERROR, "logStatusError", msg);
         free(in->name);
         free(in);

@@ -80,18 +80,23 @@ class RunFiles:
 
     RUNNING = "the run did not finish: the process ended while it was running"
 
-    def __init__(self, stem: Path, extra: Optional[dict] = None):
+    def __init__(self, stem: Path, extra: Optional[dict] = None, units=None):
+        """``units(names)``, if given: the CSV columns' units (name -> unit), written into
+        the final JSON as ``units``."""
         stem = Path(stem)
         # appended, not with_suffix: a name like "freespace_estimates_x0.8" keeps its dot
         self.csv, self.json = stem.with_name(stem.name + ".csv"), stem.with_name(stem.name + ".json")
         self.extra = dict(extra or {})
         self.rows_written = 0
         self._fd = None
+        self._units, self.units = units, None
         write_json(None, self.json, {**self.extra, "complete": False, "reason": self.RUNNING})
         with contextlib.suppress(FileNotFoundError):
             self.csv.unlink()                    # an older run's table must not pass for this one
 
     def begin(self, names) -> None:
+        if self._units is not None:
+            self.units = self._units(list(names))
         self._fd = os.open(self.csv, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._write((",".join(names) + "\n").encode())
 
@@ -114,6 +119,8 @@ class RunFiles:
             self._fd = None
         reason = reason or (result.error if result is not None else None)
         doc = {**self.extra, **(extra or {}), "complete": reason is None, "rows": self.rows_written}
+        if self.units is not None:
+            doc["units"] = self.units
         if reason is not None:
             doc["reason"] = reason
         write_json(result, self.json, doc)

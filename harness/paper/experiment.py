@@ -48,7 +48,7 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
     if out_dir is None:
         result = run(setup)
         return result, summarise(scenario, result)
-    files = RunFiles(Path(out_dir) / (name or scenario.name), run_record(scenario, {}))
+    files = RunFiles(Path(out_dir) / (name or scenario.name), run_record(scenario, {}), units=column_units)
     setup, result = replace(setup, sink=files), None
     try:
         with interrupts_raised() as caught:
@@ -60,6 +60,25 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
         raise
     files.finish(result, extra=run_record(scenario, summary))
     return result, summary
+
+
+def column_units(names) -> dict:
+    """CSV column -> unit, from the declarations ("" for a column none declares, such as a
+    replacement FMU's own output): ``time`` in s, ``NAME`` the variable of whichever of
+    plant, controller and reference records it, ``FMU.NAME`` where the name is recorded twice."""
+    from harness.cli_input import FMU_KINDS, declarations_of
+    out = {}
+    for col in names:
+        if col == "time":
+            out[col] = "s"
+            continue
+        role, dot, var = col.partition(".")
+        roles = [role] if dot and role in FMU_KINDS else FMU_KINDS
+        var = var if dot and role in FMU_KINDS else col
+        units = [declarations_of(r)[var].unit for r in roles if var in declarations_of(r).by_name
+                 and declarations_of(r)[var].causality == "output"]
+        out[col] = units[0] if units else ""
+    return out
 
 
 def run_record(scenario: Scenario, summary: dict) -> dict:

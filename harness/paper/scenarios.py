@@ -50,6 +50,10 @@ class Scenario:
     """t -> (pa_demand, pb_demand) for the controller's pressure mode; None: constant 200 kPa."""
     figure: str = "position"
     """Which figure shows this scenario: one of FIGURES."""
+    paper_impedances: tuple = ()
+    """The target impedances (m, b, k) with which the run is the paper's figure that the
+    title names in parentheses; with another impedance the title leaves the reference out.
+    Empty: the title's reference holds whatever the impedance (the pressure mode has none)."""
 
     # --- settings --------------------------------------------------------------------
     def with_settings(self, plant: Optional[Mapping] = None, controller: Optional[Mapping] = None,
@@ -132,15 +136,26 @@ class Scenario:
         return (f"m = {c['m']:g} kg, b = {c['b']:g} N s/m, k = {c['k']:g} N/m, "
                 f"Psum = {c['psum'] / 1e3:g} kPa{law}")
 
+    def shown_title(self) -> str:
+        """``title``, its "(Fig. N)" left out where the impedance is not one the paper ran."""
+        if not self.paper_impedances or "(" not in self.title:
+            return self.title
+        c = self.merged("controller")
+        if MODES[int(c["mode"]) - 1] != "pressure" and any(
+                all(abs(float(c[n]) - v) <= 1e-9 * max(abs(v), 1.0) for n, v in zip("mbk", imp))
+                for imp in self.paper_impedances):
+            return self.title
+        return self.title.rsplit(" (", 1)[0]
+
     def figure_title(self) -> str:
         """A figure title in words with units, from the settings."""
         wall = self.wall_position()
         at = f", wall at {wall * 1e3:.1f} mm" if wall is not None and self.figure == "contact" else ""
         if self.pressure_demand is not None:
             d = self.pressure_demand
-            return (f"{self.title}: chamber a {d.mean / 1e3:g} kPa + {d.amplitude / 1e3:g} kPa at "
+            return (f"{self.shown_title()}: chamber a {d.mean / 1e3:g} kPa + {d.amplitude / 1e3:g} kPa at "
                     f"{d.frequency:g} Hz, chamber b {d.p_b / 1e3:g} kPa")
-        return f"{self.title}: {self.impedance_text()}{at}"
+        return f"{self.shown_title()}: {self.impedance_text()}{at}"
 
     @property
     def description(self) -> str:
@@ -160,7 +175,7 @@ class Scenario:
             what = repr(ref)
         wall = (f"; wall at {p['wall_position'] * 1e3:.1f} mm, stiffness {p['wall_stiffness']:g} N/m"
                 if p["wall_on"] else "; no wall")
-        return f"{self.title}: {what}{wall}; {self.impedance_text()}; {self.duration:g} s"
+        return f"{self.shown_title()}: {what}{wall}; {self.impedance_text()}; {self.duration:g} s"
 
     def settings(self) -> dict:
         """``FMU.NAME`` -> value: the plant and controller settings that differ from the
@@ -179,12 +194,14 @@ CONTACT = Scenario(
     "contact", "Free motion to contact (Figs. 6-8)",
     RampHold(start=0.020, end=0.060, speed=0.030, t_start=0.5), duration=4.0,
     plant={"wall_on": True, "wall_position": 0.0556},
-    controller={**PAPER_SETS["fig7"], "psum": 400e3}, figure="contact")
+    controller={**PAPER_SETS["fig7"], "psum": 400e3}, figure="contact",
+    paper_impedances=tuple((s["m"], s["b"], s["k"]) for s in PAPER_SETS.values()))
 
 FREESPACE = Scenario(
     "freespace", "Free-space tracking (Fig. 5)",
     Sine(centre=0.075, amplitude=0.050, frequency=1.5, t_start=0.5), duration=3.5,
-    controller={**PAPER_SETS["fig6"], "psum": 400e3}, figure="position")
+    controller={**PAPER_SETS["fig6"], "psum": 400e3}, figure="position",
+    paper_impedances=((PAPER_SETS["fig6"]["m"], PAPER_SETS["fig6"]["b"], PAPER_SETS["fig6"]["k"]),))
 
 PRESSURE = Scenario(
     "pressure", "Pressure tracking (Fig. 4), piston held on the wall",
