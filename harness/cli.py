@@ -492,7 +492,7 @@ def cmd_sweep(args) -> int:
     check_timing(args.step, scenario.duration)
     cases = _sweep_cases(args, scenario)
     fmus = _dask_run_fmus(args, scenario)
-    from .tools.sweep_plots import heat_map, paper_line
+    from .tools.sweep_plots import TooManyPanels, heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))
     t0 = time.perf_counter()
@@ -507,7 +507,10 @@ def cmd_sweep(args) -> int:
     if args.paper_line:
         plots = paper_line(rows, table.with_name(f"{args.name}_paper_line"))
     elif rows and {"controller.m", "controller.k"} <= set(rows[0]):
-        plots = heat_map(rows, table.with_name(f"{args.name}_heat_map"))
+        try:
+            plots = heat_map(rows, table.with_name(f"{args.name}_heat_map"))
+        except TooManyPanels as e:
+            print(f"sweep: no heat map: {e}", file=sys.stderr)
     parquet = sw.write_parquet(table)
     rate = f"; {60 * stats['ran'] / wall:.1f} cases per minute" if stats["ran"] else ""
     print(f"wrote {table}" + (f" and {parquet}" if parquet else "") + "".join(f", {p}" for p in plots[:1])

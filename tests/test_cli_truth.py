@@ -187,3 +187,34 @@ def test_the_runtime_quotes_the_python_version_whole():
     src = (ROOT / "fmu_src" / "fmi2_runtime" / "fmi2_python_runtime.c").read_text()
     assert "%.20s" not in src and src.count("python_version()") >= 3
     assert re.search(r'strcspn\(full, " "\)', src)
+
+
+# --- a sweep's heat map hides no case -----------------------------------------------------------------
+@pytest.mark.fmu
+def test_a_three_parameter_sweep_draws_one_heat_map_panel_per_further_value(fmus, tmp_path):
+    pytest.importorskip("dask.distributed")
+    from harness.tools.sweep import read_table
+    r = cli("sweep", "--grid", "controller.m=0.5,1", "--grid", "controller.k=800,1600", "--grid",
+            "controller.b=200,400", "--duration", "0.3", "--workers", "2", *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = read_table(tmp_path / "results" / "sweep" / "sweep.csv")
+    assert sorted((r["controller.m"], r["controller.k"], r["controller.b"]) for r in rows) == \
+        [(m, k, b) for m in (0.5, 1.0) for k in (800.0, 1600.0) for b in (200.0, 400.0)]
+    svg = (tmp_path / "results" / "sweep" / "sweep_heat_map.svg").read_text()
+    titles = re.findall(r"<!-- (target damping b = [^>]*?) -->", svg)
+    assert titles == ["target damping b = 200 N s/m", "target damping b = 400 N s/m"]
+    assert svg.count("<!-- target inertia m (kg) -->") == 2        # two panels, each with its m axis
+
+
+@pytest.mark.fmu
+def test_a_heat_map_of_too_many_panels_is_refused_in_one_line(fmus, tmp_path):
+    pytest.importorskip("dask.distributed")
+    r = cli("sweep", "--grid", "controller.m=1", "--grid", "controller.k=1600", "--grid",
+            "controller.b=" + ",".join(str(100 + 10 * i) for i in range(13)), "--duration", "0.05", "--workers", "2",
+            *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = [l for l in r.stderr.splitlines() if "heat map" in l]
+    assert lines == ["sweep: no heat map: 13 values of controller.b would make 13 panels (at most 12); "
+                     "sweep fewer, or plot the table yourself"]
+    assert not (tmp_path / "results" / "sweep" / "sweep_heat_map.svg").exists()
+    assert len((tmp_path / "results" / "sweep" / "sweep.csv").read_text().splitlines()) == 14

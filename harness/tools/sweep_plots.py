@@ -37,21 +37,82 @@ def _bad(r) -> str:
     return "trip" if isinstance(code, float) and code > 0 else ""
 
 
+MAX_PANELS = 12
+"""Most panels a heat map draws (one per combination of the further swept parameters)."""
+
+
+class TooManyPanels(ValueError):
+    """The further swept parameters have more combinations than ``MAX_PANELS``."""
+
+
+def _unit(key: str) -> str:
+    text = label(key)
+    return text[text.rindex("(") + 1:-1] if text.endswith(")") else ""
+
+
+def _value_text(key: str, value) -> str:
+    unit = _unit(key)
+    return f"{NAMES.get(key, key)} = {value:g}" + (f" {unit}" if unit else "")
+
+
+def facets(rows: list, x: str, y: str) -> list:
+    """The swept parameters besides ``x`` and ``y`` that take more than one value: a heat map
+    draws one panel per combination of theirs, so that no cell hides another case."""
+    keys = [k for k in (rows[0] if rows else {}) if "." in k and not k.startswith("envelope.")
+            and k not in (x, y) and len({r[k] for r in rows}) > 1]
+    return keys
+
+
 def heat_map(rows: list, path: Path, x="controller.m", y="controller.k", z="peak_contact_force_N") -> list:
+    """``z`` over ``x`` and ``y``: one panel per combination of the values of the further swept
+    parameters (``facets``), on one colour scale; TooManyPanels beyond ``MAX_PANELS``."""
+    import itertools
+    further = facets(rows, x, y)
+    values = [sorted({r[k] for r in rows}) for k in further]
+    combos = list(itertools.product(*values))
+    if len(combos) > MAX_PANELS:
+        raise TooManyPanels(f"{' x '.join(f'{len(v)} values of {k}' for k, v in zip(further, values))} "
+                            f"would make {len(combos)} panels (at most {MAX_PANELS}); sweep fewer, or "
+                            f"plot the table yourself")
     xs = sorted({r[x] for r in rows})
     ys = sorted({r[y] for r in rows})
+    zs = [r[z] for r in rows if not math.isnan(r[z])]
+    lo, hi = (min(zs), max(zs)) if zs else (0.0, 1.0)
+    if hi == lo:                       # one value: the middle of the scale on every panel
+        lo, hi = lo - 0.5 * max(abs(lo), 1.0), hi + 0.5 * max(abs(hi), 1.0)
+    ncols = min(len(combos), 3)
+    nrows = math.ceil(len(combos) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.5 if ncols == 1 else 4.6 * ncols, 4.8 if nrows == 1 else 3.9 * nrows),
+                             squeeze=False)
+    im = None
+    for n, (ax, combo) in enumerate(zip(axes.flat, combos)):
+        sel = [r for r in rows if all(r[k] == v for k, v in zip(further, combo))]
+        im = _panel(ax, sel, xs, ys, x, y, z, lo, hi)
+        if n % ncols:
+            ax.set_ylabel("")
+        if further:
+            ax.set_title(", ".join(_value_text(k, v) for k, v in zip(further, combo)), fontsize=9)
+    for ax in list(axes.flat)[len(combos):]:
+        ax.set_visible(False)
+    what = f"{label(z)} over {NAMES.get(x, x)} and {NAMES.get(y, y)}"
+    if further:
+        _title(fig, what + f", one panel per {' and '.join(NAMES.get(k, k) for k in further)}", 100)
+    else:
+        _title(axes[0, 0], what)
+    fig.colorbar(im, ax=list(axes.flat), label=label(z))
+    return _save(fig, Path(path))
+
+
+def _panel(ax, rows, xs, ys, x, y, z, lo, hi):
     grid = [[math.nan] * len(xs) for _ in ys]
     marks = {}
     for r in rows:
         grid[ys.index(r[y])][xs.index(r[x])] = r[z]
         marks[(xs.index(r[x]), ys.index(r[y]))] = _bad(r)
-    fig, ax = plt.subplots(figsize=(6.5, 4.8))
-    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=lo, vmax=hi)
     ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
     ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
     ax.set(xlabel=label(x), ylabel=label(y))
-    _title(ax, f"{label(z)} over {NAMES.get(x, x)} and {NAMES.get(y, y)}")
-    lo, hi = im.get_clim()
     for j, row in enumerate(grid):
         for i, v in enumerate(row):
             bad = marks.get((i, j), "")
@@ -61,8 +122,7 @@ def heat_map(rows: list, path: Path, x="controller.m", y="controller.k", z="peak
             text = ("failed" if bad == "failed" else "no value") if math.isnan(v) else \
                 f"{v:.3g}" + {"trip": " (trip)", "failed": " (failed)"}.get(bad, "")
             ax.text(i, j, text, ha="center", va="center", color=color, fontsize=8)
-    fig.colorbar(im, ax=ax, label=label(z))
-    return _save(fig, Path(path))
+    return im
 
 
 def paper_line(rows: list, path: Path) -> list:
