@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .cli_input import (FMU_KINDS, UsageError, declarations_of, number_list, check_fmu_file, check_name,
                         check_output, check_positive, check_timing, check_wall, parse_settings, parse_value)
-from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary
+from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary, retries_text
 from .paper.scenarios import SCENARIOS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING, EXIT_UNSTABLE = 0, 1, 2, 3, 4, 5
@@ -220,8 +220,16 @@ def main(argv=None) -> int:
         return EXIT_OK
     except KeyboardInterrupt as e:          # Ctrl-C, or SIGTERM (results.Terminated)
         name = "SIGTERM" if type(e).__name__ == "Terminated" else "SIGINT"
-        print(f"python -m harness {args.command}: stopped by {name}; what was written so far says "
-              "\"complete\": false in its JSON", file=sys.stderr)
+        w = getattr(e, "written", None)
+        if w and w["rows"]:
+            what = (f"wrote {w['csv']} ({w['rows']} rows, up to t = {w['until']:.6g} s) and {w['json']}, "
+                    "which says \"complete\": false")
+        elif w:
+            what = f"wrote {w['json']}, which says \"complete\": false (no rows of data yet)"
+        else:
+            what = "what was written so far says \"complete\": false in its JSON"
+        print(f"python -m harness {args.command}: stopped by {name}, the run was interrupted (not an FMU's "
+              f"fault); {what}", file=sys.stderr)
         return EXIT_SIGNAL + (15 if name == "SIGTERM" else 2)
     except UsageError as e:
         print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
@@ -359,10 +367,14 @@ def cmd_run(args) -> int:
     print(f"  step {args.step:g} s, {args.coupling} master; FMUs: {fmus['plant']}, {fmus['controller']}")
     figure = args.out / name
     figures.remove_figures(figure)          # never leave a previous run's figure beside this run's data
-    result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=run_progress(name),
-                                   retry_discard=args.retry_discard, coupling=args.coupling, log=log_printer())
-    for t, fmu, n in result.retries:
-        print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
+    log = log_printer()
+    try:
+        result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=run_progress(name),
+                                       retry_discard=args.retry_discard, coupling=args.coupling, log=log)
+    finally:
+        log.close()
+    for line in retries_text(result.retries):
+        print(line)
     wrote = [args.out / f"{name}.csv", args.out / f"{name}.json"]
     if len(result.time) > 1 and not args.no_figures:
         wrote += figures.scenario_figure(scenario, result, figure)
@@ -394,9 +406,13 @@ def cmd_all(args) -> int:
     fmus = fmus_for(args)
     from .paper.study import EXPECTED_UNSTABLE, run_study, study_plan
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
-    runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
-                     progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer(),
-                     draw=not args.no_figures)
+    log = log_printer()
+    try:
+        runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
+                         progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log,
+                         draw=not args.no_figures)
+    finally:
+        log.close()
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
     unstable = [k for k, r in runs.items() if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
@@ -626,8 +642,12 @@ def cmd_faults(args) -> int:
     fmus = fmus_for(args)
     from .paper.faults import FAULTS, run_faults
     bar = Progress("faults", len(FAULTS))
-    rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
-                      progress=lambda name, n, total: bar(n, name), log=log_printer())
+    log = log_printer()
+    try:
+        rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
+                          progress=lambda name, n, total: bar(n, name), log=log)
+    finally:
+        log.close()
     done = sum(r["completed"] for r in rows)
     print(f"wrote {args.out / 'faults.md'}: {done}/{len(rows)} fault runs completed "
           f"(monitor trips are expected here: {sum(bool(r['fault_code']) for r in rows)} runs tripped)")

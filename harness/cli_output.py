@@ -3,6 +3,7 @@ messages as they come, a run's headline figures in words."""
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 
@@ -42,25 +43,68 @@ def run_progress(label: str):
     return lambda i, n: bar(int(100 * i / max(n, 1)))
 
 
-def log_printer(stream=None):
-    """A master ``log`` callback: FMU warnings and errors to stderr as they come; a message
-    repeated at once is counted, not reprinted."""
-    stream = stream or sys.stderr
-    last = {"key": None, "n": 0}
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+_TIME = re.compile(r"\bt = ([-+]?\d+\.?\d*(?:[eE][-+]?\d+)?) s\b")
 
-    def show(instance, status, category, message):
+
+class LogPrinter:
+    """A master ``log`` callback: FMU warnings and errors to stderr as they come.  A message
+    that repeats one already shown but for its numbers (the same discard at another time, the
+    same warning of another value) is counted, not reprinted; ``close`` then prints, for each,
+    one line with the count and the time of the last (the ``t = ... s`` it names).  An error
+    after an interrupt (Ctrl-C, SIGTERM) is the interrupt's doing, not the FMU's: not shown
+    (the command's last line says the run was interrupted)."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.repeats: dict = {}          # (instance, status, message with # for numbers) -> [count, last t]
+
+    def __call__(self, instance, status, category, message):
         if status == "ok":
             return
-        key = (instance, status, message)
-        if key == last["key"]:
-            last["n"] += 1
-            if last["n"] in (10, 100, 1000):
-                stream.write(f"{instance}: {status}: (the same message {last['n']} times)\n")
+        from .cosim.results import interrupted
+        if status in ("error", "fatal") and interrupted():
             return
-        last.update(key=key, n=1)
-        stream.write(f"{instance}: {status}: {message}\n")
-        stream.flush()
-    return show
+        key = (instance, status, _NUMBER.sub("#", message))
+        t = _TIME.search(message)
+        if key in self.repeats:
+            seen = self.repeats[key]
+            seen[0] += 1
+            seen[1] = t.group(1) if t else seen[1]
+            return
+        self.repeats[key] = [0, t.group(1) if t else None]
+        self.stream.write(f"{instance}: {status}: {message}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """One line for each message that repeated: how often more, and when last."""
+        for (instance, status, _), (n, last) in self.repeats.items():
+            if n:
+                when = f", the last at t = {last} s" if last is not None else ""
+                self.stream.write(f"{instance}: {status}: the same message {n} more time{'s' if n > 1 else ''}"
+                                  f" but for its numbers{when}\n")
+        self.repeats.clear()
+        self.stream.flush()
+
+
+def log_printer(stream=None) -> LogPrinter:
+    return LogPrinter(stream)
+
+
+def retries_text(retries: list) -> list:
+    """The lines a run prints for its steps redone after fmi2Discard: the first retry, then
+    one line with how many more, over how many steps, the most sub-steps and the last time."""
+    if not retries:
+        return []
+    t, fmu, n = retries[0]
+    lines = [f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard"]
+    rest = retries[1:]
+    if rest:
+        steps = len({r[0] for r in retries})
+        lines.append(f"  ... and {len(rest)} more retr{'ies' if len(rest) > 1 else 'y'}: {len(retries)} in all over "
+                     f"{steps} step{'s' if steps > 1 else ''}, up to {max(r[2] for r in retries)} sub-steps, the last "
+                     f"at t = {rest[-1][0]:.6g} s (every one in the JSON under retries)")
+    return lines
 
 
 SUMMARY_LINES = (

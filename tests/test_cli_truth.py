@@ -218,3 +218,54 @@ def test_a_heat_map_of_too_many_panels_is_refused_in_one_line(fmus, tmp_path):
                      "sweep fewer, or plot the table yourself"]
     assert not (tmp_path / "results" / "sweep" / "sweep_heat_map.svg").exists()
     assert len((tmp_path / "results" / "sweep" / "sweep.csv").read_text().splitlines()) == 14
+
+
+# --- repeated messages counted, an interrupt told as one ----------------------------------------------
+@pytest.mark.fmu
+def test_repeated_discards_and_retries_are_summarised(fmus, tmp_path):
+    import json
+    r = cli("run", "contact", "--set", "plant.moving_mass=1e-3", "--set", "plant.viscous_friction=1e5",
+            "--set", "plant.max_internal_steps=5000", "--duration", "0.6", "--retry-discard", "4", "--no-figures",
+            *_fmu_dir(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    retries = json.loads((tmp_path / "results" / "contact.json").read_text())["retries"]
+    assert len(retries) > 100
+    discards = [l for l in r.stderr.splitlines() if l.startswith("plant: discard: ")]
+    assert len(discards) == 2 and discards[0].startswith("plant: discard: step from t = ")
+    assert discards[1] == (f"plant: discard: the same message {len(retries) - 1} more times but for its numbers, "
+                           f"the last at t = {retries[-1]['time']:.6g} s")
+    retried = [l for l in r.stdout.splitlines() if "retr" in l]
+    assert len(retried) == 2 and retried[0].startswith("  retried the step at t = 0.504 s with plant in 2 sub-steps")
+    assert retried[1].startswith(f"  ... and {len(retries) - 1} more retries: {len(retries)} in all over ")
+    assert f"the last at t = {retries[-1]['time']:.6g} s" in retried[1]
+
+
+@pytest.mark.fmu
+def test_ctrl_c_in_a_run_is_told_as_an_interrupt_not_as_an_fmu_fault(fmus, tmp_path):
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from test_cli import ROOT
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    child = subprocess.Popen([sys.executable, "-m", "harness", "run", "contact", "--duration", "300", "--no-figures",
+                              *_fmu_dir(fmus)], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    csv = tmp_path / "results" / "contact.csv"
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (csv.is_file() and csv.stat().st_size > 200_000):
+            time.sleep(0.05)
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 130, err
+    lines = [l for l in err.splitlines() if not l.startswith("reusing")]
+    assert lines and all("error" not in l and "Traceback" not in l for l in lines), err
+    assert lines[-1].startswith("python -m harness run: stopped by SIGINT, the run was interrupted (not an FMU's "
+                                "fault); wrote results/contact.csv (")
+    assert json.loads((tmp_path / "results" / "contact.json").read_text())["complete"] is False

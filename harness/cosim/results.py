@@ -138,6 +138,16 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised as an interrupt so that a run ends the way Ctrl-C ends it."""
 
 
+_SEEN: list = []
+"""The signals ``interrupts_raised`` has turned into interrupts in this process so far."""
+
+
+def interrupted() -> Optional[str]:
+    """The name of the signal that interrupted this process's run, or None: an FMU's failed
+    call after it is the interrupt's doing, not the FMU's."""
+    return _SEEN[0] if _SEEN else None
+
+
 class Interrupts:
     """What ``interrupts_raised`` caught: ``signal`` is the name of the first one, or None."""
 
@@ -165,6 +175,7 @@ def interrupts_raised():
     def _raise(signum, frame):
         name = signal.Signals(signum).name
         caught.signal = caught.signal or name
+        _SEEN.append(name)
         if name == "SIGTERM":
             raise Terminated("terminated by SIGTERM")
         raise KeyboardInterrupt("interrupted by SIGINT")

@@ -52,11 +52,18 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
     setup, result = replace(setup, sink=files), None
     try:
         with interrupts_raised() as caught:
-            result = run(setup)
+            try:
+                result = run(setup)
+            except Exception:             # a call an interrupt made fail (fmpy: "Failed to instantiate")
+                caught.reraise()
+                raise
             caught.reraise()              # an interrupt an FMU turned into a failed call
         summary = summarise(scenario, result)
     except BaseException as e:
         files.finish(result, reason=f"{type(e).__name__}: {e}".rstrip(": "))
+        if isinstance(e, KeyboardInterrupt):   # what the interrupted run left, for its last line
+            e.written = {"csv": files.csv, "json": files.json, "rows": files.rows_written,
+                         "until": setup.start_time + (files.rows_written - 1) * setup.step}
         raise
     files.finish(result, extra=run_record(scenario, summary))
     return result, summary
