@@ -18,9 +18,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from . import STARTED
 from .cli_input import (FMU_KINDS, UsageError, declarations_of, number_list, check_fmu_file, check_name,
                         check_output, check_positive, check_timing, check_wall, parse_settings, parse_value)
-from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary
+from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary, retries_text
 from .paper.scenarios import SCENARIOS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING, EXIT_UNSTABLE = 0, 1, 2, 3, 4, 5
@@ -122,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--k", type=float, help="target stiffness k (N/m) = --set controller.k=")
     g.add_argument("--wall-position", type=float, help="wall position (m) = --set plant.wall_position=")
     g.add_argument("--wall-stiffness", type=float, help="wall stiffness (N/m) = --set plant.wall_stiffness=")
+    r.add_argument("--no-figures", action="store_true", help="write the data only, no figure (nor matplotlib)")
     r.add_argument("--retry-discard", type=int, default=0, metavar="N",
                    help="on fmi2Discard restore all FMUs and redo the step in up to 2**N sub-steps")
     r.set_defaults(func=cmd_run)
@@ -130,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
             ("out", "fmu"))
     a.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
     a.add_argument("--no-sensitivity", action="store_true", help="leave out the sensitivity runs")
+    a.add_argument("--no-figures", action="store_true", help="data and report only, no figures (nor matplotlib)")
     a.add_argument("--envelope-table", type=Path, metavar="CSV",
                    help="envelope table to include in the report (default: <out>/envelope/envelope.csv if present)")
     a.set_defaults(func=cmd_all)
@@ -207,7 +210,12 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in SCENARIOS:       # `python -m harness contact` = `run contact`
         argv = ["run"] + argv
-    args, unknown = build_parser().parse_known_args(argv)
+    parser = build_parser()
+    misspelt = _misspelt(parser, argv)
+    if misspelt:
+        print(misspelt, file=sys.stderr)
+        return EXIT_USAGE
+    args, unknown = parser.parse_known_args(argv)
     if unknown:
         print(f"python -m harness {args.command}: error: {' '.join(unknown)}: not an option of "
               f"{args.command} (python -m harness {args.command} --help lists its options)", file=sys.stderr)
@@ -219,8 +227,16 @@ def main(argv=None) -> int:
         return EXIT_OK
     except KeyboardInterrupt as e:          # Ctrl-C, or SIGTERM (results.Terminated)
         name = "SIGTERM" if type(e).__name__ == "Terminated" else "SIGINT"
-        print(f"python -m harness {args.command}: stopped by {name}; what was written so far says "
-              "\"complete\": false in its JSON", file=sys.stderr)
+        w = getattr(e, "written", None)
+        if w and w["rows"]:
+            what = (f"wrote {w['csv']} ({w['rows']} rows, up to t = {w['until']:.6g} s) and {w['json']}, "
+                    "which says \"complete\": false")
+        elif w:
+            what = f"wrote {w['json']}, which says \"complete\": false (no rows of data yet)"
+        else:
+            what = "what was written so far says \"complete\": false in its JSON"
+        print(f"python -m harness {args.command}: stopped by {name}, the run was interrupted (not an FMU's "
+              f"fault); {what}", file=sys.stderr)
         return EXIT_SIGNAL + (15 if name == "SIGTERM" else 2)
     except UsageError as e:
         print(f"python -m harness {args.command}: error: {e}", file=sys.stderr)
@@ -228,6 +244,35 @@ def main(argv=None) -> int:
     except MissingExtra as e:
         print(f"python -m harness {args.command}: {e}", file=sys.stderr)
         return EXIT_MISSING
+
+
+def _misspelt(parser, argv) -> str:
+    """One line for a command (or run's scenario) that is not one, with the nearest names;
+    "" if the words are right (argparse then reports anything else)."""
+    import difflib
+    commands = list(next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices)
+    words = [w for w in argv[:2]]
+    if not words or words[0].startswith("-"):
+        return ""
+    if words[0] not in commands:
+        close = difflib.get_close_matches(words[0], commands + list(SCENARIOS), 3, 0.6)
+        hint = f"; did you mean {' or '.join(close)}?" if close else \
+            f"; the commands are {', '.join(commands)} (python -m harness --help)"
+        return f"python -m harness: error: {words[0]!r} is not a command{hint}"
+    if words[0] == "run" and len(words) > 1 and not words[1].startswith("-") and words[1] not in SCENARIOS:
+        close = difflib.get_close_matches(words[1], list(SCENARIOS), 3, 0.6)
+        hint = f"did you mean {' or '.join(close)}?" if close else f"the scenarios are {', '.join(SCENARIOS)}"
+        return f"python -m harness run: error: {words[1]!r} is not a scenario; {hint}"
+    return ""
+
+
+def _setting_text(key: str, value) -> str:
+    """``FMU.NAME = value`` as the declarations show it: an enumeration by its label."""
+    fmu, _, name = key.partition(".")
+    var = declarations_of(fmu).by_name.get(name)
+    if var is not None and var.labels and not isinstance(value, bool):
+        return f"{key} = {var.label(int(value))}"
+    return f"{key} = {value:g}" if isinstance(value, float) else f"{key} = {value}"
 
 
 def scenario_from(args, name: str):
@@ -277,11 +322,19 @@ def _unused_shorthands(args, scenario) -> None:
                              "(add --set plant.wall_on=true for one)")
 
 
-def _fmu_checks(args, need_fmu_dir: bool = True) -> None:
+def _fmu_checks(args, need_fmu_dir: bool = True, scenarios=None) -> None:
+    """The user's FMUs (--plant, --controller) are FMUs, load on this platform and offer
+    what the loop needs of their role (``paper.interface``) for ``scenarios`` (default:
+    every experiment of the paper)."""
+    from .paper.interface import InterfaceError, check_fmu
     for option in ("plant", "controller"):
         path = getattr(args, option, None)
         if path is not None:
             check_fmu_file(f"--{option}", path)
+            try:
+                check_fmu(option, path, scenarios)
+            except InterfaceError as e:
+                raise UsageError(f"--{option} {path}: {e}") from None
     user_all = getattr(args, "plant", None) is not None and getattr(args, "controller", None) is not None
     if need_fmu_dir and not user_all:         # with both FMUs the user's, nothing is built
         check_output("--fmu-dir", args.fmu_dir)
@@ -310,26 +363,30 @@ def cmd_run(args) -> int:
     if args.retry_discard < 0:
         raise UsageError(f"--retry-discard {args.retry_discard}: must be >= 0")
     check_output("--out", args.out)
-    _fmu_checks(args)
+    _fmu_checks(args, scenarios=[scenario])
     fmus = fmus_for(args)
     from .paper import figures
     from .paper.experiment import run_scenario
     name = scenario.name
     print(f"{name}: {scenario.description}")
     if settings:
-        print("  settings: " + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
-                                          for k, v in settings.items()))
+        print("  settings: " + ", ".join(_setting_text(k, v) for k, v in settings.items()))
     print(f"  step {args.step:g} s, {args.coupling} master; FMUs: {fmus['plant']}, {fmus['controller']}")
     figure = args.out / name
     figures.remove_figures(figure)          # never leave a previous run's figure beside this run's data
-    result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=run_progress(name),
-                                   retry_discard=args.retry_discard, coupling=args.coupling, log=log_printer())
-    for t, fmu, n in result.retries:
-        print(f"  retried the step at t = {t:.6g} s with {fmu} in {n} sub-steps after fmi2Discard")
+    log = log_printer()
+    try:
+        result, summary = run_scenario(scenario, fmus, args.out, step=args.step, progress=run_progress(name),
+                                       retry_discard=args.retry_discard, coupling=args.coupling, log=log)
+    finally:
+        log.close()
+    for line in retries_text(result.retries):
+        print(line)
     wrote = [args.out / f"{name}.csv", args.out / f"{name}.json"]
-    if len(result.time) > 1:
+    if len(result.time) > 1 and not args.no_figures:
         wrote += figures.scenario_figure(scenario, result, figure)
-    print("  wrote " + ", ".join(str(w) for w in wrote) + f"; wall time {result.wall_time:.2f} s")
+    print("  wrote " + ", ".join(str(w) for w in wrote) + f"; time: loop {result.loop_time:.2f} s, "
+          f"whole command {time.perf_counter() - STARTED:.2f} s")
     print_summary(summary)
     if result.error:
         print(f"{name}: run failed at t = {summary['simulated_s']:.4g} s: {result.error}", file=sys.stderr)
@@ -356,15 +413,21 @@ def cmd_all(args) -> int:
     fmus = fmus_for(args)
     from .paper.study import EXPECTED_UNSTABLE, run_study, study_plan
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
-    runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
-                     progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log_printer())
+    log = log_printer()
+    try:
+        runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
+                         progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log,
+                         draw=not args.no_figures)
+    finally:
+        log.close()
     failed = [k for k, r in runs.items() if r["result"].error]
     tripped = [k for k, r in runs.items() if r["summary"].get("fault_code") and not r["result"].error]
     unstable = [k for k, r in runs.items()
                 if k not in failed and k not in tripped and not r["summary"].get("stable", True)]
     expected = [k for k in unstable if k in EXPECTED_UNSTABLE]
     unstable = [k for k in unstable if k not in EXPECTED_UNSTABLE]
-    print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, figures/ and data/ "
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, "
+          f"{'' if args.no_figures else 'figures/ and '}data/ "
           f"({len(runs)} runs, {len(failed)} failed, {len(tripped)} with a monitor trip, {len(unstable)} unstable"
           + (f", and {', '.join(expected)} unstable as expected" if expected else "") + ")"
           + ("" if Path(table).is_file() else "; no envelope table (python -m harness envelope)"))
@@ -437,14 +500,14 @@ def _table_counts(table: Path, cases: list) -> dict:
     return {"rows": rows, "failed": failed, "tripped": tripped, "unstable": unstable}
 
 
-def _dask_run_fmus(args) -> dict:
+def _dask_run_fmus(args, scenario=None) -> dict:
     """The last checks of a run on Dask (workers, the extra, the output folder, the FMU
     options), then the FMUs it runs."""
     if args.workers is not None:
         check_positive("--workers", args.workers)
     _need_dask()
     check_output("--out", args.out)
-    _fmu_checks(args)
+    _fmu_checks(args, scenarios=None if scenario is None else [scenario])
     return fmus_for(args)
 
 
@@ -453,8 +516,8 @@ def cmd_sweep(args) -> int:
     scenario, base = scenario_from(args, args.scenario)
     check_timing(args.step, scenario.duration)
     cases = _sweep_cases(args, scenario)
-    fmus = _dask_run_fmus(args)
-    from .tools.sweep_plots import heat_map, paper_line
+    fmus = _dask_run_fmus(args, scenario)
+    from .tools.sweep_plots import TooManyPanels, heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))
     t0 = time.perf_counter()
@@ -469,7 +532,10 @@ def cmd_sweep(args) -> int:
     if args.paper_line:
         plots = paper_line(rows, table.with_name(f"{args.name}_paper_line"))
     elif rows and {"controller.m", "controller.k"} <= set(rows[0]):
-        plots = heat_map(rows, table.with_name(f"{args.name}_heat_map"))
+        try:
+            plots = heat_map(rows, table.with_name(f"{args.name}_heat_map"))
+        except TooManyPanels as e:
+            print(f"sweep: no heat map: {e}", file=sys.stderr)
     parquet = sw.write_parquet(table)
     rate = f"; {60 * stats['ran'] / wall:.1f} cases per minute" if stats["ran"] else ""
     print(f"wrote {table}" + (f" and {parquet}" if parquet else "") + "".join(f", {p}" for p in plots[:1])
@@ -559,13 +625,12 @@ def cmd_envelope(args) -> int:
     head, summary = env.summary_rows(rows)
     print(f"wrote {table}" + "".join(f", {p}" for p in plots) + f": {len(cases)} cases "
           f"({stats['ran']} run now, {time.perf_counter() - t0:.0f} s), {len(counts['failed'])} failed")
-    for line in summary:
-        print("  " + " | ".join(str(c) for c in line))
+    for line in _columns(head, summary):
+        print("  " + line)
     head, by_axis = env.axis_rows(rows)
     if by_axis:
-        print("  " + " | ".join(head))
-        for line in by_axis:
-            print("  " + " | ".join(str(c) for c in line))
+        for line in _columns(head, by_axis):
+            print("  " + line)
     unstable = sum(r["stable"] != 1.0 for r in rows)
     print(f"  {unstable} of {len(rows)} cases unstable (reasons in the table's 'reason' column)")
     # unstable cases are the measurement, not a failure of the command; a case that did not run is
@@ -604,6 +669,12 @@ def _envelope_axes(args, base: dict) -> tuple:
             values = [w == "on" for w in dict.fromkeys(words)]
         axes.append(tuple(values))
     return tuple(axes)
+def _columns(head: list, rows: list) -> list:
+    """A table as text: the header, a rule and the rows, each column as wide as its widest cell."""
+    cells = [[str(c) for c in r] for r in [head, *rows]]
+    w = [max(len(r[i]) for r in cells) for i in range(len(head))]
+    text = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in cells]
+    return [text[0], "  ".join("-" * x for x in w), *text[1:]]
 
 
 def _split_base(base: dict):
@@ -618,8 +689,12 @@ def cmd_faults(args) -> int:
     fmus = fmus_for(args)
     from .paper.faults import FAULTS, run_faults
     bar = Progress("faults", len(FAULTS))
-    rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
-                      progress=lambda name, n, total: bar(n, name), log=log_printer())
+    log = log_printer()
+    try:
+        rows = run_faults(fmus, args.out, duration=args.duration, step=args.step,
+                          progress=lambda name, n, total: bar(n, name), log=log)
+    finally:
+        log.close()
     done = sum(r["completed"] for r in rows)
     print(f"wrote {args.out / 'faults.md'}: {done}/{len(rows)} fault runs completed "
           f"(monitor trips are expected here: {sum(bool(r['fault_code']) for r in rows)} runs tripped)")

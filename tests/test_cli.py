@@ -3,6 +3,7 @@ any declared parameter by --set, input checked before anything is built, FMUs re
 never overwritten, outputs that name what was run, trips reported in the exit code."""
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -283,9 +284,10 @@ def test_the_envelope_runs_along_wall_stiffness_friction_and_noise(fmus, tmp_pat
         assert (scale, told) in ((0.0, 1.0), (2.0, 2.0))
         default = PLANT_VARIABLES["coulomb_friction_neg"].start
         assert row["plant.coulomb_friction_neg"] == default * scale and row["controller.fc_neg_est"] == default * told
-    for heading in ("wall stiffness (N/m) | 1000", "wall stiffness (N/m) | 1e+07", "plant / compensation | 0 / 1",
-                    "plant / compensation | 2 / 2", "sensor noise and quantisation | on"):
-        assert heading in r.stdout, r.stdout
+    for axis, value in (("wall stiffness (N/m)", "1000"), ("wall stiffness (N/m)", "1e+07"),
+                        ("plant / compensation", "0 / 1"), ("plant / compensation", "2 / 2"),
+                        ("sensor noise and quantisation", "on")):
+        assert re.search(re.escape(axis) + r"\s+" + re.escape(value) + r"\s", r.stdout), (axis, value, r.stdout)
 
 
 def test_an_envelope_axis_and_a_set_of_the_same_setting_conflict(tmp_path):

@@ -6,6 +6,7 @@ import html
 import re
 from pathlib import Path
 
+from .safe_state import SAFE_STATE
 from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS
 
 
@@ -201,7 +202,7 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
            "so every master gets the same trajectory.",
            "- The controller carries a spool-dynamics compensation that the paper does not have (the "
            "comparison table shows the Fig. 7 set without it).",
-           "- Its safe state vents both chambers, so no actuator force remains.", ""]
+           f"- Its safe state: {SAFE_STATE}, so no actuator force remains.", ""]
 
     # parameters
     from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
@@ -288,6 +289,9 @@ def write_report(runs: dict, out: Path, step: float, envelope_table: Path | None
             rel = "figures/envelope.png"
         envelope = (read_table(Path(envelope_table)), rel)
     md = build_markdown(runs, step, envelope)
+    md = re.sub(r"^!\[([^\]]*)\]\(([^)]*)\)$",            # a figure not drawn (all --no-figures)
+                lambda m: m.group(0) if (out / m.group(2)).is_file() else f"({m.group(1)}: no figure drawn)",
+                md, flags=re.M)
     (out / "report.md").write_text(md, encoding="utf-8")
     (out / "report.html").write_text(markdown_to_html(md, out), encoding="utf-8")
     return out / "report.md", out / "report.html"
