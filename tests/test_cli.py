@@ -202,7 +202,8 @@ def test_a_settled_contact_run_is_stable_and_exits_0(fmus, tmp_path):
     a, b = s["steady_window_s"]
     assert b == s["simulated_s"] and a >= 0.5 + 0.040 / 0.030              # after the ramp has ended
     assert s["steady_contact_force_N"] > 0 and s["settling_time_s"] >= 0
-    assert s["steady_force_error_N"] == pytest.approx(s["steady_contact_force_N"] - s["k_times_dx_N"])
+    assert s["steady_force_error_N"] == pytest.approx(s["steady_contact_force_N"] - s["target_contact_force_N"])
+    assert s["target_contact_force_N"] < s["k_times_dx_N"]                 # the 3e5 N/m wall in series
     assert s["valve_hf_rms_V"] >= 0 and 0 <= s["valve_at_limit_fraction"] < 1
 
 
