@@ -139,12 +139,15 @@ def print_summary(summary: dict, stream=None) -> None:
     stopped long enough before the end, or the run is unstable) say "none"."""
     stream = stream or sys.stdout
     if "tracking_window_s" in summary:
-        a, b = summary["tracking_window_s"]
-        if b > a:
-            stream.write(f"  tracking window {a:.3f} .. {b:.3f} s (after the start transient, before contact)\n")
+        w = summary["tracking_window_s"]
+        if isinstance(w, (list, tuple)) and w[1] > w[0]:
+            stream.write(f"  tracking window {w[0]:.3f} .. {w[1]:.3f} s (after the start transient, before contact)\n")
         else:
-            stream.write(f"  no tracking window: the run ends at {b:.3f} s, before the start transient "
-                         f"is over ({a:.3f} s)\n")
+            contact = summary.get("contact_time_s")
+            until = summary.get("tracking_from_s", math.nan)
+            end = (f"first contact at {contact:.3f} s" if isinstance(contact, float) and math.isfinite(contact)
+                   else f"the run ends at {summary.get('simulated_s', math.nan):.3f} s")
+            stream.write(f"  no tracking window: {end}, before the start transient is over ({until:.3f} s)\n")
     if "steady_window_s" in summary:
         w = summary["steady_window_s"]
         if isinstance(w, (list, tuple)):

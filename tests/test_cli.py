@@ -297,3 +297,15 @@ def test_an_envelope_axis_and_a_set_of_the_same_setting_conflict(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
     r = cli("envelope", "--frictions", "1/x", cwd=tmp_path)
     assert r.returncode == 2 and "--frictions" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.fmu
+def test_a_sine_that_meets_a_wall_before_its_start_transient_ends_has_no_tracking_window(fmus, tmp_path):
+    """Never a reversed window: contact (0.55 s) comes before the start transient is over."""
+    r = cli("run", "freespace", "--set", "plant.wall_on=true", "--wall-position", "0.1", "--wall-stiffness", "1e5",
+            "--no-figures", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode in (0, 5), r.stderr
+    s = json.loads((tmp_path / "results" / "freespace.json").read_text())["summary"]
+    assert s["tracking_window_s"] is None and s["tracking_rms_m"] is None
+    assert s["contact_time_s"] < s["tracking_from_s"]
+    assert "no tracking window: first contact at" in r.stdout

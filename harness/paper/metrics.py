@@ -129,7 +129,10 @@ def summarise(scenario, result) -> dict:
     t_to = float(t[-1]) if math.isnan(t_contact) else t_contact
     err = window(t, cols["x"] - cols["xd"], t_from, t_to)
     err = err[:-1] if not math.isnan(t_contact) else err      # up to, not including, contact
-    out.update(tracking_window_s=[t_from, t_to], tracking_rms_m=_rms(err), tracking_max_m=_max_abs(err))
+    # no window where the start transient lasts to first contact or the end: never a reversed one
+    out.update(tracking_window_s=[t_from, t_to] if t_to > t_from else math.nan, tracking_from_s=t_from,
+               tracking_rms_m=_rms(err) if t_to > t_from else math.nan,
+               tracking_max_m=_max_abs(err) if t_to > t_from else math.nan)
     steady = _steady_window(t, t_stop) if verdict.stable else None
     out["steady_window_s"] = list(steady) if steady else math.nan
     sel = (t >= steady[0]) if steady else None
