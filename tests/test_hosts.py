@@ -80,6 +80,47 @@ def test_our_master_gives_one_trajectory_in_either_coupling_and_order(loop, jaco
     assert _same(gs, jacobi)
 
 
+CONTROLLER_FIRST = ("controller", "reference", "plant")
+
+
+def test_an_explicit_order_serves_and_steps_the_controller_first(loop, monkeypatch):
+    """Setup.order overrides the data-flow order: the controller's doStep is called first, and
+    with the delay off (direct feedthrough) its outputs at t are read before that instant's
+    measurements are set, as in a Jacobi master; the data-flow order (the FMUs merely listed
+    controller first) serves the plant first."""
+    from harness.cosim.fmu_handle import FmuHandle
+    calls = []
+    step = FmuHandle.step
+
+    def recording(self, t, h):
+        calls.append(self.name)
+        step(self, t, h)
+    monkeypatch.setattr(FmuHandle, "step", recording)
+    setup = _setup(loop, CONTROLLER_FIRST, "gauss-seidel")
+    setup.order, setup.loop, setup.stop_time = CONTROLLER_FIRST, "python", 0.01
+    assert run(setup).error is None
+    assert calls[:3] == list(CONTROLLER_FIRST)
+    monkeypatch.undo()
+
+    listed = run(_setup(loop, CONTROLLER_FIRST, "gauss-seidel", delay=False))
+    explicit = _setup(loop, CONTROLLER_FIRST, "gauss-seidel", delay=False)
+    explicit.order = CONTROLLER_FIRST
+    explicit = run(explicit)
+    undelayed_jacobi = run(_setup(loop, coupling="jacobi", delay=False))
+    for res in (listed, explicit, undelayed_jacobi):
+        assert res.error is None
+    assert not np.array_equal(explicit["x"], listed["x"])
+    assert _same(explicit, undelayed_jacobi)
+    assert _same(listed, run(_setup(loop, coupling="gauss-seidel", delay=False)))
+
+
+def test_an_explicit_order_must_name_every_fmu(loop):
+    setup = _setup(loop, coupling="gauss-seidel")
+    setup.order = ("controller", "plant")
+    with pytest.raises(ValueError, match="name every FMU"):
+        run(setup)
+
+
 # --- the toolbox's containers, run by fmpy -------------------------------------------------
 
 def _container(loop, order, sequential, folder, delay=True):

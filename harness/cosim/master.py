@@ -47,6 +47,13 @@ class Setup:
     """"gauss-seidel": outputs read in data-flow order, so a direct-feedthrough FMU sees the
     current instant's inputs; "jacobi": every output read before any input is set (as
     parallel masters such as Ecos do), which delays feedthrough paths by one step."""
+    order: Optional[Sequence[str]] = None
+    """The FMU instances in the order the master serves them: at each communication point it
+    sets their inputs and reads their outputs in this order (an input fed by an FMU later in
+    the order is set after the reads, so a feedthrough FMU listed before its source reads
+    that source's previous values), and it calls their fmi2DoStep in this order.  None: the
+    data-flow order of the declared dependencies (``data_flow_order``), doStep in the order
+    of ``fmus``."""
     log: Optional[Callable[[str, str, str, str], None]] = None
     """Called with (instance, status, category, message) for every message an FMU logs, as it
     comes (e.g. to print warnings and errors on stderr); None: kept in the error text only."""
@@ -149,7 +156,13 @@ def _run(setup: Setup) -> Result:
         if setup.sink is not None:
             setup.sink.begin(["time", *columns.values()])
         data = _Rows(n_steps + 1, len(columns), _sink_rows(setup, n_steps))
-        order = data_flow_order(handles, setup.connections)
+        if setup.order is None:
+            order = data_flow_order(handles, setup.connections)
+        else:
+            order = list(setup.order)
+            if sorted(order) != sorted(handles):
+                raise ValueError(f"order {order}: name every FMU instance once ({', '.join(handles)})")
+            handles = {name: handles[name] for name in order}   # doStep in this order too
         plan = Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
         exchange = plan.exchange
 

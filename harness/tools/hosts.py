@@ -237,13 +237,15 @@ def compare_masters(fmus: dict, workdir: Path, stop_time: float = 4.0, step: flo
     record = {"plant": ["x", "f_contact"]}
     out = {}
 
-    def ours(name, order, coupling, p=params):
+    def ours(name, order, coupling, p=params, explicit=False):
         res = run(Setup(fmus={k: loop[k] for k in order}, connections=CLOSED_LOOP, parameters=p, step=step,
-                        stop_time=stop_time, coupling=coupling, record=record))
+                        stop_time=stop_time, coupling=coupling, record=record,
+                        order=order if explicit else None))
         out[name] = (res["x"], res["f_contact"])
     ours("fmpy master, jacobi", ("plant", "controller", "reference"), "jacobi")
     ours("fmpy master, gauss-seidel plant first", ("plant", "controller", "reference"), "gauss-seidel")
-    ours("fmpy master, gauss-seidel controller first", ("controller", "plant", "reference"), "gauss-seidel")
+    ours("fmpy master, gauss-seidel controller first", ("controller", "reference", "plant"), "gauss-seidel",
+         explicit=True)      # an explicit order: the data-flow order would serve the plant first
     ours("fmpy master, gauss-seidel, computational_delay false", ("plant", "controller", "reference"),
          "gauss-seidel", fig7_parameters(False))
     try:
