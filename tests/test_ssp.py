@@ -85,13 +85,21 @@ def test_an_unknown_variant_is_refused_naming_those_there_are(ssp):
         read_ssp(ssp, "fig9")
 
 
-def test_the_fmpy_master_runs_the_shipped_ssp_like_from_its_own_source(ssp, fmus):
-    from_ssp = run(read_ssp(ssp, stop_time=2.5))
-    direct = run(setup_for(CONTACT.with_impedance(**PAPER_SETS["fig7"]), fmus, duration=2.5))
+def test_the_fmpy_master_runs_the_shipped_ssp_bit_for_bit_as_from_its_own_source(ssp, fmus):
+    """The reference FMU's time (the step's start plus its length) and the master's (t0 + k h)
+    differ in the last bit at many steps; the trajectory reads both rounded to 1 ns, so the
+    FMU gives the master-side source's xd, xd', xd'' bit for bit over the whole Fig. 7 run,
+    and the closed loop (the README's Fig. 7 peak) is the same in either."""
+    from_ssp = run(read_ssp(ssp))
+    direct = run(setup_for(CONTACT.with_impedance(**PAPER_SETS["fig7"]), fmus))
     assert from_ssp.error is None and direct.error is None
     assert from_ssp["f_contact"].max() > 5.0
-    # the reference FMU (rounded to 1 ns) stands in for the master-side source
-    assert np.max(np.abs(from_ssp["x"] - direct["x"])) < 1e-5
+    assert np.array_equal(from_ssp.time, direct.time)
+    steps = np.arange(len(direct.time)) * 1e-3
+    assert not np.array_equal(steps[1:], np.cumsum(np.full(len(steps) - 1, 1e-3)))  # the clocks differ
+    assert np.ptp(direct["xd_dot"]) > 0.0                                           # the ramp is in the run
+    for name in ("xd", "xd_dot", "xd_ddot", "x", "pa", "pb", "f_contact", "u_valve_a", "u_valve_b"):
+        assert np.array_equal(from_ssp[name], direct[name]), name
 
 
 def test_libcosim_runs_the_shipped_ssp_as_our_reader_reads_it(ssp):

@@ -2,13 +2,24 @@
 
 The fmpy master uses them directly as its source (``harness/paper/scenarios.py``); the
 ``ReferenceTrajectory`` FMU wraps the same functions for other masters (SSP, Ecos),
-so the controller FMU stays a clean component either way."""
+so the controller FMU stays a clean component either way.
+
+Every function reads its time rounded to 1 ns (``on_the_ns_grid``): the master's time
+t0 + k h and the FMU's, the last step's start plus its length (or a host's accumulated
+t += h), differ in the last bit at many steps, and so would xd.  Rounded, both give the
+same reference bit for bit."""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
 from .model_protocol import ModelDefaults
+
+
+def on_the_ns_grid(t: float) -> float:
+    """``t`` rounded to 1 ns: the same double for every way of computing one instant (t0 + k h,
+    a sum of steps), so the reference does not depend on the last bit of the host's clock."""
+    return round(t, 9)
 
 
 @dataclass(frozen=True)
@@ -21,6 +32,7 @@ class RampHold:
     t_start: float = 0.5
 
     def __call__(self, t: float):
+        t = on_the_ns_grid(t)
         t_ramp = abs(self.end - self.start) / self.speed
         direction = 1.0 if self.end >= self.start else -1.0
         if t <= self.t_start:
@@ -40,6 +52,7 @@ class Sine:
     t_start: float = 0.0
 
     def __call__(self, t: float):
+        t = on_the_ns_grid(t)
         if t < self.t_start:
             return self.centre, 0.0, 0.0
         w = 2.0 * math.pi * self.frequency
@@ -58,6 +71,7 @@ class SinePressure:
     p_b: float = 200e3
 
     def __call__(self, t: float):
+        t = on_the_ns_grid(t)
         return self.mean + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t), self.p_b
 
 
@@ -85,9 +99,9 @@ class TrajectorySource(ModelDefaults):
         self.outputs = {"xd": xd, "xd_dot": xd_dot, "xd_ddot": xd_ddot, "pa_demand": pad, "pb_demand": pbd}
 
     def advance(self, h: float, inputs: dict, t_end: float | None = None) -> None:
-        # rounded to 1 ns: masters that accumulate time (t += h) then hit the ramp's
-        # corners at the same step as masters that count integer ticks
-        self.t = round(self.t + h if t_end is None else t_end, 9)
+        # rounded to 1 ns (as the functions round it again): masters that accumulate time
+        # (t += h) then hit the ramp's corners at the same step as masters that count ticks
+        self.t = on_the_ns_grid(self.t + h if t_end is None else t_end)
         self._update()
 
     def feedthrough(self, inputs: dict) -> dict:
