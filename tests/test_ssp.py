@@ -53,6 +53,13 @@ def test_each_ssd_binds_one_parameter_set_the_default_being_fig7(ssp):
             master = annotation.find(f"{_q('oms:Annotations')}/{_q('oms:SimulationInformation')}/"
                                      f"{_q('oms:FixedStepMaster')}")
             assert float(master.get("stepSize")) == 1e-3
+            experiment = root.find(_q("ssd:DefaultExperiment"))
+            if ssd == DEFAULT_SSD:
+                assert float(experiment.get("stopTime")) == 4.0          # Fig. 7 (OMSimulator's CLI: --stopTime)
+            annotation = experiment.find(f"{_q('ssd:Annotations')}/{_q('ssc:Annotation')}")
+            assert annotation.get("type") == "org.openmodelica"          # OMSimulator warns without
+            oms = annotation.find(_q("oms:Annotations"))
+            assert oms is not None and len(oms) == 0     # a SimulationInformation would reset its result file
 
 
 def test_every_ssd_and_ssv_is_valid_against_the_ssp_1_0_schemas(ssp):

@@ -14,7 +14,8 @@ ONE parameter set:
 * the FMUs (plant, controller, reference trajectory) under ``resources/``.
 
 The system carries OMSimulator's annotation (``org.openmodelica``: a fixed-step master),
-without which OMSimulator refuses the SSD.  The literal prefixes ssd:, ssc:, ssv: are
+without which OMSimulator refuses the SSD, and so does the DefaultExperiment (empty), without
+which OMSimulator warns of deprecated content.  The literal prefixes ssd:, ssc:, ssv: are
 used, since some tools look them up literally.
 """
 from __future__ import annotations
@@ -139,7 +140,12 @@ def _ssd(name: str, set_name: str, models: dict, connections, values: dict, step
                                type="org.openmodelica")
     info = ET.SubElement(ET.SubElement(annotation, _q("oms:Annotations")), _q("oms:SimulationInformation"))
     ET.SubElement(info, _q("oms:FixedStepMaster"), description="oms-ma", stepSize=repr(float(step)))
-    ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime="0", stopTime=repr(float(stop_time)))
+    experiment = ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime="0", stopTime=repr(float(stop_time)))
+    # OMSimulator reads its own annotation here too and warns "Wrong/deprecated content"
+    # where there is none.  An empty oms:Annotations: an oms:SimulationInformation would set
+    # its result file, logging interval and buffer size, an absent attribute to ""/0.
+    ET.SubElement(ET.SubElement(ET.SubElement(experiment, _q("ssd:Annotations")), _q("ssc:Annotation"),
+                                type="org.openmodelica"), _q("oms:Annotations"))
     return _xml(root)
 
 
