@@ -277,7 +277,7 @@ def _setting_text(key: str, value) -> str:
 
 def scenario_from(args, name: str):
     """The scenario of ``name`` with every setting of the command line merged in, checked."""
-    from .tools.sweep import split_settings
+    from .studies.sweep import split_settings
     scenario = SCENARIOS[name]
     settings = parse_settings("--set", getattr(args, "settings", []), scenario)
     for short, key in SHORTHANDS.items():
@@ -455,7 +455,7 @@ def _need_dask() -> None:
 
 
 def _sweep_cases(args, scenario) -> list:
-    from .tools import sweep as sw
+    from .studies import sweep as sw
     if args.paper_line:
         if args.grid or args.random:
             raise UsageError("--paper-line: the paper's line is its own grid; leave out --grid and --random")
@@ -491,7 +491,7 @@ def _sweep_cases(args, scenario) -> list:
 
 
 def _table_counts(table: Path, cases: list) -> dict:
-    from .tools import sweep as sw
+    from .studies import sweep as sw
     ids = {sw.case_id(c) for c in cases}
     rows = [r for r in sw.read_table(table) if r["case_id"] in ids]
     failed = [r for r in rows if r["error"]]
@@ -512,12 +512,12 @@ def _dask_run_fmus(args, scenario=None) -> dict:
 
 
 def cmd_sweep(args) -> int:
-    from .tools import sweep as sw
+    from .studies import sweep as sw
     scenario, base = scenario_from(args, args.scenario)
     check_timing(args.step, scenario.duration)
     cases = _sweep_cases(args, scenario)
     fmus = _dask_run_fmus(args, scenario)
-    from .tools.sweep_plots import TooManyPanels, heat_map, paper_line
+    from .studies.sweep_plots import TooManyPanels, heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
     bar = Progress("sweep", len(cases))
     t0 = time.perf_counter()
@@ -548,7 +548,7 @@ def cmd_sweep(args) -> int:
 @contextlib.contextmanager
 def _table_checked():
     """A table written with other columns is refused in one line, as bad input."""
-    from .tools.sweep import TableMismatch
+    from .studies.sweep import TableMismatch
     try:
         yield
     except TableMismatch as e:
@@ -579,7 +579,7 @@ def _case_text(row: dict) -> str:
 
 def cmd_envelope(args) -> int:
     from .paper.scenarios import CONTACT, PAPER_SETS
-    from .tools import envelope as env
+    from .studies import envelope as env
     masses = number_list("--masses", args.masses, positive=True)
     stiffs = number_list("--stiffnesses", args.stiffnesses, positive=True)
     check_positive("--zeta", args.zeta)
@@ -640,7 +640,7 @@ def cmd_envelope(args) -> int:
 def _envelope_axes(args, base: dict) -> tuple:
     """(wall stiffnesses, frictions, noises) of the envelope's further axes; (None,) for an
     axis left to the base settings.  An axis and a --set of the same setting conflict."""
-    from .tools import envelope as env
+    from .studies import envelope as env
     axes = []
     for option, text, keys in (("--wall-stiffnesses", args.wall_stiffnesses, ("plant.wall_stiffness",)),
                                ("--frictions", args.frictions,
@@ -678,7 +678,7 @@ def _columns(head: list, rows: list) -> list:
 
 
 def _split_base(base: dict):
-    from .tools.sweep import split_settings
+    from .studies.sweep import split_settings
     return split_settings(base)
 
 
@@ -707,7 +707,7 @@ def cmd_faults(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .tools.bench import main as bench
+    from .bench.bench import main as bench
     check_positive("--reps", args.reps)
     check_output("--out", args.out)
     check_output("--fmu-dir", args.fmu_dir)
@@ -718,8 +718,8 @@ def cmd_bench(args) -> int:
 
 
 def cmd_ssp(args) -> int:
-    from .tools.crosscheck import write_cross_check
-    from .tools.ssp import write_ssp
+    from .interop.crosscheck import write_cross_check
+    from .interop.ssp import write_ssp
     check_output("--out", args.out)
     check_output("--fmu-dir", args.fmu_dir)
     fmus = fmus_for(args, roles=("plant", "controller", "reference"))

@@ -8,7 +8,7 @@ defines them):
   runs it (``experiment.setup_for``: the master-side reference, the default 1 ms step), every
   output of each FMU recorded;
 * reference trajectory: the ReferenceTrajectory FMU alone on the same time grid, with the
-  parameters that reproduce the scenario's reference (``tools.ssp.reference_parameters``),
+  parameters that reproduce the scenario's reference (``interop.ssp.reference_parameters``),
   every output recorded.
 
 Every 10th row is kept (``DECIMATE``), the numbers as the shortest text that reads back as
@@ -69,7 +69,7 @@ def _columns(result, record: Dict[str, List[str]]) -> Dict[str, Dict[str, np.nda
 def compute(fmus: dict) -> Dict[str, Dict[str, tuple]]:
     """{scenario: {role: (time, {variable: samples})}}, decimated."""
     from .cosim.master import Setup, run
-    from .tools.ssp import reference_parameters
+    from .interop.ssp import reference_parameters
     from .paper.experiment import setup_for
     outputs = {role: _outputs(fmus[role]) for role in ROLES}
     out: Dict[str, Dict[str, tuple]] = {}

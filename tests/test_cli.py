@@ -108,7 +108,7 @@ def test_sweep_without_dask_says_which_install_line_fixes_it(tmp_path):
 
 
 def test_bench_needs_no_test_suite(tmp_path):
-    code = ("import sys, harness.tools.bench, harness.tools.reference_solver\n"
+    code = ("import sys, harness.bench.bench, harness.bench.reference_solver\n"
             "assert not [m for m in sys.modules if m.startswith(('test_', 'conftest', 'reference_solver'))]\n"
             "assert all('tests' not in Path(p).parts[-1:] for p in sys.path)\n")
     r = subprocess.run([sys.executable, "-c", "from pathlib import Path\n" + code], cwd=tmp_path,
@@ -250,7 +250,7 @@ def test_a_sweep_with_a_tripped_case_says_so_and_exits_non_zero(fmus, tmp_path):
 @pytest.mark.fmu
 def test_the_envelope_command_on_a_small_grid(fmus, tmp_path):
     pytest.importorskip("dask.distributed")
-    from harness.tools.sweep import read_table
+    from harness.studies.sweep import read_table
     r = cli("envelope", "--masses", "0.5", "--stiffnesses", "800", "--centres", "0.075", "--walls", "0.075",
             "--couplings", "gauss-seidel", "--workers", "1", "--wall-stiffnesses", "base", "--frictions", "base",
             "--noise", "base", *user_fmus(fmus), cwd=tmp_path)
@@ -268,7 +268,7 @@ def test_the_envelope_runs_along_wall_stiffness_friction_and_noise(fmus, tmp_pat
     """Each further axis sets what it names on every case of the grid, and the command prints
     a line per value of each axis."""
     pytest.importorskip("dask.distributed")
-    from harness.tools.sweep import read_table
+    from harness.studies.sweep import read_table
     r = cli("envelope", "--masses", "1", "--stiffnesses", "1600", "--centres", "0.075", "--walls", "0.075",
             "--couplings", "gauss-seidel", "--workers", "1", "--duration", "0.4", "--wall-stiffnesses", "1e3,1e7",
             "--frictions", "0/1,2", "--noise", "on", *user_fmus(fmus), cwd=tmp_path)

@@ -193,7 +193,7 @@ def test_the_runtime_quotes_the_python_version_whole():
 @pytest.mark.fmu
 def test_a_three_parameter_sweep_draws_one_heat_map_panel_per_further_value(fmus, tmp_path):
     pytest.importorskip("dask.distributed")
-    from harness.tools.sweep import read_table
+    from harness.studies.sweep import read_table
     r = cli("sweep", "--grid", "controller.m=0.5,1", "--grid", "controller.k=800,1600", "--grid",
             "controller.b=200,400", "--duration", "0.3", "--workers", "2", *_fmu_dir(fmus), cwd=tmp_path)
     assert r.returncode == 0, r.stderr

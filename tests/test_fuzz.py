@@ -1,5 +1,5 @@
-"""A short, seeded run of the call-sequence fuzzer (``harness/tools/fuzz.py``; the long run
-is ``python -m harness.tools.fuzz --seed 1 --sequences 2000``), and proof that it sees what
+"""A short, seeded run of the call-sequence fuzzer (``harness/interop/fuzz.py``; the long run
+is ``python -m harness.interop.fuzz --seed 1 --sequences 2000``), and proof that it sees what
 it looks for: defects planted in the unpacked FMUs' Python are reported as contradictions,
 crashes and hangs."""
 import re
@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from fmu_src.pneumatic_impedance.fmi_adapter import source_digest
-from harness.tools.fuzz import fuzz
+from harness.interop.fuzz import fuzz
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
 

@@ -28,7 +28,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from harness.cosim.master import Setup, run
 from harness.paper.wiring import CLOSED_LOOP
-from harness.tools import hosts
+from harness.interop import hosts
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
 
 pytestmark = pytest.mark.fmu

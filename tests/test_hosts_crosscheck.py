@@ -12,7 +12,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.util import read_csv
 
-from harness.tools.crosscheck import REFERENCE_OUTPUTS, write_cross_check
+from harness.interop.crosscheck import REFERENCE_OUTPUTS, write_cross_check
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
 
 pytestmark = pytest.mark.fmu

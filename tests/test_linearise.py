@@ -1,9 +1,9 @@
-"""The sampled loop linearised at rest (``harness.tools.linearise``): where the paper's law,
+"""The sampled loop linearised at rest (``harness.studies.linearise``): where the paper's law,
 applied directly, loses stability with a sample of delay, and that the reference-model
 realisation does not."""
 import pytest
 
-from harness.tools.linearise import radius
+from harness.studies.linearise import radius
 
 FIG8 = dict(m=2.0, b=800.0, k=3200.0)
 

@@ -74,7 +74,7 @@ def _fake(t, x, xd, scenario):
 
 def test_the_envelope_tells_a_sustained_oscillation_from_tracking():
     from harness.paper.metrics import summarise
-    from harness.tools.envelope import measure
+    from harness.studies.envelope import measure
     sc = FREESPACE.with_settings(reference={"t_start": 0.2})
     t = np.arange(0, 2.5, 1e-3)
     xd = np.array([sc.reference(ti)[0] for ti in t])

@@ -290,7 +290,7 @@ def test_a_balanced_start_follows_the_independent_reference_solver(case):
     """The valve opens at once; the reference (scipy DOP853 at rtol 1e-11, its own event
     finder, events armed from a zero start by their direction) and the plant at 1 ms and
     20 ms steps must give the same positions at the 20 ms points."""
-    from harness.tools.reference_solver import reference_run
+    from harness.bench.reference_solver import reference_run
     p, _ = balanced_case(case)
     _, ref = reference_run(p, lambda t: (6.0, 4.0), 1e-3, 0.1)
     for h in (1e-3, 20e-3):

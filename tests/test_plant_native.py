@@ -227,7 +227,7 @@ def test_without_a_compiler_the_build_warns_and_the_fmu_runs_the_python_step_ali
     import build_fmu
     from harness.cosim.master import run
     from harness.paper.experiment import setup_for
-    from harness.tools.bench_plant import without_compiled_step
+    from harness.bench.bench_plant import without_compiled_step
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     with pytest.warns(UserWarning, match="the plant FMU runs its Python step"):
         assert build_fmu._compiled_plant_step(tmp_path) is None

@@ -1,11 +1,11 @@
-"""The real-time budget replay (``harness.tools.rig_budget``) times the controller FMU as a rig
+"""The real-time budget replay (``harness.bench.rig_budget``) times the controller FMU as a rig
 calls it; it is only a fair measure if it computes what the closed loop computed."""
 import numpy as np
 import pytest
 
 from harness.paper.experiment import setup_for
 from harness.cosim.master import run
-from harness.tools.rig_budget import budget, controller_samples
+from harness.bench.rig_budget import budget, controller_samples
 from harness.paper.scenarios import CONTACT
 
 

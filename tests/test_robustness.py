@@ -13,7 +13,7 @@ from fmu_src.pneumatic_impedance.trajectory import RampHold, Sine
 from harness.paper import verdict
 from harness.paper.metrics import contact_force_target
 from harness.paper.valves import valve_at_limit_fraction
-from harness.tools.linearise import noise_gains, radius
+from harness.studies.linearise import noise_gains, radius
 from tests.test_controller_envelope import PLANT, closed_loop, paper_line
 
 NO_FRICTION = {"coulomb_friction_pos": 0.0, "coulomb_friction_neg": 0.0}

@@ -13,7 +13,7 @@ from harness.cosim.master import run
 from harness.paper.experiment import setup_for
 from harness.paper.scenarios import CONTACT, PAPER_SETS
 from harness.paper.wiring import CLOSED_LOOP
-from harness.tools.ssp import DEFAULT_SSD, NS, paper_parameter_sets, read_ssp, ssp_variants, ssv_name, write_ssp
+from harness.interop.ssp import DEFAULT_SSD, NS, paper_parameter_sets, read_ssp, ssp_variants, ssv_name, write_ssp
 
 pytestmark = pytest.mark.fmu
 
@@ -103,7 +103,7 @@ def test_libcosim_runs_the_shipped_ssp_as_our_reader_reads_it(ssp):
         if os.environ.get("CI"):
             raise
         pytest.skip("libcosimpy is not installed here (pip install .[test] installs it)")
-    from harness.tools.hosts import run_libcosim, run_libcosim_ssp
+    from harness.interop.hosts import run_libcosim, run_libcosim_ssp
     record = {"plant": ["x", "f_contact"]}
     shipped = run_libcosim_ssp(ssp, 1e-3, 2.5, record)
     setup = read_ssp(ssp)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from harness.cosim.master import run
-from harness.tools.ssp import paper_parameter_sets, read_ssp, write_ssp
+from harness.interop.ssp import paper_parameter_sets, read_ssp, write_ssp
 
 pytestmark = pytest.mark.fmu
 
@@ -63,7 +63,7 @@ def test_ecos_python_api_agrees_with_the_fmpy_master_to_the_bit(ssp):
 
 def test_the_ecos_executable_a_non_python_host_runs_the_ssp(ssp, tmp_path):
     _ecospy()
-    from harness.tools.hosts import read_ecos_csv, run_ecos_cli
+    from harness.interop.hosts import read_ecos_csv, run_ecos_cli
     csv = run_ecos_cli(ssp, "fig7_contact", 1e-3, 2.5, tmp_path)
     cols = read_ecos_csv(csv)
     ours = run(replace(read_ssp(ssp, stop_time=2.5), record={"plant": ["x", "pa"]}))

@@ -11,7 +11,7 @@ import pytest
 
 from harness.cosim.connections import wire
 from harness.cosim.master import Setup, run
-from harness.tools.reference_solver import DURATION, HOLD, PLANT, commands, reference_run
+from harness.bench.reference_solver import DURATION, HOLD, PLANT, commands, reference_run
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
-from harness.tools import sweep as sw
+from harness.studies import sweep as sw
 
 pytestmark = pytest.mark.fmu
 

@@ -83,7 +83,7 @@ def valve_activity(result) -> dict:
 def ssp_for_masters(fmus: dict) -> Path:
     """The Fig. 7 loop as an SSP, with the controller's computational_delay on, so that a
     Jacobi master (Ecos) and the fmpy master compute the same, stable trajectory."""
-    from .ssp import paper_parameter_sets, write_ssp
+    from ..interop.ssp import paper_parameter_sets, write_ssp
     sets = paper_parameter_sets()
     s = {k: dict(v) for k, v in sets["fig7_contact"].items()}
     s["controller"]["computational_delay"] = True
@@ -105,7 +105,7 @@ def ecos_run(ssp: Path, duration: float) -> float | None:
 
 
 def fmpy_ssp_run(ssp: Path, duration: float) -> float:
-    from .ssp import read_ssp
+    from ..interop.ssp import read_ssp
     setup = replace(read_ssp(ssp, "fig7_delay", stop_time=duration), record={"plant": ["x"]})
     t0 = time.perf_counter()
     run(setup)

@@ -1,7 +1,7 @@
 """Benchmark of the compiled plant step and the C stepping loop against the Python plant
 step and the Python loop: prints figures, asserts nothing.
 
-    python -m harness.tools.bench_plant [--reps 3]
+    python -m harness.bench.bench_plant [--reps 3]
 
 One run measures both side by side (the machine is shared and noisy: read the ratios;
 times are given as CPU time of this process, which another process's load hardly
@@ -317,7 +317,7 @@ def print_parts(parts: dict) -> None:
 def main(reps: int = 3) -> dict:
     import build_fmu
     from fmu_src.pneumatic_impedance.plant import compiled
-    from .sweep import run_case
+    from ..studies.sweep import run_case
     tmp = Path(tempfile.mkdtemp(prefix="bench_plant_"))
     fmus = build_fmu.build(tmp / "compiled")
     (tmp / "python").mkdir()

@@ -2,7 +2,7 @@
 binaries, as careful, sloppy and hostile hosts make them, checked against what the FMUs
 promise.
 
-    python -m harness.tools.fuzz --seed 1 --sequences 2000 [--fmu-dir DIR] [--batch 50]
+    python -m harness.interop.fuzz --seed 1 --sequences 2000 [--fmu-dir DIR] [--batch 50]
 
 Each batch of sequences runs in a child process, so a crash is a signal and a hang a
 timeout.  The calls go through ctypes straight to the binary (as a C host makes them): wrong
@@ -458,7 +458,7 @@ def fuzz(fmus: dict, seed: int, sequences: int, batch: int = 50, length: int = 1
             prepare(folders)
         for first in range(0, sequences, batch):
             count = min(batch, sequences - first)
-            cmd = [sys.executable, "-m", "harness.tools.fuzz", "--child", json.dumps(folders), str(seed),
+            cmd = [sys.executable, "-m", "harness.interop.fuzz", "--child", json.dumps(folders), str(seed),
                    str(first), str(count), str(length), "1" if foreign else "0"]
             try:
                 done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,

@@ -289,7 +289,7 @@ def main(argv=None) -> None:
     master, master by master."""
     import argparse
     import tempfile
-    argparse.ArgumentParser(prog="python -m harness.tools.hosts", description=(
+    argparse.ArgumentParser(prog="python -m harness.interop.hosts", description=(
         "The Fig. 7 contact experiment (computational_delay on) in every master installed here "
         "(the fmpy master in each coupling and order, Ecos, libcosim, fmu-manipulation-toolbox "
         "containers): its peak contact force and its largest |x| difference from the fmpy "

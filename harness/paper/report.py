@@ -56,7 +56,7 @@ def envelope_section(envelope) -> list:
                 "Not measured in this run: `python -m harness envelope` measures it and writes "
                 "`envelope/envelope.csv`; `all` then includes it.", ""]
     rows, figure = envelope
-    from ..tools.envelope import damping_ratio, summary_rows
+    from ..studies.envelope import damping_ratio, summary_rows
     head, table = summary_rows(rows)
     md = ["## Stability envelope", "",
           "Which target impedances this actuator and controller render stably (no monitor trip, no sustained "
@@ -197,7 +197,7 @@ def build_markdown(runs: dict, step: float, envelope=None) -> str:
            "tracks, its force is (20). Applied directly, (20) feeds the velocity back with b - B~ onto the "
            "bare slide wherever the 30 Hz acceleration estimate no longer renders the inertia, beyond what "
            "the force loop delivers through a sample of delay and the 95 Hz spool: the comparison table "
-           "shows the Fig. 7 set, `python -m harness.tools.linearise` the margins over the stroke.",
+           "shows the Fig. 7 set, `python -m harness.studies.linearise` the margins over the stroke.",
            "- The controller has one sample of computational delay, as a rig has (A/D, computation, D/A), "
            "so every master gets the same trajectory.",
            "- The controller carries a spool-dynamics compensation that the paper does not have (the "
@@ -279,7 +279,7 @@ def write_report(runs: dict, out: Path, step: float, envelope_table: Path | None
     envelope = None
     if envelope_table is not None and Path(envelope_table).is_file():
         import shutil
-        from ..tools.sweep import read_table
+        from ..studies.sweep import read_table
         fig = Path(envelope_table).with_suffix(".png")
         rel = ""
         if fig.is_file():

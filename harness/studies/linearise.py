@@ -1,7 +1,7 @@
 """The sampled closed loop linearised at rest: how stable the controller is, and where.
 
-    python -m harness.tools.linearise [--masses 0.25,0.5,1,2,4] [--positions 0.01,0.075,0.14]
-    python -m harness.tools.linearise --noise      sensor noise -> valve command gains
+    python -m harness.studies.linearise [--masses 0.25,0.5,1,2,4] [--positions 0.01,0.075,0.14]
+    python -m harness.studies.linearise --noise      sensor noise -> valve command gains
 
 Plant and controller (the plain-Python models, no FMI) are coupled sample by sample as any
 master couples the FMUs with the controller's default timing.  The loop is settled at rest
@@ -193,7 +193,7 @@ def _print_noise(masses, positions, walls) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m harness.tools.linearise", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m harness.studies.linearise", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--masses", default="0.25,0.5,1,2,4",
                         help="target inertias m (kg) on the paper's line b = 400 m, k = 1600 m (default: %(default)s)")
