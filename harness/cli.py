@@ -22,7 +22,7 @@ from . import STARTED
 from .cli_input import (FMU_KINDS, UsageError, declarations_of, number_list, check_fmu_file, check_name,
                         check_output, check_positive, check_timing, check_wall, parse_settings, parse_value)
 from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary, retries_text
-from .paper.scenarios import SCENARIOS
+from .paper.scenarios import SCENARIOS, split_settings
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TRIPPED, EXIT_MISSING, EXIT_UNSTABLE = 0, 1, 2, 3, 4, 5
 EXIT_SIGNAL = 128
@@ -277,7 +277,6 @@ def _setting_text(key: str, value) -> str:
 
 def scenario_from(args, name: str):
     """The scenario of ``name`` with every setting of the command line merged in, checked."""
-    from .studies.sweep import split_settings
     scenario = SCENARIOS[name]
     settings = parse_settings("--set", getattr(args, "settings", []), scenario)
     for short, key in SHORTHANDS.items():
@@ -412,11 +411,12 @@ def cmd_all(args) -> int:
         raise UsageError(f"--envelope-table {args.envelope_table}: no such file")
     fmus = fmus_for(args)
     from .paper.study import EXPECTED_UNSTABLE, run_study, study_plan
+    from .studies.envelope import report_summary
     bar = Progress("all", len(study_plan(not args.no_sensitivity)))
     log = log_printer()
     try:
         runs = run_study(fmus, args.out, step=args.step, sensitivity=not args.no_sensitivity,
-                         progress=lambda key, n, total: bar(n, key), envelope_table=table, log=log,
+                         progress=lambda key, n, total: bar(n, key), envelope=report_summary(table), log=log,
                          draw=not args.no_figures)
     finally:
         log.close()
@@ -678,7 +678,6 @@ def _columns(head: list, rows: list) -> list:
 
 
 def _split_base(base: dict):
-    from .studies.sweep import split_settings
     return split_settings(base)
 
 

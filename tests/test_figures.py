@@ -15,13 +15,13 @@ def test_each_scenario_figure_has_its_whole_title_and_the_contact_one_a_transien
     scenario = SCENARIOS[name]
     result, _ = run_scenario(scenario, fmus, duration=2.0 if scenario.figure == "contact" else 0.3)
     shown = {}
-    save = figures._save
+    save = figures.save_figure
 
     def keep(fig, path):
         shown["title"] = fig._suptitle.get_text() if fig._suptitle is not None else ""
         shown["axes"] = [ax.get_title() for ax in fig.axes]
         return save(fig, path)
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "save_figure", keep)
     paths = figures.scenario_figure(scenario, result, tmp_path / name)
     title = scenario.figure_title()
     shown_title = shown["title"] or next(t for t in shown["axes"] if t)   # a figure's or its axes'

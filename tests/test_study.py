@@ -36,12 +36,13 @@ def test_the_study_writes_every_figure_data_file_and_the_report(fmus, tmp_path):
 
 
 def test_the_report_includes_an_envelope_table_with_its_counts():
-    from harness.paper.report import envelope_section
+    from harness.paper.report import EnvelopeSummary, envelope_section
+    from harness.studies.envelope import damping_ratio, summary_rows
     rows = [{"master.coupling": c, "envelope.contact": 1.0, "envelope.position": 0.075, "controller.m": m,
              "controller.k": 800.0, "controller.b": 2 * 5 * (800 * m) ** 0.5,
              "stable": float(c == "gauss-seidel" or m == 0.5), "reason": "", "error": ""}
             for c in ("gauss-seidel", "jacobi") for m in (0.5, 2.0)]
-    md = "\n".join(envelope_section((rows, "figures/envelope.png")))
+    md = "\n".join(envelope_section(EnvelopeSummary(*summary_rows(rows), damping_ratio(rows), "figures/envelope.png")))
     assert "| gauss-seidel | contact | 75 | 2 of 2 | 0.5: 800; 2: 800 |" in md
     assert "| jacobi | contact | 75 | 1 of 2 | 0.5: 800; 2: none |" in md
     assert "damping ratio 5." in md

@@ -30,7 +30,9 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _save(fig, path: Path) -> list:
+def save_figure(fig, path: Path) -> list:
+    """Write ``fig`` as ``path`` + .png and .svg (``figure_paths``), then close it; returns the files."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     out = figure_paths(path)
     for file in out:
@@ -51,7 +53,8 @@ def remove_figures(path: Path) -> None:
         p.unlink(missing_ok=True)
 
 
-def _title(fig_or_ax, text: str, width: int = 70) -> None:
+def set_title(fig_or_ax, text: str, width: int = 70) -> None:
+    """A figure's title (its suptitle) or an axes' title: ``text`` wrapped at ``width`` characters."""
     wrapped = "\n".join(textwrap.wrap(text, width))
     (fig_or_ax.suptitle if hasattr(fig_or_ax, "suptitle") else fig_or_ax.set_title)(wrapped, fontsize=10)
 
@@ -82,11 +85,11 @@ def pressure_figure(result: Result, path: Path, title: str = "Pressure tracking 
     if "pb" in result.columns:
         ax.plot(result.time, result["pb"] / 1e3, color="C2", lw=0.8, label="chamber b, actual")
     ax.set(xlabel="time (s)", ylabel="pressure, absolute (kPa)")
-    _title(ax, title)
+    set_title(ax, title)
     _mark_trip([ax], result)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def position_figure(result: Result, path: Path, title: str) -> list:
@@ -96,12 +99,12 @@ def position_figure(result: Result, path: Path, title: str) -> list:
     ax.set(ylabel="position (mm)")
     ax2.plot(result.time, (result["x"] - result["xd"]) * 1e3, color="C2")
     ax2.set(xlabel="time (s)", ylabel="error (mm)")
-    _title(fig, title)
+    set_title(fig, title)
     _mark_trip([ax, ax2], result)
     for a in (ax, ax2):
         a.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def contact_window(result: Result, before: float = 0.05, after: float = 0.25):
@@ -145,8 +148,8 @@ def contact_figure(result: Result, path: Path, title: str, wall: float) -> list:
     axes[1][0].set(ylabel="force (N)")
     axes[0][0].legend(loc="lower right", fontsize=8)
     axes[1][0].legend(loc="upper left", fontsize=8)
-    _title(fig, title, 90 if zoom else 70)
-    return _save(fig, path)
+    set_title(fig, title, 90 if zoom else 70)
+    return save_figure(fig, path)
 
 
 def scenario_figure(scenario, result: Result, path: Path, title: str = "") -> list:
@@ -179,5 +182,5 @@ def contact_overlay(results: dict, path: Path, paper_peaks: dict, labels: dict |
     if zooms:
         axes[0][1].set_xlim(min(z[0] for z in zooms), max(z[1] for z in zooms))
         axes[0][1].set_title("contact transient", fontsize=9)
-    _title(fig, "Contact force of the paper's three impedance sets (dashed: the paper's peaks)", 90)
-    return _save(fig, path)
+    set_title(fig, "Contact force of the paper's three impedance sets (dashed: the paper's peaks)", 90)
+    return save_figure(fig, path)

@@ -5,6 +5,7 @@ import base64
 import html
 import re
 from pathlib import Path
+from typing import NamedTuple, Optional, Union
 
 from .safe_state import SAFE_STATE
 from .scenarios import PAPER_PEAK_FORCE, PAPER_SETS
@@ -49,20 +50,34 @@ def _anchor(head: str) -> str:
     return re.sub(r"[^a-z0-9 -]", "", head.lower()).strip().replace(" ", "-")
 
 
-def envelope_section(envelope) -> list:
+class EnvelopeSummary(NamedTuple):
+    """What the report shows of a stability envelope (``python -m harness envelope``), as the
+    envelope study summarises its table (``harness.studies.envelope.report_summary``): the
+    report formats it and knows nothing of how it was measured."""
+
+    head: list
+    """The summary table's column heads."""
+    rows: list
+    """Its rows: per master kind and condition, the stable cases and impedances."""
+    damping_ratio: float
+    """The damping ratio of the table's cases."""
+    figure: Union[Path, str, None] = None
+    """The envelope's figure: in ``write_report`` its file (copied into figures/), in
+    ``envelope_section`` the path the report links; None or "": no figure."""
+
+
+def envelope_section(envelope: Optional[EnvelopeSummary]) -> list:
     """The envelope's figure and table (from ``python -m harness envelope``), if given."""
     if not envelope:
         return ["## Stability envelope", "",
                 "Not measured in this run: `python -m harness envelope` measures it and writes "
                 "`envelope/envelope.csv`; `all` then includes it.", ""]
-    rows, figure = envelope
-    from ..studies.envelope import damping_ratio, summary_rows
-    head, table = summary_rows(rows)
+    head, table, zeta, figure = envelope
     md = ["## Stability envelope", "",
           "Which target impedances this actuator and controller render stably (no monitor trip, no sustained "
           "oscillation, in contact a steady actuator force within 0.5 N + 3 % of k dx), measured per case "
           "by `python -m harness envelope` under both master kinds, at damping ratio "
-          f"{damping_ratio(rows):.3g}. Free motion: a 1.5 Hz sine about each position; contact: a ramp onto a "
+          f"{zeta:.3g}. Free motion: a 1.5 Hz sine about each position; contact: a ramp onto a "
           "wall at each position.", "",
           _table(head, table), ""]
     if figure:
@@ -272,22 +287,20 @@ def _inline(text: str) -> str:
     return re.sub(r"`([^`]*)`", r"<code>\1</code>", text)
 
 
-def write_report(runs: dict, out: Path, step: float, envelope_table: Path | None = None) -> tuple:
-    """Write report.md and report.html; ``envelope_table``: an envelope CSV to include (its
-    figure, ``<table stem>.png`` beside it, is copied into figures/)."""
+def write_report(runs: dict, out: Path, step: float, envelope: Optional[EnvelopeSummary] = None) -> tuple:
+    """Write report.md and report.html; ``envelope``: a stability envelope to include (its
+    figure file, if any, is copied into figures/)."""
     out = Path(out)
-    envelope = None
-    if envelope_table is not None and Path(envelope_table).is_file():
+    if envelope is not None:
         import shutil
-        from ..studies.sweep import read_table
-        fig = Path(envelope_table).with_suffix(".png")
+        fig = Path(envelope.figure) if envelope.figure else None
         rel = ""
-        if fig.is_file():
+        if fig is not None and fig.is_file():
             (out / "figures").mkdir(parents=True, exist_ok=True)
             if fig.resolve() != (out / "figures" / "envelope.png").resolve():
                 shutil.copyfile(fig, out / "figures" / "envelope.png")
             rel = "figures/envelope.png"
-        envelope = (read_table(Path(envelope_table)), rel)
+        envelope = envelope._replace(figure=rel)
     md = build_markdown(runs, step, envelope)
     md = re.sub(r"^!\[([^\]]*)\]\(([^)]*)\)$",            # a figure not drawn (all --no-figures)
                 lambda m: m.group(0) if (out / m.group(2)).is_file() else f"({m.group(1)}: no figure drawn)",

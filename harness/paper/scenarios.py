@@ -35,6 +35,17 @@ class SettingError(ValueError):
     """A setting a scenario cannot take (unknown name, or one its reference does not have)."""
 
 
+def split_settings(settings: dict):
+    """``{"plant.x": 1, "controller.m": 2, "reference.speed": 3}`` -> (plant, controller, reference)."""
+    out = {"plant": {}, "controller": {}, "reference": {}}
+    for key, value in settings.items():
+        fmu, _, var = key.partition(".")
+        if fmu not in out or not var:
+            raise ValueError(f"setting {key!r} must be plant.<name>, controller.<name> or reference.<name>")
+        out[fmu][var] = value
+    return out["plant"], out["controller"], out["reference"]
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One experiment: reference, plant and controller settings, duration, figure kind."""

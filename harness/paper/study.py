@@ -58,11 +58,11 @@ LABELS = {"fig6": "Fig. 6 set (m = 0.5 kg)", "fig7": "Fig. 7 set (m = 1 kg)", "f
 
 
 def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitivity: bool = True,
-              envelope_table: Path | None = None, log=None, draw: bool = True) -> dict:
+              envelope=None, log=None, draw: bool = True) -> dict:
     """Run everything, write ``out/data/*.csv|json``, ``out/figures/*`` and ``out/report.{md,html}``.
 
-    ``progress(key, n, total)`` is called before each run.  ``envelope_table``: an envelope
-    table (``python -m harness envelope``) to include in the report, if it exists; ``log``:
+    ``progress(key, n, total)`` is called before each run.  ``envelope``: a stability envelope
+    (``python -m harness envelope``, as ``report.EnvelopeSummary``) to include in the report; ``log``:
     the master's message callback (FMU warnings as they come); ``draw`` False: no figures
     (a previous run's are removed; the report says where a figure is left out)."""
     out = Path(out)
@@ -91,7 +91,7 @@ def run_study(fmus: dict, out: Path, step: float = 1e-3, progress=None, sensitiv
         figures.contact_overlay(contact, figs / "contact_overlay", PAPER_PEAK_FORCE, LABELS)
     else:
         figures.remove_figures(figs / "contact_overlay")
-    write_report(runs, out, step, envelope_table=envelope_table)
+    write_report(runs, out, step, envelope=envelope)
     return runs
 
 

@@ -131,8 +131,7 @@ def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, c
                  noises=(None,)) -> dict:
     """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts."""
     from .sweep import sweep
-    from ..paper.scenarios import CONTACT
-    from .sweep import split_settings
+    from ..paper.scenarios import CONTACT, split_settings
     stroke = CONTACT.with_settings(*split_settings(base or {})).merged("plant")["stroke"]
     todo = cases(masses, stiffnesses, zeta, centres, walls, couplings, stroke, wall_stiffnesses, frictions, noises)
     return sweep("contact", todo, table, fmus,
@@ -156,6 +155,20 @@ def damping_ratio(rows: list) -> float:
     """The damping ratio b / (2 sqrt(k m)) of the table's cases (NaN if none)."""
     r = next(iter(rows), None)
     return math.nan if r is None else r["controller.b"] / (2 * math.sqrt(r["controller.k"] * r["controller.m"]))
+
+
+def report_summary(table: Path):
+    """The envelope table at ``table`` as the report of ``python -m harness all`` shows it (a
+    ``report.EnvelopeSummary``; its figure ``<table stem>.png`` beside the table, if drawn),
+    or None where there is no table."""
+    from ..paper.report import EnvelopeSummary
+    from .sweep import read_table
+    if table is None or not Path(table).is_file():
+        return None
+    rows = read_table(Path(table))
+    head, out = summary_rows(rows)
+    fig = Path(table).with_suffix(".png")
+    return EnvelopeSummary(head, out, damping_ratio(rows), fig if fig.is_file() else None)
 
 
 def summary_rows(rows: list) -> tuple:
@@ -230,7 +243,7 @@ def plot(rows: list, path: Path, zeta: float, paper_sets: dict) -> list:
     the positions at which the impedance is stable; the paper's three sets marked."""
     from matplotlib.colors import LinearSegmentedColormap
 
-    from ..paper.figures import _save, _title, plt
+    from ..paper.figures import plt, save_figure, set_title
     couplings = [c for c in COUPLINGS if any(r["master.coupling"] == c for r in rows)]
     fig, axes = plt.subplots(len(couplings), 2, figsize=(9, 3.9 * len(couplings) + 0.8), squeeze=False)
     cmap = LinearSegmentedColormap.from_list("stable", ["#e8a0a0", "#f4f4c0", "#a8d8a0"])
@@ -252,7 +265,7 @@ def plot(rows: list, path: Path, zeta: float, paper_sets: dict) -> list:
         ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
         ax.set(xlabel="target inertia m (kg)", ylabel="target stiffness k (N/m)")
         ax.set_title(f"{'contact' if contact else 'free motion'}, {coupling} master", fontsize=9)
-    _title(fig, f"Stability envelope at damping ratio {zeta:g}: stable positions / positions tried for each "
+    set_title(fig, f"Stability envelope at damping ratio {zeta:g}: stable positions / positions tried for each "
                 "impedance (green: all, red: none); circles: the paper's Figs. 6-8 sets", 95)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path))

@@ -51,17 +51,6 @@ def case_id(case: dict) -> str:
     return hashlib.sha1(json.dumps(case, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def split_settings(settings: dict):
-    """``{"plant.x": 1, "controller.m": 2, "reference.speed": 3}`` -> (plant, controller, reference)."""
-    out = {"plant": {}, "controller": {}, "reference": {}}
-    for key, value in settings.items():
-        fmu, _, var = key.partition(".")
-        if fmu not in out or not var:
-            raise ValueError(f"setting {key!r} must be plant.<name>, controller.<name> or reference.<name>")
-        out[fmu][var] = value
-    return out["plant"], out["controller"], out["reference"]
-
-
 _WORKER_FMUS: dict = {}
 
 
@@ -88,7 +77,7 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
     row = {"case_id": case_id(case), **case}
     try:
         from ..paper.experiment import run_scenario
-        from ..paper.scenarios import SCENARIOS
+        from ..paper.scenarios import SCENARIOS, split_settings
         coupling = case.get("master.coupling", coupling)
         scenario_name = case.get("master.scenario", scenario_name)
         settings = {k: v for k, v in {**(base or {}), **case}.items() if not k.startswith(LABELS)}

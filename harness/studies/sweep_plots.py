@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..paper.figures import _save, _title, plt
+from ..paper.figures import plt, save_figure, set_title
 from ..paper.scenarios import PAPER_PEAK_FORCE, PAPER_SETS
 
 NAMES = {"controller.m": "target inertia m", "controller.b": "target damping b", "controller.k": "target stiffness k",
@@ -97,11 +97,11 @@ def heat_map(rows: list, path: Path, x="controller.m", y="controller.k", z="peak
         ax.set_visible(False)
     what = f"{label(z)} over {NAMES.get(x, x)} and {NAMES.get(y, y)}"
     if further:
-        _title(fig, what + f", one panel per {' and '.join(NAMES.get(k, k) for k in further)}", 100)
+        set_title(fig, what + f", one panel per {' and '.join(NAMES.get(k, k) for k in further)}", 100)
     else:
-        _title(axes[0, 0], what)
+        set_title(axes[0, 0], what)
     fig.colorbar(im, ax=list(axes.flat), label=label(z))
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path))
 
 
 def _panel(ax, rows, xs, ys, x, y, z, lo, hi):
@@ -139,7 +139,7 @@ def paper_line(rows: list, path: Path) -> list:
     ax.plot([PAPER_SETS[f]["m"] for f in PAPER_SETS], [PAPER_PEAK_FORCE[f] for f in PAPER_SETS], "s",
             color="C2", label="paper (Figs. 6-8)")
     ax.set(xlabel="target inertia m (kg)", ylabel="peak contact force (N)")
-    _title(ax, "Peak contact force along damping ratio 5, natural frequency 40 rad/s")
+    set_title(ax, "Peak contact force along damping ratio 5, natural frequency 40 rad/s")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path))
