@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from harness.cosim.fmpy_private import raw_function
 from harness.cosim.fmu_handle import CoSimulationError, FmuHandle
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
@@ -142,7 +143,7 @@ def test_the_step_that_trips_the_monitor_logs_a_warning_and_returns_fmi2ok(fmus)
     category logStatusWarning, and returns fmi2OK like every other step (strict hosts such
     as fmusim end a run on a returned fmi2Warning; the FMU goes on in its safe state)."""
     with _handle(fmus, "controller") as h:
-        do_step = h.fmu._functions["fmi2DoStep"]
+        do_step = raw_function(h.fmu, "fmi2DoStep")
         statuses, tripped = [], None
         for i in range(200):
             statuses.append(do_step(h.fmu.component, i * 1e-3, 1e-3, 1))
@@ -214,7 +215,7 @@ def test_a_step_that_does_not_start_where_the_last_one_ended_is_an_error(fmus):
         _refused(h, h.fmu.doStep, 2e-3, 1e-3, match="but the FMU is at t = 0.001 s")
         import ctypes as c
         t = c.c_double()
-        assert h.fmu._functions["fmi2GetRealStatus"](h.fmu.component, 2, c.byref(t)) == 0
+        assert raw_function(h.fmu, "fmi2GetRealStatus")(h.fmu.component, 2, c.byref(t)) == 0
         assert t.value == pytest.approx(1e-3)            # fmi2LastSuccessfulTime
 
 
@@ -333,7 +334,7 @@ def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_erro
     commands its safe state instead of one that stopped."""
     inputs = dict(x_meas=0.05, pa_meas=2.5e5, pb_meas=2.2e5, xd=0.05, pa_demand=2.5e5, pb_demand=2.2e5)
     with _handle(fmus, "controller") as h:
-        set_real = h.fmu._functions["fmi2SetReal"]
+        set_real = raw_function(h.fmu, "fmi2SetReal")
         for k in range(5):
             h.set(inputs)
             h.call("fmi2DoStep", h.fmu.doStep, k * 1e-3, 1e-3)
@@ -342,7 +343,7 @@ def test_a_failed_sensor_sends_the_controller_to_its_safe_state_not_into_an_erro
         assert name in h.log[-1][2] and h.log[-1][0] == "warning"
         assert h.get(["fault"]) == [0]                   # the reading's sample is still to come
         n_warnings = sum(s == "warning" for s, _, _ in h.log)
-        assert h.fmu._functions["fmi2DoStep"](h.fmu.component, 5e-3, 1e-3, 1) == 0   # goes on ...
+        assert raw_function(h.fmu, "fmi2DoStep")(h.fmu.component, 5e-3, 1e-3, 1) == 0   # goes on ...
         assert sum(s == "warning" for s, _, _ in h.log) > n_warnings                # ... and says why
         assert h.get(["u_valve_a", "u_valve_b", "fault"]) == [0.0, 0.0, code]
         outputs = [v.name for v in h.md.modelVariables if v.causality == "output" and v.type == "Real"]

@@ -12,6 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from harness.cosim.fmpy_private import raw_function, raw_functions
 from harness.cosim.fmu_handle import FmuHandle
 
 pytestmark = [pytest.mark.fmu, pytest.mark.native_runtime]
@@ -30,7 +31,7 @@ def _stepping(fmus, role, name=None):
 
 
 def _raw(h, name):
-    return h.fmu._functions[name]
+    return raw_function(h.fmu, name)
 
 
 def _in_error_state(h, t):
@@ -49,8 +50,9 @@ def _run_child(code: str, fmus) -> subprocess.CompletedProcess:
             h = FmuHandle(name, fmus[role])
             h.fmu.setupExperiment(startTime=0.0); h.fmu.enterInitializationMode(); h.fmu.exitInitializationMode()
             return h
+        from harness.cosim.fmpy_private import raw_function
         def raw(h, name):
-            return h.fmu._functions[name]
+            return raw_function(h.fmu, name)
     """)
     return subprocess.run([sys.executable, "-c", head + textwrap.dedent(code)], capture_output=True, text=True,
                           timeout=120)
@@ -129,7 +131,7 @@ def test_a_state_of_another_fmu_is_refused_with_a_message_and_not_read(fmus):
 # --- every fmi2Error enters the error state -------------------------------------------------
 def _calls(h):
     """(name, call) of refusals the runtime itself makes; each returns fmi2Error."""
-    c, f = h.fmu.component, h.fmu._functions
+    c, f = h.fmu.component, raw_functions(h.fmu)
     vr, n = (ctypes.c_uint * 1)(h.vr("u_valve_a")), 1
     real, order = (ctypes.c_double * 1)(), (ctypes.c_int * 1)(1)
     state = ctypes.c_void_p()
@@ -171,7 +173,7 @@ def test_every_error_the_runtime_returns_enters_the_error_state_with_a_one_line_
 # --- status queries and a discarded step ---------------------------------------------------------
 def test_status_queries_answer_as_fmi2_says(fmus):
     with _stepping(fmus, "controller") as h:
-        c, f = h.fmu.component, h.fmu._functions
+        c, f = h.fmu.component, raw_functions(h.fmu)
         h.step(0.0, 1e-3)
         status = ctypes.c_int(-1)
         assert f["fmi2GetStatus"](c, 0, ctypes.byref(status)) == 2          # fmi2DoStepStatus: Discard
@@ -209,7 +211,7 @@ def test_a_discarded_step_requested_again_unchanged_ends_in_an_error_so_retry_lo
     reason; fmi2Terminated is then true."""
     h, t = _plant_at_a_discard(fmus)
     with h:
-        c, f = h.fmu.component, h.fmu._functions
+        c, f = h.fmu.component, raw_functions(h.fmu)
         t_now, terminated = ctypes.c_double(), ctypes.c_int(-1)
         status = 2
         for k in range(6):
@@ -228,7 +230,7 @@ def test_a_discarded_step_requested_again_unchanged_ends_in_an_error_so_retry_lo
 def test_after_a_discard_a_smaller_step_a_restore_or_other_inputs_are_new_attempts(fmus):
     h, t = _plant_at_a_discard(fmus)
     with h:
-        c, f = h.fmu.component, h.fmu._functions
+        c, f = h.fmu.component, raw_functions(h.fmu)
         before = ctypes.c_void_p()
         assert f["fmi2GetFMUstate"](c, ctypes.byref(before)) == 0
         assert f["fmi2DoStep"](c, t, 0.25e-3, 1) in (0, 2)  # smaller: run, not refused

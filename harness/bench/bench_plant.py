@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cosim.collector import collector_paused
+from ..cosim.fmpy_private import raw_function
 from ..cosim.master import run
 from ..paper.experiment import setup_for
 from ..paper.scenarios import CONTACT
@@ -241,8 +242,9 @@ def call_split(fmus: dict, n: int = 2000) -> dict:
         plan.exchange(0.2)
         slaves = {o.instance_name: o for o in gc.get_objects()
                   if hasattr(type(o), "fmi2_do_step") and getattr(o, "instance_name", None) in handles}
-        ports = [w[0] for writes, _ in plan._steps for w in writes] + [p for _, reads in plan._steps for p in reads]
-        ports += [w[0] for w in plan._late_writes]
+        calls = plan.plan                # the Exchange's calls, in order
+        ports = [w[0] for writes, _ in calls.steps for w in writes] + [p for _, reads in calls.steps for p in reads]
+        ports += [w[0] for w in calls.late_writes]
         out = {}
         for port in ports:
             slave, vrs, values = slaves[port.handle.name], tuple(port.vr), tuple(port.values)
@@ -261,7 +263,7 @@ def call_split(fmus: dict, n: int = 2000) -> dict:
                 "fmi_call_us": (c1 - c0) / n * 1e6, "adapter_method_us": (c2 - c1) / n * 1e6,
                 "fmi_call_from_c_us": from_c * 1e6}
         for name, hd in handles.items():
-            fn, component = hd.fmu._functions["fmi2GetReal"], hd.fmu.component
+            fn, component = raw_function(hd.fmu, "fmi2GetReal"), hd.fmu.component
             c0 = clock()
             for _ in range(n):
                 fn(component, None, 0, None)
@@ -276,7 +278,7 @@ def repeated_from_c(port, n: int) -> float:
     """Seconds per call of ``port``'s FMI call made ``n`` times from the C stepping loop (no
     ctypes per call, the GIL held): a plan of that one call and nothing else."""
     from ..cosim import stepping_loop as sl
-    fn = port.handle.fmu._functions[port.call_name]
+    fn = raw_function(port.handle.fmu, port.call_name)
     ops = (ctypes.c_int * 2)(sl.OP_XFER, 0)
     xfers = (sl.Xfer * 1)(sl.Xfer(ctypes.cast(fn, ctypes.c_void_p).value, port.handle.fmu.component,
                                   ctypes.cast(port.vr, ctypes.POINTER(ctypes.c_uint)), port.n,

@@ -11,7 +11,8 @@ exchange (or is not an output): those are read again once the exchange is done.
 """
 from __future__ import annotations
 
-from typing import Dict, List, Sequence
+from dataclasses import dataclass
+from typing import Dict, List, Mapping, Sequence, Tuple
 
 from .connections import Connection
 from .fmu_handle import CoSimulationError
@@ -22,6 +23,30 @@ CONVERT = {"Real": float, "Integer": int, "Boolean": lambda x: 1 if x else 0}
 
 def _unique(names):
     return list(dict.fromkeys(names))
+
+
+@dataclass(frozen=True)
+class ExchangePlan:
+    """What an ``Exchange`` does at every communication point, in its order: what a stepping
+    loop that makes the same calls itself (``stepping_loop``, in C) reads.
+
+    A write is ``(port, fills, convert)``: each fill ``(j, array, key, source)`` puts into
+    ``port.values[j]`` the source's signal ``key`` (``source`` set, ``array`` None) or
+    ``array[key]``, an output read earlier in the exchange (``source`` None), converted by
+    ``convert`` to the port's FMI type; then the port's one FMI set call.  A read is a
+    ``fmu_handle.Port`` whose FMI get call fills its ``values``."""
+
+    source_keys: Mapping[str, Tuple[str, ...]]
+    """Source -> the signals the exchange takes from it (sorted)."""
+    steps: Tuple[tuple, ...]
+    """Per FMU in data-flow order: (its writes, its reads)."""
+    late_writes: Tuple[tuple, ...]
+    """The writes after every FMU's reads (backward links; with "jacobi" every FMU-to-FMU value)."""
+    late_reads: Tuple[object, ...]
+    """Reads made again before a row is recorded (outputs depending on a late write)."""
+    columns: Tuple[tuple, ...]
+    """Per recorded column: ``(array, key, None)`` for an FMU's value ``array[key]``, or
+    ``(None, signal, source)`` for a source's signal."""
 
 
 class Exchange:
@@ -92,6 +117,15 @@ class Exchange:
                     self.columns.append((arr, i, None))
                 else:
                     self.columns.append((None, v, inst))
+        self._plan = ExchangePlan(
+            source_keys={name: tuple(keys) for name, keys in self._source_keys.items()},
+            steps=tuple((tuple(w), tuple(r)) for w, r in self._steps), late_writes=tuple(self._late_writes),
+            late_reads=tuple(self._late_reads), columns=tuple(self.columns))
+
+    @property
+    def plan(self) -> ExchangePlan:
+        """The exchange as data (read only): the calls ``exchange(t)`` and ``row()`` make."""
+        return self._plan
 
     def _write(self, port, fills, convert) -> None:
         values, current = port.values, self.current

@@ -18,6 +18,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy import calloc, free
 
+from .fmpy_private import raw_function
+
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 C_TYPES = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
 _UNPACKED: dict = {}
@@ -112,7 +114,7 @@ class FmuHandle:
         self.time = 0.0
         self.call("instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
         self.fmu.setDebugLogging(True, [])
-        self._do_step = self.fmu._functions["fmi2DoStep"]   # raw ctypes function, for step()
+        self._do_step = raw_function(self.fmu, "fmi2DoStep")   # raw ctypes function, for step()
         self._slot = None                                   # the state kept by save_state()
         self._has_failed = False                            # a call failed: no fmi2Terminate at close
         self._stepping = False                              # initialization done: fmi2Terminate allowed
@@ -163,14 +165,14 @@ class FmuHandle:
         if self._slot is None:
             self._slot = c_void_p()
         elif self._slot.value:
-            self.fmu._functions["fmi2FreeFMUstate"](self.fmu.component, byref(self._slot))
-        status = self.fmu._functions["fmi2GetFMUstate"](self.fmu.component, byref(self._slot))
+            raw_function(self.fmu, "fmi2FreeFMUstate")(self.fmu.component, byref(self._slot))
+        status = raw_function(self.fmu, "fmi2GetFMUstate")(self.fmu.component, byref(self._slot))
         if status > 1:
             self.failed("fmi2GetFMUstate", status)
 
     def restore_state(self) -> None:
         """fmi2SetFMUstate to the state of the last save_state()."""
-        status = self.fmu._functions["fmi2SetFMUstate"](self.fmu.component, self._slot)
+        status = raw_function(self.fmu, "fmi2SetFMUstate")(self.fmu.component, self._slot)
         if status > 1:
             self.failed("fmi2SetFMUstate", status)
 
@@ -250,7 +252,7 @@ class FmuHandle:
                 pass
         try:
             if self._slot is not None and self._slot.value:
-                self.fmu._functions["fmi2FreeFMUstate"](self.fmu.component, byref(self._slot))
+                raw_function(self.fmu, "fmi2FreeFMUstate")(self.fmu.component, byref(self._slot))
             self.fmu.freeInstance()
         finally:
             if not self._shared:      # a shared folder stays for later instances (_UNPACKED)
@@ -269,7 +271,7 @@ class Port:
         self.vr = (c_uint * self.n)(*[handle.vr(n) for n in names])
         self.values = (C_TYPES[kind] * self.n)()
         self.call_name = f"fmi2{'Set' if write else 'Get'}{kind}"
-        fn = handle.fmu._functions[self.call_name]
+        fn = raw_function(handle.fmu, self.call_name)
         # the arguments converted once: ctypes then only passes them on
         args = (c_void_p(handle.fmu.component), cast(self.vr, POINTER(c_uint)), c_size_t(self.n),
                 cast(self.values, POINTER(C_TYPES[kind])))

@@ -34,6 +34,8 @@ import numpy as np
 
 from fmu_src.c_compiler import find_compiler
 
+from .fmpy_private import raw_function
+
 SOURCE = Path(__file__).resolve().parent / "stepping_loop.c"
 CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-fvisibility=hidden",
           "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra")
@@ -147,15 +149,16 @@ class CompiledLoop:
     def __init__(self, lib, exchange, handles: dict, sources: dict, n_steps: int, t0: float, h: float):
         self._lib, self._handles = lib, list(handles.values())
         self._exchange = exchange        # its ports' value arrays, whose addresses the plan holds
-        keys = [(src, key) for src, k in exchange._source_keys.items() for key in k]
-        keys += [(inst, v) for arr, v, inst in exchange.columns if arr is None and (inst, v) not in keys]
+        calls = exchange.plan            # what the exchange does, in order
+        keys = [(src, key) for src, k in calls.source_keys.items() for key in k]
+        keys += [(inst, v) for arr, v, inst in calls.columns if arr is None and (inst, v) not in keys]
         column = {k: j for j, k in enumerate(keys)}
         self._source = self._source_table(sources, keys, n_steps + 1, t0, h)
         ops, fills, xfers, self._ports = [], [], [], []
 
         def xfer(port) -> int:
             self._ports.append(port)
-            fn = port.handle.fmu._functions[port.call_name]
+            fn = raw_function(port.handle.fmu, port.call_name)
             xfers.append(Xfer(ctypes.cast(fn, c_void_p).value, port.handle.fmu.component,
                               ctypes.cast(port.vr, POINTER(c_uint)), port.n, _address(port.values)))
             return len(xfers) - 1
@@ -175,16 +178,16 @@ class CompiledLoop:
                 ops.extend((OP_FILL, len(fills) - 1))
             ops.extend((OP_XFER, xfer(port)))
 
-        for writes, reads in exchange._steps:
+        for writes, reads in calls.steps:
             for w in writes:
                 write(*w)
             for port in reads:
                 ops.extend((OP_XFER, xfer(port)))
-        for w in exchange._late_writes:
+        for w in calls.late_writes:
             write(*w)
-        late = [xfer(port) for port in exchange._late_reads]
+        late = [xfer(port) for port in calls.late_reads]
         columns = [Column(None, 0, column[(inst, key)]) if arr is None else Column(_address(arr), _kind(arr), key)
-                   for arr, key, inst in exchange.columns]
+                   for arr, key, inst in calls.columns]
         steps = [Step(ctypes.cast(hd._do_step, c_void_p).value, hd.fmu.component) for hd in self._handles]
         self._arrays = [(c_int * max(1, len(ops)))(*ops), (Fill * max(1, len(fills)))(*fills),
                         (Xfer * max(1, len(xfers)))(*xfers), (c_long * max(1, len(late)))(*late),
