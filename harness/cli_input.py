@@ -7,18 +7,10 @@ import difflib
 import math
 from pathlib import Path
 
-FMU_KINDS = ("plant", "controller", "reference")
-
+from .paper.scenarios import FMU_KINDS, declarations_of
 
 class UsageError(ValueError):
     """A user's mistake on the command line: reported in one line, exit code 2."""
-
-
-def declarations_of(fmu: str):
-    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
-    from fmu_src.pneumatic_impedance.plant.variables import PLANT_VARIABLES
-    from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
-    return {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES, "reference": TRAJECTORY_VARIABLES}[fmu]
 
 
 def settable(fmu: str) -> list:

@@ -73,7 +73,7 @@ def column_units(names) -> dict:
     """CSV column -> unit, from the declarations ("" for a column none declares, such as a
     replacement FMU's own output): ``time`` in s, ``NAME`` the variable of whichever of
     plant, controller and reference records it, ``FMU.NAME`` where the name is recorded twice."""
-    from harness.cli_input import FMU_KINDS, declarations_of
+    from .scenarios import FMU_KINDS, declarations_of
     out = {}
     for col in names:
         if col == "time":

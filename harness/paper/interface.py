@@ -34,7 +34,7 @@ class InterfaceError(ValueError):
 
 
 def _declarations(role: str):
-    from harness.cli_input import declarations_of
+    from .scenarios import declarations_of
     return declarations_of(role)
 
 

@@ -35,6 +35,16 @@ class SettingError(ValueError):
     """A setting a scenario cannot take (unknown name, or one its reference does not have)."""
 
 
+FMU_KINDS = ("plant", "controller", "reference")
+"""The FMUs a setting ``FMU.NAME`` names."""
+
+
+def declarations_of(fmu: str):
+    """The declarations of the FMU ``fmu`` (one of FMU_KINDS)."""
+    from fmu_src.pneumatic_impedance.trajectory_variables import TRAJECTORY_VARIABLES
+    return {"plant": PLANT_VARIABLES, "controller": CONTROLLER_VARIABLES, "reference": TRAJECTORY_VARIABLES}[fmu]
+
+
 def split_settings(settings: dict):
     """``{"plant.x": 1, "controller.m": 2, "reference.speed": 3}`` -> (plant, controller, reference)."""
     out = {"plant": {}, "controller": {}, "reference": {}}
