@@ -1,0 +1,87 @@
+"""The imports go one way (docs/layout.md, "Which way the imports go"):
+
+    fmu_src  <-  build_fmu.py  <-  harness
+    inside harness:  cosim  <-  paper  <-  studies, interop, bench  <-  cli (and the other top-level modules)
+
+Every module's imports are parsed with ``ast`` (lazy imports inside functions included,
+relative imports resolved); one that points against the arrows fails the test, naming the
+file, the line and both rooms."""
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LEVEL = {"fmu_src": 0, "build_fmu": 1, "harness.cosim": 2, "harness.paper": 3,
+         "harness.studies": 4, "harness.interop": 4, "harness.bench": 4, "harness": 5}
+"""Room -> its level: a module may import its own level and those below.  ``harness`` is the
+top: the command line (``cli*.py``), ``golden.py``, ``__main__.py``, the package itself and
+``tools/`` (old command paths)."""
+TOP_PACKAGES = {"tools"}
+"""Packages of harness/ at the top level (they may import any room)."""
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imported(path: Path):
+    """(module imported, line) for every import in ``path``, relative ones made absolute;
+    ``from X import y`` gives ``X.y`` (y may be a module or a name in X: both are in X's room)."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, node.lineno
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                parts = parts[:len(parts) - (node.level - 1)]
+                base = ".".join(parts + ([node.module] if node.module else []))
+            for alias in node.names:
+                yield f"{base}.{alias.name}", node.lineno
+
+
+def room(module: str):
+    """The room of a project module (a key of LEVEL), None for a module not of the project."""
+    parts = module.split(".")
+    if parts[0] in ("fmu_src", "build_fmu"):
+        return parts[0]
+    if parts[0] != "harness":
+        return None
+    if len(parts) > 1 and f"harness.{parts[1]}" in LEVEL:
+        return f"harness.{parts[1]}"
+    return "harness"
+
+
+def sources() -> list:
+    return [ROOT / "build_fmu.py", *sorted((ROOT / "fmu_src").rglob("*.py")), *sorted((ROOT / "harness").rglob("*.py"))]
+
+
+def test_every_package_of_harness_has_its_place_in_the_direction():
+    packages = {p.parent.name for p in (ROOT / "harness").glob("*/__init__.py")}
+    unplaced = sorted(p for p in packages if f"harness.{p}" not in LEVEL and p not in TOP_PACKAGES)
+    assert not unplaced, (f"harness/{unplaced[0]}/ has no place in the import direction: add it to LEVEL "
+                          "here and to docs/layout.md")
+
+
+def test_the_parser_resolves_relative_and_lazy_imports():
+    found = dict(imported(ROOT / "harness" / "paper" / "experiment.py"))
+    assert "harness.cosim.master.run" in found                    # from ..cosim.master import run
+    assert "harness.paper.scenarios.Scenario" in found            # from .scenarios import Scenario
+    assert room("harness.cosim.master.run") == "harness.cosim" and room("harness.cli") == "harness"
+    assert room("numpy") is None
+
+
+@pytest.mark.parametrize("path", sources(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_imports_against_the_direction(path):
+    mine = room(module_name(path))
+    against = []
+    for target, line in imported(path):
+        theirs = room(target)
+        if theirs is not None and LEVEL[theirs] > LEVEL[mine]:
+            against.append(f"{path.relative_to(ROOT)}:{line} imports {target} ({theirs} is above {mine})")
+    assert not against, "; ".join(against) + " (docs/layout.md#which-way-the-imports-go)"
