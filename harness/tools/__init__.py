@@ -1,3 +1,3 @@
-"""Tools around the master: the benchmark, the real-time budget, Dask sweeps and the
-stability envelope on them, the plant's independent reference solver, the SSP archive
-and foreign hosts."""
+"""Old command paths, kept so that commands written before the harness was split into
+``studies``, ``interop`` and ``bench`` go on working.  Nothing lives here: each module
+forwards to its new home."""
