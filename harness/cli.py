@@ -20,7 +20,8 @@ from pathlib import Path
 
 from . import STARTED
 from .cli_input import (FMU_KINDS, UsageError, declarations_of, number_list, check_fmu_file, check_name,
-                        check_output, check_positive, check_timing, check_wall, parse_settings, parse_value)
+                        check_output, check_positive, check_scenario, check_timing, check_wall, parse_settings,
+                        parse_value)
 from .cli_output import Progress, fault_name, run_progress, log_printer, print_summary, retries_text
 from .paper.scenarios import SCENARIOS, split_settings
 
@@ -362,11 +363,14 @@ def cmd_run(args) -> int:
     if args.retry_discard < 0:
         raise UsageError(f"--retry-discard {args.retry_discard}: must be >= 0")
     check_output("--out", args.out)
+    warnings = check_scenario(scenario)
     _fmu_checks(args, scenarios=[scenario])
     fmus = fmus_for(args)
     from .paper import figures
     from .paper.experiment import run_scenario
     name = scenario.name
+    for text in warnings:
+        print(f"{name}: warning: {text}", file=sys.stderr)
     print(f"{name}: {scenario.description}")
     if settings:
         print("  settings: " + ", ".join(_setting_text(k, v) for k, v in settings.items()))

@@ -178,3 +178,40 @@ def check_wall(scenario) -> None:
         raise UsageError(f"--wall-position / plant.wall_position {wall:g} m: the wall must lie in "
                          f"{'[' if on_it else '('}{x0:g}, {stroke:g}] m, after the start position and "
                          "within the stroke")
+
+
+REFERENCE_SAMPLES = 2001
+"""Points at which the reference is read over the run to find its travel."""
+
+
+def reference_travel(scenario) -> tuple:
+    """(lowest, highest) position the scenario's reference asks for over its run."""
+    n = REFERENCE_SAMPLES
+    xs = [scenario.reference(scenario.duration * i / (n - 1))[0] for i in range(n)]
+    return min(xs), max(xs)
+
+
+def check_scenario(scenario) -> list:
+    """What a run can mean: a reference outside the stroke is refused (one line: nothing it
+    gives could be compared with the reference); a wall the reference never reaches, and a
+    controller whose model of the plant differs from the plant's settings, are warnings (the
+    run still means something: a free-motion run, a robustness test).  Returns the warnings."""
+    from fmu_src.pneumatic_impedance.controller.variables import CONTROLLER_VARIABLES
+    plant, controller = scenario.merged("plant"), scenario.merged("controller")
+    lo, hi = reference_travel(scenario)
+    stroke = plant["stroke"]
+    if lo < 0.0 or hi > stroke:
+        raise UsageError(f"reference: it runs from {lo * 1e3:.4g} to {hi * 1e3:.4g} mm, outside the stroke "
+                         f"[0, {stroke * 1e3:g}] mm of plant.stroke; the piston cannot follow it "
+                         "(reference.* settings)")
+    warnings = []
+    wall = scenario.wall_position()
+    if wall is not None and scenario.pressure_demand is None and hi < wall:
+        warnings.append(f"the reference reaches at most {hi * 1e3:.4g} mm and never the wall at {wall * 1e3:.4g} mm: "
+                        "no contact is expected, and the contact figures will be none")
+    for v in CONTROLLER_VARIABLES:
+        if v.group == "model" and v.name in plant and controller[v.name] != plant[v.name]:
+            warnings.append(f"controller.{v.name} = {controller[v.name]:g} {v.unit} differs from plant.{v.name} = "
+                            f"{plant[v.name]:g} {v.unit}: the controller's model is not the plant "
+                            "(docs/integration.md); running as set")
+    return warnings

@@ -9,6 +9,10 @@ import time
 
 from .paper.metrics import SETTLING_BAND, STEADY_KEYS, STEADY_WINDOW
 
+CONTACT_KEYS = ("contact_time_s", "peak_contact_force_N", "k_times_dx_N", "target_contact_force_N")
+"""Figures of a run with a wall that it may not have (no contact, a reference that ends before
+the wall): shown as "none", as they are null in the JSON."""
+
 
 class Progress:
     """n/N and elapsed time on stderr: a bar redrawn in place on a terminal, one line per
@@ -163,7 +167,7 @@ def print_summary(summary: dict, stream=None) -> None:
         v = summary[key]
         if not _missing(v):
             stream.write(f"  {label:42s} {v * scale:10.4g} {unit}\n")
-        elif key in STEADY_KEYS:
+        elif key in STEADY_KEYS or key in CONTACT_KEYS:
             stream.write(f"  {label:42s} {'none':>10s}\n")
     if "stable" in summary:
         stream.write(f"  stable: {'true' if summary['stable'] else 'false'}"

@@ -309,3 +309,29 @@ def test_a_sine_that_meets_a_wall_before_its_start_transient_ends_has_no_trackin
     assert s["tracking_window_s"] is None and s["tracking_rms_m"] is None
     assert s["contact_time_s"] < s["tracking_from_s"]
     assert "no tracking window: first contact at" in r.stdout
+
+
+def test_a_reference_outside_the_stroke_is_refused_in_one_line(tmp_path):
+    r = cli("run", "freespace", "--set", "reference.amplitude=0.2", cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "reference" in r.stderr and "outside the stroke [0, 150] mm" in r.stderr
+
+
+@pytest.mark.fmu
+def test_a_wall_the_reference_never_reaches_is_warned_and_its_contact_figures_are_null(fmus, tmp_path):
+    r = cli("run", "contact", "--wall-position", "0.08", "--wall-stiffness", "1e5", "--duration", "2.5",
+            "--no-figures", *user_fmus(fmus), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "warning: the reference reaches at most 60 mm and never the wall at 80 mm" in r.stderr
+    s = json.loads((tmp_path / "results" / "contact.json").read_text())["summary"]
+    for key in ("peak_contact_force_N", "k_times_dx_N", "target_contact_force_N", "contact_time_s"):
+        assert s[key] is None, key
+    assert re.search(r"peak contact force\s+none", r.stdout)
+
+
+@pytest.mark.fmu
+def test_a_controller_whose_supply_differs_from_the_plants_is_warned(fmus, tmp_path):
+    r = cli("run", "contact", "--set", "plant.p_supply=4e5", "--duration", "0.2", "--no-figures",
+            *user_fmus(fmus), cwd=tmp_path)
+    lines = [line for line in r.stderr.splitlines() if "warning: controller.p_supply" in line]
+    assert len(lines) == 1 and "differs from plant.p_supply = 400000 Pa" in lines[0], r.stderr

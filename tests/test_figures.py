@@ -30,3 +30,15 @@ def test_each_scenario_figure_has_its_whole_title_and_the_contact_one_a_transien
     assert all(p.exists() and p.stat().st_size > 0 for p in paths)
     if scenario.figure == "contact":                                 # touches the wall at 1.7 s
         assert "contact transient" in shown["axes"]
+
+
+def test_the_contact_zoom_holds_the_peak_the_summary_reports():
+    """A peak long after first contact (a slow press into a wall) is inside the zoom."""
+    import numpy as np
+
+    from harness.cosim.master import Result
+    from harness.paper.figures import contact_window
+    t = np.arange(0, 2.0 + 5e-4, 1e-3)
+    f = np.where(t >= 1.12, 10.0 + 30.0 * np.exp(-((t - 1.83) / 0.05) ** 2), 0.0)
+    t0, t1 = contact_window(Result(t, {"f_contact": f}, {}))
+    assert t0 <= 1.12 and t0 <= t[np.argmax(f)] <= t1

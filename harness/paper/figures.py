@@ -108,14 +108,17 @@ def position_figure(result: Result, path: Path, title: str) -> list:
 
 
 def contact_window(result: Result, before: float = 0.05, after: float = 0.25):
-    """(t0, t1) around the first wall contact, or None without contact."""
+    """(t0, t1) from just before the first wall contact to ``after`` past the peak contact
+    force (the peak the summary reports is always in the zoom), or None without contact."""
     if "f_contact" not in result.columns:
         return None
-    idx = np.nonzero(result["f_contact"] > 0)[0]
+    f = np.asarray(result["f_contact"])
+    idx = np.nonzero(f > 0)[0]
     if not len(idx):
         return None
     tc = float(result.time[idx[0]])
-    return max(tc - before, float(result.time[0])), min(tc + after, float(result.time[-1]))
+    t_peak = float(result.time[int(np.argmax(f))])
+    return max(tc - before, float(result.time[0])), min(max(tc, t_peak) + after, float(result.time[-1]))
 
 
 def contact_figure(result: Result, path: Path, title: str, wall: float) -> list:

@@ -143,11 +143,14 @@ def summarise(scenario, result) -> dict:
     if wall is not None:
         k = scenario.merged("controller")["k"]
         xd_end = scenario.reference(t[-1])[0]
-        kdx = float(k * max(xd_end - wall, 0.0))
-        target = contact_force_target(k, scenario.merged("plant")["wall_stiffness"], xd_end - wall)
+        # quantities a run does not have are NaN (null, "none"), not 0: no target force where
+        # the reference ends before the wall, no peak where the piston never touched it
+        kdx = float(k * (xd_end - wall)) if xd_end > wall else math.nan
+        target = (contact_force_target(k, scenario.merged("plant")["wall_stiffness"], xd_end - wall)
+                  if xd_end > wall else math.nan)
         f_steady = float(np.mean(cols["f_contact"][sel])) if steady else math.nan
         out.update(contact_time_s=t_contact,
-                   peak_contact_force_N=float(cols["f_contact"].max()),
+                   peak_contact_force_N=float(cols["f_contact"].max()) if not math.isnan(t_contact) else math.nan,
                    steady_contact_force_N=f_steady,
                    k_times_dx_N=kdx,
                    target_contact_force_N=target,
