@@ -168,7 +168,7 @@ def contact_force_target(k: float, wall_stiffness: float, depth: float) -> float
     k kw / (k + kw) depth (k dx for a rigid wall; less on a compliant one); 0 without depth."""
     if depth <= 0.0:
         return 0.0
-    return float(k * wall_stiffness / (k + wall_stiffness) * depth) if k > 0.0 else 0.0
+    return float(k * wall_stiffness / (k + wall_stiffness) * depth)     # wall_stiffness > 0
 
 
 def _steady_window(t, t_stop: float):

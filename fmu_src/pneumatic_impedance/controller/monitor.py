@@ -122,7 +122,10 @@ class MeasurementMonitor:
         return d * force > self.friction[0 if d > 0 else 1]
 
     def _check_oscillation(self, ua: float, ub: float) -> bool:
-        """Count the valve command reversals; True if a sustained oscillation trips the monitor."""
+        """Count the valve command reversals; True if a sustained oscillation trips the monitor.
+        Once an oscillation has been reported there is nothing more to say: no more counting."""
+        if self.oscillation_reported:
+            return False
         g = self.spool_gain
         for i, u in enumerate((ua, ub)):
             lags = self._spool[i]

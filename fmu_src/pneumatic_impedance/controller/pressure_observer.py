@@ -22,11 +22,12 @@ from ..gas import OrificeFlow
 
 
 class PressureObserver:
-    """One chamber.  ``delay`` is the number of samples from a command to the valve: the
-    area computed at sample k acts from sample k + ``delay`` on (1 with the controller's
-    computational delay, else 0)."""
+    """One chamber.  ``delay`` is the number of samples from a command to the valve, 1 with
+    the controller's computational delay, else 0: the area computed at sample k acts from
+    sample k + ``delay`` on."""
 
-    __slots__ = ("flow", "ps", "patm", "ts", "gain_p", "gain_w", "delay", "p", "w", "rate", "gain_b", "areas")
+    __slots__ = ("flow", "ps", "patm", "ts", "gain_p", "gain_w", "delay", "p", "w", "rate", "gain_b", "acting",
+                 "waiting")
 
     def __init__(self, cutoff_hz: float, sample_period: float, flow: OrificeFlow, p_supply: float,
                  p_atm: float, delay: int):
@@ -39,7 +40,8 @@ class PressureObserver:
         self.w = 0.0            # the pressure rate the model does not know (Pa/s)
         self.rate = 0.0         # f of (7) at the last sample
         self.gain_b = 0.0       # b of (7) at the last sample
-        self.areas = [0.0] * (delay + 1)   # the last commanded areas, oldest first
+        self.acting = 0.0       # the area acting during the period to the next sample
+        self.waiting = 0.0      # with a delay: the area commanded last, acting from the next sample on
 
     def update(self, p_meas: float) -> float:
         """The estimate at this sample, from the last one, the flow of the area acting
@@ -47,8 +49,7 @@ class PressureObserver:
         if self.p is None:
             self.p = p_meas
             return self.p
-        area = self.areas[0]
-        mdot = self.flow.valve_mass_flow(area, self.p, self.ps, self.patm)                  # (13)-(14)
+        mdot = self.flow.valve_mass_flow(self.acting, self.p, self.ps, self.patm)           # (13)-(14)
         predicted = self.p + self.ts * (self.rate + self.gain_b * mdot + self.w)            # (6)
         innovation = p_meas - predicted
         self.p = predicted + self.gain_p * innovation
@@ -57,12 +58,14 @@ class PressureObserver:
 
     def commanded(self, area: float, rate: float, gain_b: float) -> None:
         """This sample's area and the chamber's f and b of (7), for the next prediction."""
-        self.areas = self.areas[1:] + [area]
+        if self.delay:
+            self.acting, self.waiting = self.waiting, area
+        else:
+            self.acting = area
         self.rate, self.gain_b = rate, gain_b
 
     def get_state(self):
-        return [self.p, self.w, self.rate, self.gain_b, list(self.areas)]
+        return [self.p, self.w, self.rate, self.gain_b, self.acting, self.waiting]
 
     def set_state(self, s):
-        self.p, self.w, self.rate, self.gain_b, areas = s
-        self.areas = list(areas)
+        self.p, self.w, self.rate, self.gain_b, self.acting, self.waiting = s
