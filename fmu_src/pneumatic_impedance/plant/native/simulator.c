@@ -5,7 +5,9 @@
  *
  * The caller (compiled.py) applies the spool hysteresis and the faults first and reads
  * the sensors after; it passes the state in a PlantStepInputs (step_io.h) and gets it
- * back advanced in a PlantStepOutputs, or an exception kind (PY_*) and its message. */
+ * back advanced in a PlantStepOutputs, or an exception kind (PY_*) and its message.
+ * The standalone plant model (plant_model.c) includes this file with
+ * PLANT_STEP_NO_EXPORTS defined and calls ``advance`` itself. */
 #include <stddef.h>
 
 #include "dynamics.h"
@@ -153,6 +155,7 @@ static void advance(Raise *r, const PlantParams *P, const PlantStepInputs *in, P
     o->stuck = s.mode == PLANT_STUCK ? 1.0 : 0.0;
 }
 
+#ifndef PLANT_STEP_NO_EXPORTS   /* plant_model.c includes the step without the ctypes entry points */
 /* One communication step: returns PY_OK with ``out`` written, or the kind of exception
  * Python would raise with its message in ``message`` (``out`` then as it was). */
 EXPORT int plant_step(const PlantParams *params, const PlantStepInputs *in, PlantStepOutputs *out, char *message,
@@ -208,3 +211,4 @@ EXPORT int plant_layout(const PlantLayoutEntry **entries)
     *entries = layout;
     return (int)(sizeof layout / sizeof layout[0]);
 }
+#endif
