@@ -61,10 +61,12 @@ def compile_direct(role: str, folder: Path | None = None) -> Path:
     generated = Path(tempfile.mkdtemp(prefix="nm-gen-"))
     sources = [*model_sources(model, generated), HERE / "nm_direct.c"]
     digest = hashlib.sha256()
-    for f in [*sources, *sorted(p for d in INCLUDE_DIRS for p in d.glob("*.h"))]:
+    # everything the compiler reads: the sources, the headers beside them (a model's C may
+    # include another .c of its folder, as the plant's includes simulator.c) and the
+    # generated variable table
+    folders = sorted({*INCLUDE_DIRS, PACKAGE / "plant" / "native", *(Path(s).parent for s in model.sources)})
+    for f in [*sources, *sorted(p for d in folders for p in d.glob("*.[ch]")), generated / model.header_name]:
         digest.update(Path(f).read_bytes())
-    for f in (PACKAGE / "plant" / "native").glob("*.h"):
-        digest.update(f.read_bytes())
     folder = Path(folder) if folder else Path(tempfile.gettempdir()) / "pneumatic-nm" / digest.hexdigest()[:16]
     folder.mkdir(parents=True, exist_ok=True)
     out = folder / f"{model.model_name}_direct.so"
