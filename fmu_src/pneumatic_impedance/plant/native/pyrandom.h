@@ -8,6 +8,7 @@
 #define PLANT_PYRANDOM_H
 
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #define PYRANDOM_N 624
