@@ -222,24 +222,18 @@ def test_the_cases_reach_the_end_stops_and_the_wall(step_library):
     assert pair.c.outputs["x"] < 0.0
 
 
-def test_an_exactly_balanced_start_is_the_same():
-    """Chamber pressures whose actuator force is exactly zero: the stick test at the edge."""
-    base = PlantSimulator({}, library=None)
-    aa, ab, ar = (base.calculated[k] for k in ("area_a", "area_b", "area_rod"))
-    pb0 = 2e5
-    pa0 = (pb0 * ab + 101325.0 * ar) / aa
-    params = dict(pa0=pa0, pb0=pb0)
-    for _ in range(20):                                    # a pa0 with f_act exactly 0.0
-        f = pa0 * aa - pb0 * ab - 101325.0 * ar
-        if f == 0.0:
-            break
-        pa0 = math.nextafter(pa0, -math.inf if f > 0 else math.inf)
-        params["pa0"] = pa0
-    for friction in ({}, dict(coulomb_friction_pos=0.0, coulomb_friction_neg=0.0)):
-        pair = Pair({**params, **friction})
-        if not friction:
-            assert pair.py.outputs["stuck"] == 1
-        run(pair, "steps", 1e-3, 0.01)
+@pytest.mark.parametrize("pa0, pb0", [(101325.0, 101325.0), (3e5, 2e5), (1.2e5, 3e5)])
+def test_a_start_exactly_on_the_edge_of_the_stick_band_is_the_same(pa0, pb0):
+    """The applied force exactly the breakaway force (f_act == fs_pos, or -fs_neg): the piston
+    sticks, and the break-away event function starts at -STICK_EDGE (+STICK_EDGE)."""
+    f_act = PlantSimulator(dict(pa0=pa0, pb0=pb0), library=None).outputs["f_act"]
+    side = "coulomb_friction_pos" if f_act > 0.0 else "coulomb_friction_neg"
+    params = dict(pa0=pa0, pb0=pb0, breakaway_ratio=1.0, **{side: abs(f_act)})
+    pair = Pair(params)
+    assert pair.py.outputs["stuck"] == 1 and pair.py.model.mode_from_rest(f_act) == 0
+    pair.step(1e-3, 5.0, 5.0)
+    pair.feedthrough(0.0)
+    run(pair, "steps", 1e-3, 0.05)
 
 
 def test_bad_combinations_are_refused_alike():
@@ -348,3 +342,29 @@ def test_the_paper_scenarios_in_closed_loop_are_bit_identical(scenario, step_lib
         assert pair.step(h, c["u_valve_a"], c["u_valve_b"]) is None
         ctrl.advance(h, dict(inputs))
     assert pair.py.n_events > 0
+
+
+def test_a_quantisation_that_overflows_fails_alike():
+    """round() of an infinity (a quantum of 5e-324): refused at the start, or after a step
+    that succeeded (whose state both keep, with the last outputs)."""
+    params = dict(quantization_on=True, p_quantum=5e-324, pa0=2e5)
+    with pytest.raises(OverflowError) as py:
+        PlantSimulator(params, library=None)
+    with pytest.raises(ValueError) as c:
+        CompiledModel("plant", params)
+    assert str(c.value) == str(py.value) == "cannot convert float infinity to integer"
+    params = dict(x0=0.0, quantization_on=True, x_quantum=5e-324)
+    py, c = PlantSimulator(params, library=None), CompiledModel("plant", params)
+    inputs = dict(u_valve_a=10.0, u_valve_b=0.0, f_ext=0.0)
+    failed = 0
+    for _ in range(40):
+        outcomes = []
+        for model, error in ((py, OverflowError), (c, ValueError)):
+            try:
+                model.advance(1e-3, inputs)
+                outcomes.append(None)
+            except error as e:
+                outcomes.append(str(e))
+        assert outcomes[0] == outcomes[1] and bits(c.outputs) == bits(py.outputs)
+        failed += outcomes[0] is not None
+    assert failed > 10

@@ -12,7 +12,8 @@
  *
  * All of the plant's state is one PlantModelState: a call works on a copy and writes it
  * back only once it has succeeded, so a failed call leaves the state as it was (the
- * Python's rollback). */
+ * Python's rollback); only the sensors' reading after a step that succeeded works on
+ * the state itself, as the Python's _measure does. */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -304,9 +305,12 @@ static int plant_advance_body(Raise *r, PlantModelState *state, NmContext *ctx, 
     advance(r, &m.P, &in, &out);
     *s = out.state;
     m.h_last = h;
-    plant_measure(r, &m, &out.true_values);
+    /* the step has succeeded: from here on the Python's state is the new one, even if a
+     * sensor's quantisation then fails (round() of an infinity), which leaves the outputs
+     * of the last step and the noise drawn so far */
     memcpy(state, &m, sizeof m);
-    plant_write_outputs(&m, ctx);
+    plant_measure(r, state, &out.true_values);
+    plant_write_outputs(state, ctx);
     return NM_OK;
 }
 
