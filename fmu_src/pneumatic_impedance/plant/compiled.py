@@ -1,7 +1,8 @@
 """The plant's doStep compiled from C (``native/``), called through ctypes.
 
-The C mirrors the Python plant module by module (``native/gas.h`` <- ``gas.py``,
-``cylinder.h``, ``spool.h``, ``dynamics.h``, ``ode.h``, ``simulator.c`` <- ``simulator.py``)
+The C mirrors the Python plant module by module (``spool.h``, ``dynamics.h``, ``ode.h``,
+``simulator.c`` <- ``simulator.py``; ``gas.h`` <- ``gas.py``, ``cylinder.h`` and Python's float
+semantics ``pymath.h`` are shared with the controller's C in ``../native/``)
 and gives the same results bit for bit; the Python stays the reference and the
 fallback.  The build compiles it with the machine's C compiler into the plant FMU's
 ``binaries/linux64`` (``compile_library``); the FMU finds it there (``library_in_fmu``)
@@ -22,10 +23,12 @@ from ..ode import StepSizeUnderflow, TooManySteps
 
 SOURCE_DIR = Path(__file__).resolve().parent / "native"
 SOURCE = SOURCE_DIR / "simulator.c"
+SHARED_DIR = SOURCE_DIR.parent.parent / "native"
+"""The headers shared with the controller's C (gas.h, cylinder.h, pymath.h)."""
 LIBRARY = "pneumatic_plant_step.so"
 """File name of the compiled step in the FMU's binaries/linux64."""
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-fno-builtin",
-          "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra")
+          "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra", f"-I{SHARED_DIR}")
 _D = ctypes.c_double
 # The step's boundary: the C structs of native/params.h and native/step_io.h, mirrored here
 # field by field and checked against the library's own layout table at load (``load``).

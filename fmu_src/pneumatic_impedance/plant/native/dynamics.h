@@ -3,10 +3,9 @@
 #ifndef PLANT_DYNAMICS_H
 #define PLANT_DYNAMICS_H
 
-#include "cylinder.h"
-#include "gas.h"
 #include "params.h"
 #include "pymath.h"
+#include "shared.h"
 
 /* the integrated states (dynamics.X .. PB) and their number */
 enum { PLANT_X = 0, PLANT_V = 1, PLANT_PA = 2, PLANT_PB = 3 };

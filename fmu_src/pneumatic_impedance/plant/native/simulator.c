@@ -1,6 +1,6 @@
 /* The plant's doStep in C: mirrors simulator.py (PlantSimulator._integrate and the true
- * outputs of _measure) over dynamics.h, spool.h, gas.h, cylinder.h and ode.h, which
- * mirror the Python modules of the same names.  The Python plant is the reference:
+ * outputs of _measure) over dynamics.h, spool.h, ode.h and the shared gas.h and cylinder.h
+ * (../../native/, through shared.h), which mirror the Python modules of the same names.  The Python plant is the reference:
  * tests/test_plant_native.py requires both to agree bit for bit.
  *
  * The caller (compiled.py) applies the spool hysteresis and the faults first and reads
@@ -12,6 +12,7 @@
 #include "ode.h"
 #include "params.h"
 #include "pymath.h"
+#include "shared.h"
 #include "spool.h"
 #include "step_io.h"
 #include "system.h"

@@ -1,13 +1,15 @@
-/* Python's float semantics in C, so that the compiled plant step gives the Python
- * plant's results bit for bit (it mirrors CPython 3's floatobject.c and mathmodule.c).
+/* Python's float semantics in C, so that the compiled plant step and the controller's C
+ * give the Python models' results bit for bit (it mirrors CPython 3's floatobject.c and
+ * mathmodule.c).  Shared by plant/native/ and controller/native/.
  *
- * Compiled with -O2 -fno-builtin -ffp-contract=off (compiled.py CFLAGS): every libm
+ * Compiled with -O2 -fno-builtin -ffp-contract=off (plant/compiled.py and
+ * fmi2_native/compiled_model.py CFLAGS): every libm
  * function is called as CPython calls it (no pow(x, 2) -> x*x, no sin+cos -> sincos,
  * no fused multiply-add), and C evaluates a + b + c as (a + b) + c like Python.
  * Python's exceptions become a longjmp to the innermost handler (``Raise``).
  */
-#ifndef PLANT_PYMATH_H
-#define PLANT_PYMATH_H
+#ifndef PYMATH_H
+#define PYMATH_H
 
 #include <math.h>
 #include <setjmp.h>
@@ -20,6 +22,7 @@ __asm__(".symver pow,pow@GLIBC_2.2.5");
 #endif
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* what Python would raise */
@@ -106,5 +109,95 @@ static double py_math1(Raise *r, double (*f)(double), double x, int can_overflow
 static inline double py_max(double a, double b) { return b > a ? b : a; }
 static inline double py_min(double a, double b) { return b < a ? b : a; }
 static inline double py_abs(double a) { return __builtin_fabs(a); }
+
+#define PY_PI 3.141592653589793   /* math.pi */
+
+/* round(x) of a float as a whole number (round half to even, as CPython's float.__round__);
+ * an infinity or NaN is Python's OverflowError / ValueError */
+static inline double py_round(Raise *r, double x)
+{
+    if (isinf(x))
+        py_raise(r, PY_OVERFLOW_ERROR, "cannot convert float infinity to integer");
+    if (isnan(x))
+        py_raise(r, PY_VALUE_ERROR, "cannot convert float NaN to integer");
+    return rint(x);
+}
+
+/* math.floor(x) as a whole number, with the errors of round() */
+static inline double py_floor(Raise *r, double x)
+{
+    if (isinf(x))
+        py_raise(r, PY_OVERFLOW_ERROR, "cannot convert float infinity to integer");
+    if (isnan(x))
+        py_raise(r, PY_VALUE_ERROR, "cannot convert float NaN to integer");
+    return floor(x);
+}
+
+/* repr(x) of a float (CPython's float_repr, "r" format): the shortest digits that read back
+ * as x, positional for 1e-4 <= |x| < 1e16 (with ".0" if whole), else d.ddde-XX */
+static inline const char *py_repr(char *buf, size_t n, double x)
+{
+    char digits[32], *e;
+    int precision, exponent, n_digits, i, k = 0;
+    char out[64];
+    if (isnan(x))
+        return snprintf(buf, n, "nan"), buf;
+    if (isinf(x))
+        return snprintf(buf, n, x > 0 ? "inf" : "-inf"), buf;
+    if (x == 0.0)
+        return snprintf(buf, n, signbit(x) ? "-0.0" : "0.0"), buf;
+    for (precision = 1; precision <= 17; precision++) {
+        snprintf(digits, sizeof digits, "%.*e", precision - 1, x);
+        if (strtod(digits, NULL) == x)
+            break;
+    }
+    /* digits: [-]d[.ddd]e[+-]XX */
+    e = strchr(digits, 'e');
+    exponent = atoi(e + 1);
+    *e = '\0';
+    {
+        char mantissa[32];
+        int m = 0;
+        for (i = 0; digits[i]; i++)
+            if (digits[i] >= '0' && digits[i] <= '9')
+                mantissa[m++] = digits[i];
+        mantissa[m] = '\0';
+        while (m > 1 && mantissa[m - 1] == '0')
+            mantissa[--m] = '\0';
+        n_digits = m;
+        if (x < 0)
+            out[k++] = '-';
+        if (exponent < -4 || exponent >= 16) {
+            out[k++] = mantissa[0];
+            if (n_digits > 1) {
+                out[k++] = '.';
+                for (i = 1; i < n_digits; i++)
+                    out[k++] = mantissa[i];
+            }
+            k += snprintf(out + k, sizeof out - (size_t)k, "e%c%02d", exponent < 0 ? '-' : '+',
+                          exponent < 0 ? -exponent : exponent);
+        } else if (exponent < 0) {
+            out[k++] = '0';
+            out[k++] = '.';
+            for (i = 0; i < -exponent - 1; i++)
+                out[k++] = '0';
+            for (i = 0; i < n_digits; i++)
+                out[k++] = mantissa[i];
+            out[k] = '\0';
+        } else {
+            for (i = 0; i <= exponent; i++)
+                out[k++] = i < n_digits ? mantissa[i] : '0';
+            out[k++] = '.';
+            if (n_digits > exponent + 1)
+                for (i = exponent + 1; i < n_digits; i++)
+                    out[k++] = mantissa[i];
+            else
+                out[k++] = '0';
+            out[k] = '\0';
+        }
+    }
+    snprintf(buf, n, "%s", out);
+    return buf;
+}
 
 #endif
