@@ -61,10 +61,11 @@ def compile_direct(role: str, folder: Path | None = None) -> Path:
     generated = Path(tempfile.mkdtemp(prefix="nm-gen-"))
     sources = [*model_sources(model, generated), HERE / "nm_direct.c"]
     digest = hashlib.sha256()
-    for f in [*sources, *sorted(p for d in INCLUDE_DIRS for p in d.glob("*.h"))]:
+    # every file the compiler may read: the sources, the generated header and the headers
+    # beside the sources and in the include folders
+    folders = {*INCLUDE_DIRS, generated, PACKAGE / "plant" / "native", *(Path(f).parent for f in sources)}
+    for f in [*sources, *sorted(p for d in folders for p in Path(d).glob("*.h"))]:
         digest.update(Path(f).read_bytes())
-    for f in (PACKAGE / "plant" / "native").glob("*.h"):
-        digest.update(f.read_bytes())
     folder = Path(folder) if folder else Path(tempfile.gettempdir()) / "pneumatic-nm" / digest.hexdigest()[:16]
     folder.mkdir(parents=True, exist_ok=True)
     out = folder / f"{model.model_name}_direct.so"
