@@ -282,6 +282,9 @@ def run_random_case(library, seed: int, n_calls: int, anything: bool = False):
         others = (fresh,) if fresh is not None else ()
         if action < 0.3:
             twins.feedthrough(inputs, *others)
+            if r.random() < 0.1:          # a retune between the outputs read and the step
+                name = r.choice(TUNABLE)
+                assert twins.retune(name, random_value(r, CONTROLLER_VARIABLES[name]), *others) is None
             if r.random() < 0.5:          # the inputs change after the outputs were read: a redo
                 inputs = random_inputs(r, params, inputs, wild, anything)
                 if r.random() < 0.5:
@@ -349,6 +352,39 @@ def test_a_state_moves_between_c_instances_mid_instant(library):
         inputs = dict(inputs, x_meas=inputs["x_meas"] + 1e-4)
         twins.feedthrough(inputs, fresh)
         twins.advance(5e-4, dict(inputs, pb_meas=1.5e5 + k), fresh)
+
+
+@pytest.mark.parametrize("name", TUNABLE)
+def test_a_retune_between_a_feedthrough_and_its_redo_stays(library, name):
+    """Each tunable parameter retuned between the outputs read and the inputs changed: the
+    redone sample takes the new value, in both."""
+    twins = Twins(library, dict(computational_delay=False))
+    inputs = CONTROLLER_VARIABLES.defaults("input")
+    var = CONTROLLER_VARIABLES[name]
+    for k in range(40):
+        inputs = dict(inputs, xd=0.075 + 2e-4 * k, xd_dot=0.2, x_meas=0.075 + 1e-4 * k)
+        twins.feedthrough(inputs)
+        if k % 10 == 5:
+            assert twins.retune(name, var.start * (1.5 if k % 20 == 5 else 0.5)) is None
+        twins.advance(1e-3, dict(inputs, pa_meas=1.9e5 + 1e3 * k))
+
+
+def test_a_redone_sample_takes_back_its_messages(library):
+    """A feedthrough on a NaN reading trips the monitor (its message queued); the inputs then
+    change to a plausible reading: the redone sample does not trip, and the message goes."""
+    twins = Twins(library, dict(computational_delay=False))
+    inputs = CONTROLLER_VARIABLES.defaults("input")
+    for k in range(5):
+        twins.feedthrough(inputs)
+        twins.advance(1e-3, inputs)
+    twins.feedthrough(dict(inputs, x_meas=math.nan))
+    assert twins.py.outputs["fault"] == 1 and len(twins.py.messages) == 1
+    twins.advance(1e-3, inputs)
+    assert twins.py.outputs["fault"] == 0 and not [m for m in twins.log if "implausible" in m]
+    assert "set after its outputs had been read" in twins.log[-1]     # a late input, reported
+    twins.feedthrough(dict(inputs, x_meas=math.inf))
+    twins.advance(1e-3, dict(inputs, x_meas=math.inf))
+    assert twins.py.outputs["fault"] == 1 and "x_meas = inf" in twins.log[-1]
 
 
 @pytest.mark.parametrize("delay", [True, False])
