@@ -424,6 +424,20 @@ def test_a_refused_step_is_refused_alike(library, h):
         twins.feedthrough(inputs)
 
 
+def test_a_step_not_positive_is_named_as_python_writes_it(library):
+    """The refusal's text has the step as repr() gives it (C's py_repr): the shortest digits
+    that read back, positional or with an exponent where Python chooses so."""
+    r = random.Random(7)
+    values = [-1e-4, -1e-5, -1e16, -1e15, -123456789012345678.0, -0.1, -1.0, -2.5e-308, -5e-324,
+              -1.7976931348623157e308, -100.0, -12345.678]
+    values += [-r.uniform(1.0, 10.0) * 10.0 ** r.randint(-330, 308) for _ in range(300)]
+    values += [-float(r.randint(1, 10**6)) for _ in range(50)]
+    twins = Twins(library, {})
+    inputs = CONTROLLER_VARIABLES.defaults("input")
+    for h in values:
+        assert twins.advance(h, inputs) == (ValueError, f"communication step {h!r} s must be positive")
+
+
 def test_a_step_too_short_to_count_its_samples_fails_alike_and_both_go_on(library):
     """5e-324 s: the sample period over it is infinite, round() of it Python's OverflowError,
     after the instant's sample ran (not rolled back, in neither)."""
