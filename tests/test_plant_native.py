@@ -298,3 +298,20 @@ def test_a_stuck_piston_holds_on_the_breakaway_edges_alike(library):
         for _ in range(5):
             assert twins.step(20e-3, 5.0, 5.0, f_ext) is None
             assert twins.c.outputs["stuck"] == 1 and twins.c.outputs["x"] == 0.075
+
+
+def test_a_windows_process_does_not_try_the_linux64_step(monkeypatch, tmp_path):
+    """The win64 Python-backed plant FMU carries the linux64 step too (one resources folder):
+    a process on another platform must not try to load it (WinError 193), but run the Python step."""
+    from fmu_src.pneumatic_impedance.plant import compiled
+    fake = tmp_path / "fmu"
+    plant_dir = fake / "resources" / "pneumatic_impedance" / "plant"
+    plant_dir.mkdir(parents=True)
+    (fake / "binaries" / "linux64").mkdir(parents=True)
+    (fake / "binaries" / "linux64" / compiled.LIBRARY).write_bytes(b"\x7fELF")
+    monkeypatch.setattr(compiled, "__file__", str(plant_dir / "compiled.py"))
+    monkeypatch.setattr(compiled.platform, "machine", lambda: "x86_64")
+    monkeypatch.setattr(compiled.sys, "platform", "linux")
+    assert compiled.library_in_fmu() == fake / "binaries" / "linux64" / compiled.LIBRARY
+    monkeypatch.setattr(compiled.sys, "platform", "win32")
+    assert compiled.library_in_fmu() is None

@@ -15,7 +15,9 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
+import platform
 import struct
+import sys
 import subprocess
 from pathlib import Path
 
@@ -161,7 +163,11 @@ def compile_library(folder: Path) -> Path:
 
 def library_in_fmu() -> Path | None:
     """The compiled step in the binaries folder of the FMU this package was unpacked from
-    (``<fmu>/resources/pneumatic_impedance/plant/`` -> ``<fmu>/binaries/linux64/``), if any."""
+    (``<fmu>/resources/pneumatic_impedance/plant/`` -> ``<fmu>/binaries/linux64/``), if any.
+    The build compiles it for linux64 only: on any other platform (a win64 host runs the
+    FMU's pythonfmu binary) there is none to load, and the Python step runs."""
+    if not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")):
+        return None
     path = Path(__file__).resolve().parents[3] / "binaries" / "linux64" / LIBRARY
     return path if path.is_file() else None
 
