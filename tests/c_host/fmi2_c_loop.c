@@ -7,8 +7,19 @@
  * plant input, "c=IN:VALUE" a constant controller input (Real value references).  Per
  * communication point: plant outputs to the controller, constants, controller outputs to
  * the plant, print the plant's RECORD_VR, then doStep plant, doStep controller.  Twice in
- * initialization mode too, as the fmpy master does.  Prints one value per line, "done". */
+ * initialization mode too, as the fmpy master does.  Prints one value per line, "done".
+ * Builds for Linux (dlopen) and, with mingw-w64, for Windows (LoadLibrary), to run the win64
+ * binaries of the standalone FMUs. */
+#if defined(_WIN32)
+#define __USE_MINGW_ANSI_STDIO 1       /* C99 printf: %.17g round-trips as on Linux */
+#include <windows.h>
+#define LIB_OPEN(path) ((void *)LoadLibraryA(path))
+#define LIB_SYM(h, name) ((void *)GetProcAddress((HMODULE)(h), name))
+#else
 #include <dlfcn.h>
+#define LIB_OPEN(path) dlopen(path, RTLD_NOW | RTLD_LOCAL)
+#define LIB_SYM(h, name) dlsym(h, name)
+#endif
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -40,15 +51,15 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 static int open_fmu(Fmu *f, const char *lib, const char *guid, const char *uri, const char *name)
 {
     static fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    void *h = dlopen(lib, RTLD_NOW | RTLD_LOCAL);
-    if (!h) { printf("dlopen: %s\n", dlerror()); return 0; }
-    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(h, "fmi2Instantiate");
-    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)dlsym(h, "fmi2SetupExperiment");
-    f->set = (fmi2SetRealTYPE *)dlsym(h, "fmi2SetReal");
-    f->get = (fmi2GetRealTYPE *)dlsym(h, "fmi2GetReal");
-    f->step = (fmi2DoStepTYPE *)dlsym(h, "fmi2DoStep");
-    f->enter = (fmi2EnterInitializationModeTYPE *)dlsym(h, "fmi2EnterInitializationMode");
-    f->leave = (fmi2ExitInitializationModeTYPE *)dlsym(h, "fmi2ExitInitializationMode");
+    void *h = LIB_OPEN(lib);
+    if (!h) { printf("could not load %s\n", lib); return 0; }
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)LIB_SYM(h, "fmi2Instantiate");
+    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)LIB_SYM(h, "fmi2SetupExperiment");
+    f->set = (fmi2SetRealTYPE *)LIB_SYM(h, "fmi2SetReal");
+    f->get = (fmi2GetRealTYPE *)LIB_SYM(h, "fmi2GetReal");
+    f->step = (fmi2DoStepTYPE *)LIB_SYM(h, "fmi2DoStep");
+    f->enter = (fmi2EnterInitializationModeTYPE *)LIB_SYM(h, "fmi2EnterInitializationMode");
+    f->leave = (fmi2ExitInitializationModeTYPE *)LIB_SYM(h, "fmi2ExitInitializationMode");
     f->c = instantiate(name, fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2False);
     return f->c && setup(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0) <= fmi2Warning
            && f->enter(f->c) <= fmi2Warning;
