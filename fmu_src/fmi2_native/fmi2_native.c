@@ -360,16 +360,16 @@ static int build_model(Instance *in)
     in->ctx.messages = in->spare_messages;
     in->ctx.error[0] = '\0';
     st = NM_MODEL.instantiate(in->spare_model, &in->ctx);
+    in->ctx.values = in->values;
+    in->ctx.messages = in->messages;
     if (st != NM_OK) {
-        reason(in, st);
-        begin_call(in);
+        reason(in, st);             /* the model as it was: a failed build changes nothing */
         return st;
     }
     swap = in->values, in->values = in->spare_values, in->spare_values = (double *)swap;
     swap = in->model, in->model = in->spare_model, in->spare_model = (unsigned char *)swap;
     swap = in->messages, in->messages = in->spare_messages, in->spare_messages = (NmMessages *)swap;
-    in->ctx.values = in->values;
-    in->ctx.messages = in->messages;
+    begin_call(in);
     in->core.model_valid = 1;
     in->model_stale = 0;
     in->core.inputs_fresh = 1;
