@@ -115,6 +115,8 @@ def script_info(role: str) -> dict:
     """description, author, license, default_step and default_stop of the Python FMU's slave
     class, read from its script without importing it (defaults: DeclaredSlave's)."""
     info = {"description": None, "author": None, "license": None, "default_step": 1e-3, "default_stop": 4.0}
+    if role not in SCRIPTS:            # a model with no Python FMU (a test's)
+        return info
     tree = ast.parse(SCRIPTS[role].read_text(encoding="utf-8"))
     for node in tree.body:
         if isinstance(node, ast.ClassDef):
