@@ -249,6 +249,14 @@ def session(host) -> list:
     return out
 
 
+def test_the_fuzzer_finds_nothing_on_the_probe(probe):
+    """The fuzzer's calls on a model with inputs, tunables and discards."""
+    from harness.interop.fuzz import fuzz
+    figures = fuzz({"plant": probe, "controller": probe, "reference": probe}, seed=5, sequences=100, batch=50)
+    assert figures["sequences"] == 100 and figures["calls"] > 10000
+    assert figures["crashes"] == [] and figures["hangs"] == [] and figures["contradictions"] == []
+
+
 def test_the_layer_answers_as_the_python_adapter(probe, tmp_path):
     import zipfile
 
@@ -263,7 +271,7 @@ def test_the_layer_answers_as_the_python_adapter(probe, tmp_path):
     warnings = [m for *_, log in native for s, cat, m in log if s == 1 and cat == "logStatusWarning"]
     for expected in ("gain = 11 1 is outside the allowed range [0, 10] 1; value refused",
                      "parameters refused: offset = 4.5 cannot go with mode 3",
-                     "gain = 9.5 refused: gain 9.5 is too large for the probe",
+                     "gain = 9.5 refused: gain 9.5 is refused by the probe",
                      "n = 7 1 is outside the allowed range [0, 5] 1; value refused",
                      "flag is a output: it cannot be set; value True refused",
                      "count is a output: it cannot be set; value 2 refused",
