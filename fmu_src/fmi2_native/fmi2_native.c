@@ -586,6 +586,14 @@ static fmi2Status get_values(fmi2Component c, const char *call, int type, const 
         st = outputs ? refresh_outputs(in) : ensure_model(in);
         if (st != NM_OK) return refuse(in, "the outputs could not be computed: %s", in->ctx.error);
     }
+    if (type == NM_INTEGER)
+        for (i = 0; i < nvr; i++) {
+            double x = in->values[vr[i]];
+            char a[48];
+            if (!(x >= -2147483648.0 && x <= 2147483647.0))   /* a model's bug: not an fmi2Integer */
+                return refuse(in, "fmi2GetInteger: %s = %s does not fit fmi2Integer", NM_MODEL.variables[vr[i]].name,
+                              py_repr(x, a));
+        }
     for (i = 0; i < nvr; i++) {
         double x = in->values[vr[i]];
         if (type == NM_REAL) ((fmi2Real *)out)[i] = x;
