@@ -338,6 +338,16 @@ def test_null_arguments_and_foreign_states_are_refused(unpacked, tmp_path):
     for call, args in (("DoStep", (0.0, 1e-3, 1)), ("Reset", ()), ("SetReal", (vrs(1), 1, reals(0.0)))):
         assert b.f[call](None, *args) == ERROR     # no instance: nothing to log to
     b.FreeInstance(None)
+    # debug logging: categories as the modelDescription lists them; warnings and errors reach
+    # the logger whatever it says (the instance above was made with loggingOn false)
+    b.messages()
+    cats = (C.c_char_p * 2)(b"logStatusError", b"logAll")
+    assert b.SetDebugLogging(c, 1, 2, C.cast(cats, C.c_void_p)) == OK
+    assert b.SetDebugLogging(c, 0, 0, None) == OK and b.messages() == []
+    assert b.SetReal(c, vrs(3), 1, reals(-1.0)) == ERROR
+    assert b.messages() == [(ERROR, "logStatusError",
+                             "speed = -1 m/s is outside the allowed range (0, 100] m/s; value refused")]
+    b.Reset(c)
     # not a state: a buffer of the host's, one freed, one of another copy of the FMU
     fake = C.create_string_buffer(4096)
     assert b.SetFMUstate(c, C.addressof(fake)) == ERROR and b.messages()[-1][2] == "fmi2SetFMUstate: " + NOT_A_STATE
