@@ -18,7 +18,7 @@
 #include "filters.h"
 #include "gas.h"
 #include "impedance_loop.h"
-#include "limits.h"
+#include "work_limits.h"
 #include "monitor.h"
 #include "native_model.h"
 #include "pressure_loop.h"

@@ -1,8 +1,8 @@
 /* Work limits of one doStep: mirrors limits.py.  A step that would take more work than one
  * call may do is refused before anything changes (WorkLimitExceeded, a FloatingPointError:
  * PY_FLOATING_POINT_ERROR here). */
-#ifndef LIMITS_H
-#define LIMITS_H
+#ifndef NM_WORK_LIMITS_H
+#define NM_WORK_LIMITS_H
 
 #include "pymath.h"
 
