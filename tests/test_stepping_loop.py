@@ -169,3 +169,32 @@ def test_the_c_loop_streams_its_rows_to_the_sink_as_the_python_loop_does(fmus, s
     assert len(np.vstack(c.blocks)) == int(round(stop / 1e-3)) + 1
     if stop > 1.1:
         assert len(c.blocks) > 1                       # streamed as it went, not all at the end
+
+
+def test_equal_sources_reuse_their_table_and_give_the_same_record(fmus):
+    """A second run of an equal scenario (a sweep's next case) takes the source table the
+    first computed, and records the same; a different reference gets a table of its own."""
+    setup = replace(setup_for(CONTACT, fmus, duration=0.3), loop="c")
+    first = run(setup)
+    kept = dict(stepping_loop._SOURCE_TABLES)
+    again = run(replace(setup, sources={"reference": CONTACT.source()}))   # an equal, new object
+    assert stepping_loop._SOURCE_TABLES.keys() == kept.keys()
+    assert_same(first, again)
+    other = CONTACT.with_settings(reference={"speed": 0.05})
+    run(replace(setup, sources={"reference": other.source()}))
+    assert len(stepping_loop._SOURCE_TABLES) == min(len(kept) + 1, stepping_loop.SOURCE_TABLES_KEPT)
+    assert all(not t.flags.writeable for t in stepping_loop._SOURCE_TABLES.values())
+
+
+def test_a_later_instance_of_an_fmu_takes_its_loaded_library_and_runs_alike(fmus):
+    """The master frees an instance but keeps fmpy's loaded library for the next instance of
+    the same unpacked FMU (loading its functions costs more than a short run)."""
+    from harness.cosim import fmu_handle
+    setup = setup_for(CONTACT, fmus, duration=0.2)
+    first = run(setup)
+    pooled = {k: list(v) for k, v in fmu_handle._LOADED_SLAVES.items() if v}
+    assert pooled, "no library kept after the run"
+    second = run(setup)
+    assert_same(first, second)
+    after = {k: list(v) for k, v in fmu_handle._LOADED_SLAVES.items() if v}
+    assert any(s in after.get(k, []) for k, v in pooled.items() for s in v)   # taken and given back

@@ -68,6 +68,21 @@ def _unpacked(path: Path) -> tuple:
     return folder, md, True
 
 
+_LOADED_SLAVES: dict = {}
+"""(unpacked folder, instance name) -> fmpy FMU2Slaves whose instance was freed, their library
+still loaded: fmpy loads each of the FMI functions anew per FMU2Slave (4 ms, more than a 4 s
+run of the standalone FMUs takes), so a later instance of the same FMU takes one of these."""
+
+
+def _loaded_slave(folder: str, name: str):
+    """An FMU2Slave of ``folder`` for instance ``name`` with its library loaded, or None."""
+    free = _LOADED_SLAVES.get((folder, name))
+    try:
+        return free.pop() if free else None
+    except IndexError:        # another thread took the last one
+        return None
+
+
 def _library(folder: str, md) -> Path:
     binaries = Path(folder) / "binaries"
     found = list(binaries.glob(f"*/{md.coSimulation.modelIdentifier}.*")) if md.coSimulation else []
@@ -106,8 +121,10 @@ class FmuHandle:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
-            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
-                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+            self.fmu = _loaded_slave(self._unzipdir, name) if self._shared else None
+            if self.fmu is None:
+                self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                                     modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         except Exception as e:  # noqa: BLE001 - fmpy's "Cannot find shared library", an OSError of dlopen
             raise CoSimulationError(name, "loading its binary", 0.0, "error",
                                     [("error", "", str(e).splitlines()[0] if str(e) else type(e).__name__)]) from None
@@ -253,9 +270,12 @@ class FmuHandle:
         try:
             if self._slot is not None and self._slot.value:
                 raw_function(self.fmu, "fmi2FreeFMUstate")(self.fmu.component, byref(self._slot))
-            self.fmu.freeInstance()
+            self.fmu.fmi2FreeInstance(self.fmu.component)
         finally:
-            if not self._shared:      # a shared folder stays for later instances (_UNPACKED)
+            if self._shared:          # a shared folder stays for later instances (_UNPACKED),
+                _LOADED_SLAVES.setdefault((self._unzipdir, self.name), []).append(self.fmu)   # its library too
+            else:
+                self.fmu.freeLibrary()
                 shutil.rmtree(self._unzipdir, ignore_errors=True)
 
 

@@ -44,6 +44,9 @@ OP_FILL, OP_XFER = 0, 1
 KIND = {c_double: 0, c_int: 1}
 SOURCE_CHUNK = 4096
 """Points whose source values are computed at a time (``CompiledLoop._source_table``)."""
+SOURCE_TABLES_KEPT = 8
+"""Source tables kept for reuse (each a few 100 kB for the paper's runs)."""
+_SOURCE_TABLES: dict = {}
 _LIBRARY: dict = {}
 """The loaded library, or the reason it could not be built (once per process)."""
 
@@ -202,9 +205,28 @@ class CompiledLoop:
 
     @staticmethod
     def _source_table(sources, keys, n_points, t0, h):
-        """The sources' values at every point t0 + i h (they are pure functions of time)."""
+        """The sources' values at every point t0 + i h (they are pure functions of time), kept
+        for the next run of equal sources on the same grid (a sweep's cases, repeated runs:
+        a table costs 4 us a point in Python, the loop itself 3 us)."""
         if not keys:
             return None
+        try:
+            key = (tuple(sorted(sources.items())), tuple(keys), n_points, t0, h)
+            hash(key)
+        except TypeError:        # a source that does not hash (a closure is fine: by identity)
+            key = None
+        table = _SOURCE_TABLES.get(key) if key is not None else None
+        if table is None:
+            table = CompiledLoop._computed_source_table(sources, keys, n_points, t0, h)
+            table.flags.writeable = False
+            if key is not None:
+                if len(_SOURCE_TABLES) >= SOURCE_TABLES_KEPT:
+                    del _SOURCE_TABLES[next(iter(_SOURCE_TABLES))]
+                _SOURCE_TABLES[key] = table
+        return table
+
+    @staticmethod
+    def _computed_source_table(sources, keys, n_points, t0, h):
         table = np.empty((n_points, len(keys)))
         names = list(dict.fromkeys(src for src, _ in keys))
         for first in range(0, n_points, SOURCE_CHUNK):   # in chunks: the values' dicts stay few

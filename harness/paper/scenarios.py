@@ -57,6 +57,21 @@ def split_settings(settings: dict):
 
 
 @dataclass(frozen=True)
+class ScenarioSource:
+    """The signals of a scenario's reference and pressure demands at ``t`` (a pure function of
+    time that compares and hashes by its parts, so that a master may keep the values it
+    computed for one and reuse them for an equal one)."""
+
+    reference: object
+    pressure_demand: Optional[SinePressure] = None
+
+    def __call__(self, t: float) -> dict:
+        xd, xd_dot, xd_ddot = self.reference(t)
+        pad, pbd = self.pressure_demand(t) if self.pressure_demand is not None else (200e3, 200e3)
+        return {"xd": xd, "xd_dot": xd_dot, "xd_ddot": xd_ddot, "pa_demand": pad, "pb_demand": pbd}
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment: reference, plant and controller settings, duration, figure kind."""
 
@@ -113,15 +128,9 @@ class Scenario:
             out.update({name: getattr(self.pressure_demand, f) for name, f in PRESSURE_FIELDS.items()})
         return out
 
-    def source(self):
+    def source(self) -> "ScenarioSource":
         """The master-side source: desired trajectory and pressure demands."""
-        ref, demand = self.reference, self.pressure_demand or (lambda t: (200e3, 200e3))
-
-        def signals(t: float):
-            xd, xd_dot, xd_ddot = ref(t)
-            pad, pbd = demand(t)
-            return {"xd": xd, "xd_dot": xd_dot, "xd_ddot": xd_ddot, "pa_demand": pad, "pb_demand": pbd}
-        return signals
+        return ScenarioSource(self.reference, self.pressure_demand)
 
     def plant_parameters(self) -> dict:
         """Plant parameters: the initial state derived from the merged controller settings
