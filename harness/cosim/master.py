@@ -126,8 +126,49 @@ def run(setup: Setup) -> Result:
         return _run(setup)
 
 
+@dataclass
+class _Progress:
+    """What a run has done so far: the result is made of it also when the run stops early."""
+
+    times: np.ndarray
+    """The time of every complete row, NaN for the rows not reached."""
+    handles: Dict[str, FmuHandle] = field(default_factory=dict)
+    columns: Dict[tuple, str] = field(default_factory=dict)
+    data: Optional["_Rows"] = None
+    spent: Optional[Dict[str, float]] = None
+    retries: list = field(default_factory=list)
+    loop: str = "python"
+    loop0: Optional[float] = None
+    """When the stepping loop began (None: it never did)."""
+
+
 def _run(setup: Setup) -> Result:
     wall0 = _time.perf_counter()
+    n_steps = _checked_steps(setup)
+    done = _Progress(np.full(n_steps + 1, np.nan))
+    error = None
+    loop_time = None
+    try:
+        plan = _instantiate(setup, done, n_steps)
+        _initialise(setup, done.handles, plan)
+        _step(setup, done, plan, n_steps)
+    except CoSimulationError as e:
+        error = str(e)
+    finally:
+        if done.loop0 is not None:
+            loop_time = _time.perf_counter() - done.loop0
+        for hd in done.handles.values():
+            hd.close()
+        if done.data is not None:
+            if done.loop == "c":    # the C loop wrote its rows into the table itself
+                done.data.filled_to(int(np.count_nonzero(~np.isnan(done.times))))
+            done.data.table()       # the rows recorded so far reach the sink, also on an interrupt
+    return _result(setup, done, error, _time.perf_counter() - wall0, loop_time or 0.0)
+
+
+def _checked_steps(setup: Setup) -> int:
+    """The number of communication steps; a ValueError for a setup that cannot run, before
+    any FMU is loaded."""
     h = setup.step
     if setup.loop not in ("auto", "c", "python"):
         raise ValueError(f"loop {setup.loop!r}: choose auto, c or python")
@@ -137,109 +178,123 @@ def _run(setup: Setup) -> Result:
     if n_steps < 1 or abs(n_steps * h - (setup.stop_time - setup.start_time)) > 1e-9 * h * n_steps:
         raise ValueError(f"stop_time - start_time = {setup.stop_time - setup.start_time:g} s "
                          f"is not a whole number of steps of {h:g} s")
-    handles: Dict[str, FmuHandle] = {}
-    times = np.full(n_steps + 1, np.nan)
-    data = None
-    error = None
-    spent = None
-    retries: list = []
-    i = 0
-    loop = "python"
-    loop0 = loop_time = None
-    try:
-        for name, path in setup.fmus.items():
-            handles[name] = FmuHandle(name, path, setup.log)
-        record = setup.record or {
-            **{n: hd.names("output") for n, hd in handles.items()},
-            **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
-        columns = _column_names(record)
-        if setup.sink is not None:
-            setup.sink.begin(["time", *columns.values()])
-        data = _Rows(n_steps + 1, len(columns), _sink_rows(setup, n_steps))
-        if setup.order is None:
-            order = data_flow_order(handles, setup.connections)
-        else:
-            order = list(setup.order)
-            if sorted(order) != sorted(handles):
-                raise ValueError(f"order {order}: name every FMU instance once ({', '.join(handles)})")
-            handles = {name: handles[name] for name in order}   # doStep in this order too
-        plan = Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
-        exchange = plan.exchange
+    return n_steps
 
-        t0 = setup.start_time
-        for name, hd in handles.items():
-            hd.call("fmi2SetupExperiment", hd.fmu.setupExperiment, startTime=t0, stopTime=setup.stop_time)
-            hd.call("fmi2EnterInitializationMode", hd.fmu.enterInitializationMode)
-            if setup.parameters.get(name):
-                hd.set(setup.parameters[name])
-        for _ in range(2):  # outputs do not depend on inputs of their own FMU beyond data-flow order
-            exchange(t0)
+
+def _instantiate(setup: Setup, done: _Progress, n_steps: int) -> Exchange:
+    """Load every FMU into ``done.handles`` (filled as they load, so that the ones loaded are
+    closed whatever fails next), set up the recorded table and plan the value exchange; the
+    handles end up in the order the master serves them."""
+    handles = done.handles
+    for name, path in setup.fmus.items():
+        handles[name] = FmuHandle(name, path, setup.log)
+    record = setup.record or {
+        **{n: hd.names("output") for n, hd in handles.items()},
+        **{s: sorted({c.src_var for c in setup.connections if c.src == s}) for s in setup.sources}}
+    done.columns = _column_names(record)
+    if setup.sink is not None:
+        setup.sink.begin(["time", *done.columns.values()])
+    done.data = _Rows(n_steps + 1, len(done.columns), _sink_rows(setup, n_steps))
+    if setup.order is None:
+        order = data_flow_order(handles, setup.connections)
+    else:
+        order = list(setup.order)
+        if sorted(order) != sorted(handles):
+            raise ValueError(f"order {order}: name every FMU instance once ({', '.join(handles)})")
+        served = {name: handles[name] for name in order}   # doStep in this order too
+        handles.clear()
+        handles.update(served)
+    return Exchange(handles, setup.sources, setup.connections, order, setup.coupling, record)
+
+
+def _initialise(setup: Setup, handles: Dict[str, FmuHandle], plan: Exchange) -> None:
+    """Bring every FMU to the start time: the experiment set up, the parameters set in
+    initialisation mode, and the values exchanged there until the outputs of the start time
+    are consistent, before any FMU leaves initialisation mode."""
+    t0 = setup.start_time
+    for name, hd in handles.items():
+        hd.call("fmi2SetupExperiment", hd.fmu.setupExperiment, startTime=t0, stopTime=setup.stop_time)
+        hd.call("fmi2EnterInitializationMode", hd.fmu.enterInitializationMode)
+        if setup.parameters.get(name):
+            hd.set(setup.parameters[name])
+    for _ in range(2):  # outputs do not depend on inputs of their own FMU beyond data-flow order
+        plan.exchange(t0)
+    for hd in handles.values():
+        hd.call("fmi2ExitInitializationMode", hd.fmu.exitInitializationMode)
+
+
+def _step(setup: Setup, done: _Progress, plan: Exchange, n_steps: int) -> None:
+    """The stepping loop, in C where ``setup.loop`` lets it and the C loop can run this setup,
+    else in Python (the same calls, bit-identical results); the rows go into ``done.data``."""
+    clock = _time.perf_counter
+    spent = done.spent = {name: 0.0 for name in done.handles}
+    spent.update(exchange=0.0, record=0.0)
+    compiled = _compiled_loop(setup, plan, done.handles, n_steps)
+    done.loop0 = clock()
+    if compiled is not None:
+        done.loop = "c"
+        try:
+            compiled.run(done.times, done.data.table(), spent if setup.timing else None, setup.progress,
+                         on_rows=done.data.filled_to if setup.sink is not None else None)
+        finally:
+            spent.update({f"call {k}": v for k, v in compiled.call_times.items()})
+    else:
+        _python_loop(setup, done, plan, n_steps)
+    spent["loop"] = clock() - done.loop0
+    if setup.progress is not None:
+        setup.progress(n_steps, n_steps)
+
+
+def _python_loop(setup: Setup, done: _Progress, plan: Exchange, n_steps: int) -> None:
+    """The stepping loop in Python: at each communication point the value exchange and one
+    recorded row, then every FMU's doStep (redone in sub-steps after an fmi2Discard where
+    ``setup.retry_discard`` asks for it); the timed branches apart, so that an untimed run
+    pays no clock reads."""
+    clock = _time.perf_counter
+    handles, data, spent, times = done.handles, done.data, done.spent, done.times
+    exchange, h, t0 = plan.exchange, setup.step, setup.start_time
+    for i in range(n_steps + 1):
+        t = t0 + i * h
         for hd in handles.values():
-            hd.call("fmi2ExitInitializationMode", hd.fmu.exitInitializationMode)
-        clock = _time.perf_counter
-        spent = {name: 0.0 for name in handles}
-        spent.update(exchange=0.0, record=0.0)
-        compiled = _compiled_loop(setup, plan, handles, n_steps)
-        loop0 = clock()
-        if compiled is not None:
-            loop = "c"
-            try:
-                compiled.run(times, data.table(), spent if setup.timing else None, setup.progress,
-                             on_rows=data.filled_to if setup.sink is not None else None)
-            finally:
-                spent.update({f"call {k}": v for k, v in compiled.call_times.items()})
-        for i in range(n_steps + 1 if compiled is None else 0):   # the Python loop
-            t = t0 + i * h
-            for hd in handles.values():
-                hd.time = t
+            hd.time = t
+        if setup.timing:
+            c0 = clock()
+            exchange(t)
+            c1 = clock()
+            data.append(plan.row())
+            spent["exchange"] += c1 - c0
+            spent["record"] += clock() - c1
+        else:
+            exchange(t)
+            data.append(plan.row())
+        times[i] = t            # the row is complete
+        if i == n_steps:
+            break
+        if setup.retry_discard:
+            _step_with_retry(handles, t, h, setup.retry_discard, done.retries)
+            continue
+        for name, hd in handles.items():
             if setup.timing:
                 c0 = clock()
-                exchange(t)
-                c1 = clock()
-                data.append(plan.row())
-                spent["exchange"] += c1 - c0
-                spent["record"] += clock() - c1
+                hd.step(t, h)
+                spent[name] += clock() - c0
             else:
-                exchange(t)
-                data.append(plan.row())
-            times[i] = t            # the row is complete
-            if i == n_steps:
-                break
-            if setup.retry_discard:
-                _step_with_retry(handles, t, h, setup.retry_discard, retries)
-                continue
-            for name, hd in handles.items():
-                if setup.timing:
-                    c0 = clock()
-                    hd.step(t, h)
-                    spent[name] += clock() - c0
-                else:
-                    hd.step(t, h)
-            if setup.progress is not None and i % 100 == 0:
-                setup.progress(i, n_steps)
-        spent["loop"] = clock() - loop0
-        if setup.progress is not None:
-            setup.progress(n_steps, n_steps)
-    except CoSimulationError as e:
-        error = str(e)
-    finally:
-        if loop0 is not None:
-            loop_time = _time.perf_counter() - loop0
-        for hd in handles.values():
-            hd.close()
-        if data is not None:
-            if loop == "c":         # the C loop wrote its rows into the table itself
-                data.filled_to(int(np.count_nonzero(~np.isnan(times))))
-            data.table()            # the rows recorded so far reach the sink, also on an interrupt
-    rows = ~np.isnan(times)
-    table = data.table() if data is not None else None
-    cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(columns.values())}
+                hd.step(t, h)
+        if setup.progress is not None and i % 100 == 0:
+            setup.progress(i, n_steps)
+
+
+def _result(setup: Setup, done: _Progress, error: Optional[str], wall_time: float, loop_time: float) -> Result:
+    """The rows recorded (all, or those before the run stopped) and the run's settings."""
+    rows = ~np.isnan(done.times)
+    table = done.data.table() if done.data is not None else None
+    cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(done.columns.values())}
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
-                "connections": [list(c) for c in setup.connections], "step": h,
+                "connections": [list(c) for c in setup.connections], "step": setup.step,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
-                "steps_done": int(rows.sum()) - 1, "loop": loop}
-    return Result(times[rows], cols, settings, error, _time.perf_counter() - wall0,
-                  spent if setup.timing else None, retries, loop_time or 0.0)
+                "steps_done": int(rows.sum()) - 1, "loop": done.loop}
+    return Result(done.times[rows], cols, settings, error, wall_time,
+                  done.spent if setup.timing else None, done.retries, loop_time)
 
 
 def _compiled_loop(setup: Setup, plan: Exchange, handles: dict, n_steps: int):
