@@ -26,13 +26,13 @@ def test_without_foreign_states_too(fmus):
     assert figures["calls"] > 2000 and not (figures["crashes"] or figures["hangs"] or figures["contradictions"])
 
 
-def _plant(old: str, new: str, roles=("plant", "controller", "reference")):
-    """A ``prepare`` that edits the bundled adapter of the unpacked FMUs (and gives each the
-    GUID of its changed sources, which fmi2Instantiate checks)."""
+def _plant(old: str, new: str, roles=("plant", "controller", "reference"), module="fmi_adapter.py"):
+    """A ``prepare`` that edits ``module`` of the bundled adapter of the unpacked FMUs (and
+    gives each the GUID of its changed sources, which fmi2Instantiate checks)."""
     def prepare(folders):
         for role in roles:
             resources = Path(folders[role]) / "resources"
-            path = resources / "pneumatic_impedance" / "fmi_adapter.py"
+            path = resources / "pneumatic_impedance" / module
             text = path.read_text()
             assert old in text
             path.write_text(text.replace(old, new, 1))
@@ -46,16 +46,16 @@ def _plant(old: str, new: str, roles=("plant", "controller", "reference")):
 
 
 def test_a_refused_value_that_is_stored_all_the_same_is_a_contradiction(fmus):
-    stored = _plant('            return self._refuse(f"{e}; value refused")',
+    stored = _plant('            return sequence.refuse(f"{e}; value refused")',
                     '            self.values[var.name] = value\n'
-                    '            return self._refuse(f"{e}; value refused")')
+                    '            return sequence.refuse(f"{e}; value refused")', module="value_access.py")
     figures = fuzz(fmus, seed=7, sequences=15, batch=15, timeout=300, prepare=stored)
     assert any("was stored" in c for c in figures["contradictions"]), figures["contradictions"][:3]
 
 
 def test_an_error_that_does_not_enter_the_error_state_is_a_contradiction(fmus):
-    forgetful = _plant('        if self._error is None:\n            self._error = msg',
-                       '        pass')
+    forgetful = _plant('        if self.error is None:\n            self.error = msg',
+                       '        pass', module="call_sequence.py")
     figures = fuzz(fmus, seed=7, sequences=15, batch=15, timeout=300, prepare=forgetful)
     assert any("in its error state" in c for c in figures["contradictions"]), figures["contradictions"][:3]
 
@@ -72,6 +72,6 @@ def test_a_crash_is_a_signal_and_a_hang_a_timeout(fmus):
 
 def test_an_unexpected_exception_is_a_contradiction_by_its_traceback(fmus):
     get = "    def _get(self, vrs, fmi_type):\n"
-    bug = _plant(get, get + "        if len(vrs) == 40:\n            1 / 0\n")
+    bug = _plant(get, get + "        if len(vrs) == 40:\n            1 / 0\n", module="value_access.py")
     figures = fuzz(fmus, seed=7, sequences=15, batch=15, timeout=300, prepare=bug)
     assert any("logged a traceback" in c for c in figures["contradictions"]), figures["contradictions"][:3]

@@ -195,7 +195,8 @@ def table(f: dict, duration: float, h: float) -> str:
 PROFILE_GROUPS = (
     ("plant physics (plant/, ode, gas, cylinder)", ("/plant/", "/ode.py", "/gas.py", "/cylinder.py")),
     ("controller (controller/)", ("/controller/",)),
-    ("FMU adapter (fmi_adapter, declarations)", ("/fmi_adapter.py", "/declarations.py")),
+    ("FMU adapter (fmi_adapter, value_access, call_sequence, declarations)",
+     ("/fmi_adapter.py", "/value_access.py", "/call_sequence.py", "/declarations.py")),
     ("master (harness/)", ("/harness/",)),
 )
 
