@@ -1,6 +1,6 @@
 """The imports go one way (docs/layout.md, "Which way the imports go"):
 
-    fmu_src  <-  build_fmu.py  <-  harness
+    fmu_src  <-  fmu_build  <-  build_fmu.py  <-  harness
     inside harness:  cosim  <-  paper  <-  studies, interop, bench  <-  cli (and the other top-level modules)
 
 Every module's imports are parsed with ``ast`` (lazy imports inside functions included,
@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LEVEL = {"fmu_src": 0, "build_fmu": 1, "harness.cosim": 2, "harness.paper": 3,
-         "harness.studies": 4, "harness.interop": 4, "harness.bench": 4, "harness": 5}
+LEVEL = {"fmu_src": 0, "fmu_build": 1, "build_fmu": 2, "harness.cosim": 3, "harness.paper": 4,
+         "harness.studies": 5, "harness.interop": 5, "harness.bench": 5, "harness": 6}
 """Room -> its level: a module may import its own level and those below.  ``harness`` is the
 top: the command line (``cli*.py``), ``golden.py``, ``__main__.py``, the package itself and
 ``tools/`` (old command paths)."""
@@ -48,7 +48,7 @@ def imported(path: Path):
 def room(module: str):
     """The room of a project module (a key of LEVEL), None for a module not of the project."""
     parts = module.split(".")
-    if parts[0] in ("fmu_src", "build_fmu"):
+    if parts[0] in ("fmu_src", "fmu_build", "build_fmu"):
         return parts[0]
     if parts[0] != "harness":
         return None
@@ -58,7 +58,8 @@ def room(module: str):
 
 
 def sources() -> list:
-    return [ROOT / "build_fmu.py", *sorted((ROOT / "fmu_src").rglob("*.py")), *sorted((ROOT / "harness").rglob("*.py"))]
+    return [ROOT / "build_fmu.py", *sorted((ROOT / "fmu_build").rglob("*.py")),
+            *sorted((ROOT / "fmu_src").rglob("*.py")), *sorted((ROOT / "harness").rglob("*.py"))]
 
 
 def test_every_package_of_harness_has_its_place_in_the_direction():
@@ -74,6 +75,7 @@ def test_the_parser_resolves_relative_and_lazy_imports():
     assert "harness.paper.scenarios.Scenario" in found            # from .scenarios import Scenario
     assert room("harness.cosim.master.run") == "harness.cosim" and room("harness.cli") == "harness"
     assert room("numpy") is None
+    assert room("fmu_build.manifest.current_fmus") == "fmu_build" and room("build_fmu.build") == "build_fmu"
 
 
 @pytest.mark.parametrize("path", sources(), ids=lambda p: str(p.relative_to(ROOT)))

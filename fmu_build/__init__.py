@@ -1,0 +1,14 @@
+"""Building the FMUs, one module per job (``build_fmu.py`` is the command line over them):
+
+- ``sources``: what the FMUs are built from (the slave scripts, the model package, the
+  variable declarations);
+- ``build``: the FMUs packaged by pythonfmu, with the project's FMI runtime and the
+  plant's compiled step put in;
+- ``manifest``: a build folder's record of the sources its FMUs were built from, so that
+  they are reused while those are unchanged, and no file the build did not write is
+  overwritten;
+- ``documentation``: each FMU's documentation/index.html and its icon, model.png;
+- ``variables_doc``: docs/variables.md, generated from the declarations.
+
+A builder of another kind of FMU is a module of its own here, beside ``build``.
+"""
