@@ -184,7 +184,8 @@ def test_the_runtime_quotes_the_python_version_whole():
     """A host Python too old is refused with its version number whole, never cut mid-version
     (no older CPython here to load: the messages are checked in the runtime's source)."""
     from test_cli import ROOT
-    src = (ROOT / "fmu_src" / "fmi2_runtime" / "fmi2_python_runtime.c").read_text()
+    src = "".join((ROOT / "fmu_src" / "fmi2_runtime" / name).read_text()
+                  for name in ("fmi2_python_runtime.c", "fmi2_python_host.c"))
     assert "%.20s" not in src and src.count("python_version()") >= 3
     assert re.search(r'strcspn\(full, " "\)', src)
 

@@ -7,10 +7,14 @@ module then replaces the linux64 binary by ours, two libraries side by side:
   symbol, so any host loads it; it takes the Python in the process, else the libpython
   named by ``PNEUMATIC_FMU_LIBPYTHON``, else the build's, else the newest libpython3.N the
   dynamic loader finds, then forwards every FMI call to
-- ``fmi2_python_runtime.so`` (``fmi2_python_runtime.c`` on the stable ABI of CPython 3.9,
-  and ``fmi2_python_start.c``, which starts the headers' version with PyConfig), which
-  runs the Python slave and answers refused values and illegal calls with fmi2Error
-  instead of pythonfmu's fmi2Fatal.
+- ``fmi2_python_runtime.so``, on the stable ABI of CPython 3.9: the FMI functions
+  (``fmi2_python_runtime.c``) over the Python host (``fmi2_python_host.c``, declared in
+  ``fmi2_python_host.h``: starting Python, calling the slave, its statuses and log; and
+  ``fmi2_python_start.c``, which starts the headers' version with PyConfig); it runs the
+  Python slave and answers refused values and illegal calls with fmi2Error instead of
+  pythonfmu's fmi2Fatal.  Before the slave it runs the helpers ``fmi2_python_helpers.py``
+  (finding the slave class, describing its exceptions), which ``install`` puts into the
+  FMU's resources/.
 
 It needs a C compiler and the Python headers at build time, and at run time any CPython
 3.9 or newer and glibc 2.17 or newer (``fmi2_glibc_floor.h``).  The FMI headers are the
@@ -32,6 +36,9 @@ from ..c_compiler import find_compiler
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fmi2_python_runtime.c"
+HOST = HERE / "fmi2_python_host.c"
+HELPERS = HERE / "fmi2_python_helpers.py"
+"""The runtime's Python, run from the FMU's resources/ (its name reaches the C as HELPERS_FILE)."""
 START = HERE / "fmi2_python_start.c"
 LOADER = HERE / "fmi2_python_loader.c"
 RUNTIME_FILE = "fmi2_python_runtime.so"
@@ -81,9 +88,10 @@ def compile_runtime(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     library = _c_string(str(Path(sysconfig.get_config_var("LIBDIR") or "") / soname))
-    _compile(cc, [SOURCE, START], folder / RUNTIME_FILE,
+    _compile(cc, [SOURCE, HOST, START], folder / RUNTIME_FILE,
              [f"-I{include}", "-Wl,-Bsymbolic", f"-DPYTHON_LIBRARY={library}",
-              f"-DPYTHON_HOME={_c_string(sys.base_prefix)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
+              f"-DPYTHON_HOME={_c_string(sys.base_prefix)}",
+              f"-DHELPERS_FILE={_c_string(HELPERS.name)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
     _compile(cc, [LOADER], folder / "loader.so", [
         "-D_GNU_SOURCE", f"-DPYTHON_LIBRARY={library}", f"-DPYTHON_SONAME={_c_string(soname)}",
         f"-DPYTHON_RUNTIME_FILE={_c_string(RUNTIME_FILE)}"], libs=("-Wl,--no-as-needed", "-l:libdl.so.2"))
@@ -92,7 +100,8 @@ def compile_runtime(folder: Path) -> Path:
 
 def install(fmu: Path, built: Path) -> None:
     """Replace the FMU's linux64 binary (pythonfmu's) by the loader and the runtime that
-    ``compile_runtime`` built into the folder ``built``, in place."""
+    ``compile_runtime`` built into the folder ``built``, and put the runtime's Python
+    (``HELPERS``) into the FMU's resources/, in place."""
     fmu, built = Path(fmu), Path(built)
     fd, name = tempfile.mkstemp(dir=fmu.parent, prefix=f".{fmu.name}.", suffix=".tmp")
     os.close(fd)
@@ -122,8 +131,9 @@ def _install_into(fmu: Path, built: Path, tmp: Path) -> None:
                               r'generationTool="\1 with the pneumatic-impedance FMI runtime (linux64)"',
                               text, count=1)
                 dst.writestr(info, text.encode("utf-8"))
-            else:
+            elif info.filename != "resources/" + HELPERS.name:
                 dst.writestr(info, src.read(info.filename))
+        dst.write(HELPERS, "resources/" + HELPERS.name)
 
 
 def has_native_runtime(fmu) -> bool:

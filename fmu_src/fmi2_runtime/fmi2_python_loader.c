@@ -1,8 +1,9 @@
 /* The FMU's linux64 library: finds or starts Python, then hands every FMI call to the runtime.
  *
- * The runtime (fmi2_python_runtime.c) calls the Python C API, so it can only be loaded
- * into a process that has Python in it.  A Python host (fmpy, a Python master) has;
- * a C or C++ host (Simulink, a Modelica tool, OMSimulator, a plain C master) has not.
+ * The runtime (fmi2_python_runtime.c over fmi2_python_host.c) calls the Python C API, so
+ * it can only be loaded into a process that has Python in it.  A Python host (fmpy, a
+ * Python master) has; a C or C++ host (Simulink, a Modelica tool, OMSimulator, a plain C
+ * master) has not.
  * This library references no Python symbol, so any host can load it.  At the first
  * fmi2Instantiate it takes the first CPython of:
  *   1. the one already in the process (a Python host, or a preloaded libpython);

@@ -1,7 +1,7 @@
 /* Start CPython with PyConfig: the runtime's one part outside the stable ABI.
  *
- * The runtime (fmi2_python_runtime.c) uses the limited API, so one binary serves every
- * CPython 3.9 or newer.  Starting Python is the exception: only PyConfig lets a start fail
+ * The runtime (fmi2_python_runtime.c, fmi2_python_host.c) uses the limited API, so one
+ * binary serves every CPython 3.9 or newer.  Starting Python is the exception: only PyConfig lets a start fail
  * with a status instead of ending the host (Py_InitializeEx calls Py_FatalError), and
  * leave the host's locale alone; but PyConfig's layout is that of the headers' version.
  * So the runtime calls this only when the running libpython is the headers' major.minor
