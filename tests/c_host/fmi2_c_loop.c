@@ -9,7 +9,16 @@
  * the plant, print the plant's RECORD_VR, then doStep plant, doStep controller.  Twice in
  * initialization mode too, as the fmpy master does.  Prints one value per line, "done".
  * Builds for Linux (dlopen) and, with mingw-w64, for Windows (LoadLibrary), to run the win64
- * binaries of the standalone FMUs. */
+ * binaries of the standalone FMUs.
+ *
+ * More LINKs, for tests/test_standalone_targets.py:
+ *   "pr=VR:VALUE", "pb=VR:VALUE", "pi=VR:VALUE"  a plant parameter (Real, Boolean, Integer),
+ *   "cr=VR:VALUE", "cb=VR:VALUE", "ci=VR:VALUE"  a controller parameter, each set in
+ *       initialization mode right after fmi2EnterInitializationMode, as the fmpy master does;
+ *   "r=XD:XD_DOT:XD_DDOT:START:END:SPEED:T_START"  the controller inputs of a ramp-and-hold
+ *       reference (trajectory.RampHold, its time rounded to 1 ns) instead of constants.
+ * RECORD_VR may be a comma-separated list of plant Real value references: each line then
+ * holds their values, space-separated. */
 #if defined(_WIN32)
 #define __USE_MINGW_ANSI_STDIO 1       /* C99 printf: %.17g round-trips as on Linux */
 #include <windows.h>
@@ -31,6 +40,8 @@ typedef struct {
     fmi2Component c;
     fmi2SetRealTYPE *set;
     fmi2GetRealTYPE *get;
+    fmi2SetIntegerTYPE *set_int;
+    fmi2SetBooleanTYPE *set_bool;
     fmi2DoStepTYPE *step;
     fmi2EnterInitializationModeTYPE *enter;
     fmi2ExitInitializationModeTYPE *leave;
@@ -57,6 +68,8 @@ static int open_fmu(Fmu *f, const char *lib, const char *guid, const char *uri, 
     fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)LIB_SYM(h, "fmi2SetupExperiment");
     f->set = (fmi2SetRealTYPE *)LIB_SYM(h, "fmi2SetReal");
     f->get = (fmi2GetRealTYPE *)LIB_SYM(h, "fmi2GetReal");
+    f->set_int = (fmi2SetIntegerTYPE *)LIB_SYM(h, "fmi2SetInteger");
+    f->set_bool = (fmi2SetBooleanTYPE *)LIB_SYM(h, "fmi2SetBoolean");
     f->step = (fmi2DoStepTYPE *)LIB_SYM(h, "fmi2DoStep");
     f->enter = (fmi2EnterInitializationModeTYPE *)LIB_SYM(h, "fmi2EnterInitializationMode");
     f->leave = (fmi2ExitInitializationModeTYPE *)LIB_SYM(h, "fmi2ExitInitializationMode");
@@ -66,6 +79,37 @@ static int open_fmu(Fmu *f, const char *lib, const char *guid, const char *uri, 
 }
 
 typedef struct { char kind; fmi2ValueReference from, to; double value; } Link;
+typedef struct { char fmu, type; fmi2ValueReference vr; double value; } Parameter;
+typedef struct { int on; fmi2ValueReference vr[3]; double start, end, speed, t_start; } Ramp;
+
+static int set_parameter(Fmu *f, const Parameter *p)
+{
+    if (p->type == 'b') {
+        fmi2Boolean b = p->value != 0.0;
+        return f->set_bool(f->c, &p->vr, 1, &b) <= fmi2Warning;
+    }
+    if (p->type == 'i') {
+        fmi2Integer i = (fmi2Integer)p->value;
+        return f->set_int(f->c, &p->vr, 1, &i) <= fmi2Warning;
+    }
+    return f->set(f->c, &p->vr, 1, &p->value) <= fmi2Warning;
+}
+
+/* trajectory.RampHold at t, t rounded to 1 ns (as round(t, 9) for times near a 1 ns grid);
+ * no libm, so the host links without -lm */
+static int set_ramp(Fmu *ctrl, const Ramp *r, double t)
+{
+    double v[3] = {r->start, 0.0, 0.0};
+    double t_ramp = (r->end >= r->start ? r->end - r->start : r->start - r->end) / r->speed, direction = r->end >= r->start ? 1.0 : -1.0;
+    if (!r->on) return 1;
+    t = (double)(long long)(t * 1e9 + 0.5) / 1e9;    /* t >= 0, near a whole number of ns */
+    if (t >= r->t_start + t_ramp) v[0] = r->end;
+    else if (t > r->t_start) {
+        v[0] = r->start + direction * r->speed * (t - r->t_start);
+        v[1] = direction * r->speed;
+    }
+    return ctrl->set(ctrl->c, r->vr, 3, v) <= fmi2Warning;
+}
 
 static int exchange(Fmu *plant, Fmu *ctrl, const Link *links, int n)
 {
@@ -95,33 +139,59 @@ int main(int argc, char **argv)
         || !open_fmu(&ctrl, argv[4], argv[5], argv[6], "controller")) { printf("start failed\n"); return 4; }
     int steps = atoi(argv[7]);
     double h = atof(argv[8]);
-    fmi2ValueReference record = (fmi2ValueReference)strtoul(argv[9], NULL, 10);
-    int n = argc - 10;
-    Link *links = calloc((size_t)n, sizeof *links);
-    for (int i = 0; i < n; i++) {
-        const char *a = argv[10 + i];
+    fmi2ValueReference record[64];
+    int n_record = 0;
+    for (char *p = argv[9]; *p && n_record < 64; ) {
+        record[n_record++] = (fmi2ValueReference)strtoul(p, &p, 10);
+        if (*p == ',') p++;
+    }
+    int n = 0, n_par = 0;
+    Link *links = calloc((size_t)argc, sizeof *links);
+    Parameter *pars = calloc((size_t)argc, sizeof *pars);
+    Ramp ramp = {0};
+    for (int i = 10; i < argc; i++) {
+        const char *a = argv[i];
         char *end;
-        if (a[0] == 'c' && a[1] == '=') {
-            links[i] = (Link){'=', 0, (fmi2ValueReference)strtoul(a + 2, &end, 10), 0.0};
-            links[i].value = atof(end + 1);
+        if (a[0] == 'r' && a[1] == '=') {
+            ramp.on = 1;
+            end = (char *)a + 2;
+            for (int j = 0; j < 3; j++) ramp.vr[j] = (fmi2ValueReference)strtoul(end, &end, 10), end++;
+            ramp.start = strtod(end, &end), end++;
+            ramp.end = strtod(end, &end), end++;
+            ramp.speed = strtod(end, &end), end++;
+            ramp.t_start = strtod(end, &end);
+        } else if ((a[0] == 'p' || a[0] == 'c') && a[1] && a[2] == '=') {
+            pars[n_par] = (Parameter){a[0], a[1], (fmi2ValueReference)strtoul(a + 3, &end, 10), 0.0};
+            pars[n_par++].value = strtod(end + 1, NULL);
+        } else if (a[0] == 'c' && a[1] == '=') {
+            links[n] = (Link){'=', 0, (fmi2ValueReference)strtoul(a + 2, &end, 10), 0.0};
+            links[n++].value = atof(end + 1);
         } else {
-            links[i].kind = a[0];                 /* 'p': plant -> controller, 'c': controller -> plant */
-            links[i].from = (fmi2ValueReference)strtoul(a + 3, &end, 10);
-            links[i].to = (fmi2ValueReference)strtoul(end + 1, NULL, 10);
+            links[n].kind = a[0];                 /* 'p': plant -> controller, 'c': controller -> plant */
+            links[n].from = (fmi2ValueReference)strtoul(a + 3, &end, 10);
+            links[n++].to = (fmi2ValueReference)strtoul(end + 1, NULL, 10);
         }
     }
-    if (!exchange(&plant, &ctrl, links, n) || !exchange(&plant, &ctrl, links, n)
+    for (int i = 0; i < n_par; i++)
+        if (!set_parameter(pars[i].fmu == 'p' ? &plant : &ctrl, &pars[i])) {
+            printf("parameter %c%c %u refused\n", pars[i].fmu, pars[i].type, (unsigned)pars[i].vr);
+            return 5;
+        }
+    if (!set_ramp(&ctrl, &ramp, 0.0) || !exchange(&plant, &ctrl, links, n)
+        || !set_ramp(&ctrl, &ramp, 0.0) || !exchange(&plant, &ctrl, links, n)
         || plant.leave(plant.c) > fmi2Warning || ctrl.leave(ctrl.c) > fmi2Warning) {
         printf("initialization failed\n");
         return 5;
     }
     for (int k = 0; k <= steps; k++) {
-        double t = k * h, x = 0.0;
-        if (!exchange(&plant, &ctrl, links, n) || plant.get(plant.c, &record, 1, &x) > fmi2Warning) {
+        double t = k * h, x[64];
+        if (!set_ramp(&ctrl, &ramp, t) || !exchange(&plant, &ctrl, links, n)
+            || plant.get(plant.c, record, (size_t)n_record, x) > fmi2Warning) {
             printf("exchange failed at %g\n", t);
             return 6;
         }
-        printf("%.17g\n", x);
+        for (int j = 0; j < n_record; j++) printf(j ? " %.17g" : "%.17g", x[j]);
+        printf("\n");
         if (k == steps) break;
         if (plant.step(plant.c, t, h, fmi2True) > fmi2Warning || ctrl.step(ctrl.c, t, h, fmi2True) > fmi2Warning) {
             printf("doStep failed at %g\n", t);

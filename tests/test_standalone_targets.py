@@ -1,0 +1,379 @@
+"""The standalone FMUs (C, no Python inside: fmu_src/fmi2_native) on their other targets:
+
+- Windows: the win64 DLLs of the plant and the controller, coupled by a C master
+  (tests/c_host/fmi2_c_loop.c built with mingw-w64) under wine with no Python anywhere, run
+  the Fig. 7 contact experiment as the linux64 binaries do under the same master built with
+  gcc, to the bound stated in the test; the maths functions of the two C libraries
+  (mingw-w64's libmingwex, glibc's libm) are compared one by one over the model's arguments;
+- the DLLs import nothing beyond KERNEL32.dll and the C runtime (msvcrt.dll);
+- each FMU rebuilt from its sources/ alone (gcc for linux64, mingw-w64 for win64) gives the
+  shipped FMU's results, and sources/buildDescription.xml names exactly the C files there.
+
+Rebuilding an FMU from its sources (what a user types; ``-fno-builtin -ffp-contract=off``
+keep every libm call and every rounding as the shipped binary has them):
+
+    unzip PneumaticPlant.fmu -d PneumaticPlant
+    cd PneumaticPlant
+    gcc -shared -fPIC -O2 -fno-builtin -ffp-contract=off sources/*.c \\
+        -o binaries/linux64/PneumaticPlant.so -lm
+    x86_64-w64-mingw32-gcc -shared -O2 -fno-builtin -ffp-contract=off -static-libgcc \\
+        sources/*.c -o binaries/win64/PneumaticPlant.dll
+    zip -r ../PneumaticPlant-rebuilt.fmu .
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import struct
+import subprocess
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+LOOP = HERE / "c_host" / "fmi2_c_loop.c"
+FMI2_HEADERS = ROOT / "fmu_src" / "fmi2_native"
+MINGW = "x86_64-w64-mingw32-gcc"
+OBJDUMP = "x86_64-w64-mingw32-objdump"
+GCC = shutil.which("gcc") or shutil.which("cc")
+IDENT = {"plant": "PneumaticPlant", "controller": "ImpedanceController", "reference": "ReferenceTrajectory"}
+RECORD = ("x", "v", "pa", "pb", "spool_a", "spool_b", "f_contact", "mdot_a")
+"""Plant outputs the C master prints every step (x first)."""
+LINUX_FLAGS = ("-shared", "-fPIC", "-O2", "-fno-builtin", "-ffp-contract=off")
+WIN_FLAGS = ("-shared", "-O2", "-fno-builtin", "-ffp-contract=off", "-static-libgcc")
+"""What a user types to rebuild an FMU from its sources/ (the module's docstring)."""
+
+need_gcc = pytest.mark.skipif(not GCC, reason="no gcc (or cc) on PATH")
+need_mingw = pytest.mark.skipif(not shutil.which(MINGW), reason=f"no {MINGW} on PATH")
+need_wine = pytest.mark.skipif(not shutil.which("wine"), reason="no wine on PATH")
+need_objdump = pytest.mark.skipif(not shutil.which(OBJDUMP), reason=f"no {OBJDUMP} on PATH")
+
+
+def _run(cmd, timeout=300, **kw):
+    done = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=timeout, **kw)
+    assert done.returncode == 0, (cmd, done.returncode, done.stdout[-3000:], done.stderr[-3000:])
+    return done
+
+
+# --- the FMUs and their pieces ------------------------------------------------------------
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    """{role: path} of the standalone FMUs, built once for this module (with win64 where
+    mingw-w64 is on PATH)."""
+    if not GCC:
+        pytest.skip("no gcc (or cc) on PATH: no standalone FMUs")
+    from fmu_src.fmi2_native.build import build_native
+    return build_native(tmp_path_factory.mktemp("standalone"), roles=("controller", "plant", "reference"))
+
+
+class Unpacked:
+    """An FMU unpacked into a folder: its library per platform, GUID, value references."""
+
+    def __init__(self, fmu: Path, folder: Path):
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(folder)
+        self.folder = folder
+        root = ET.parse(folder / "modelDescription.xml").getroot()
+        self.guid = root.get("guid")
+        self.ident = root.find("CoSimulation").get("modelIdentifier")
+        self.vr = {v.get("name"): int(v.get("valueReference")) for v in root.iter("ScalarVariable")}
+        self.type = {v.get("name"): v[0].tag for v in root.iter("ScalarVariable")}
+
+    def library(self, platform: str) -> Path:
+        return self.folder / "binaries" / platform / (self.ident + (".so" if platform == "linux64" else ".dll"))
+
+
+def _unpack(fmus: dict, folder: Path) -> dict:
+    return {role: Unpacked(fmus[role], folder / role) for role in ("plant", "controller")}
+
+
+def loop_arguments(units: dict, steps: int) -> list:
+    """fmi2_c_loop's arguments after the libraries: the Fig. 7 contact experiment
+    (harness/paper/scenarios.py CONTACT: its plant and controller parameters, set in
+    initialization mode, and its ramp-and-hold reference, with the constant pressure
+    demands of ScenarioSource), the closed loop's wiring, the RECORD outputs."""
+    from harness.paper.scenarios import CONTACT
+    from harness.paper.wiring import CLOSED_LOOP
+    p, c = units["plant"], units["controller"]
+    ref = CONTACT.reference
+    links = [f"pc:{p.vr[x.src_var]}:{c.vr[x.dst_var]}" for x in CLOSED_LOOP if x.src == "plant"]
+    links += [f"cp:{c.vr[x.src_var]}:{p.vr[x.dst_var]}" for x in CLOSED_LOOP if x.src == "controller"]
+    links += [f"c={c.vr['pa_demand']}:200000.0", f"c={c.vr['pb_demand']}:200000.0",
+              f"r={c.vr['xd']}:{c.vr['xd_dot']}:{c.vr['xd_ddot']}:{ref.start!r}:{ref.end!r}:{ref.speed!r}:"
+              f"{ref.t_start!r}"]
+    for fmu, unit, values in (("p", p, CONTACT.plant_parameters()), ("c", c, CONTACT.controller_parameters())):
+        for name, value in values.items():
+            kind = {"Real": "r", "Boolean": "b", "Integer": "i"}[unit.type[name]]
+            links.append(f"{fmu}{kind}={unit.vr[name]}:{float(value)!r}")
+    return [str(steps), "0.001", ",".join(str(p.vr[n]) for n in RECORD), *links]
+
+
+def parse_rows(stdout: str) -> np.ndarray:
+    lines = stdout.replace("\r", "").splitlines()
+    assert lines and lines[-1] == "done", stdout[-2000:]
+    rows = [[float(v) for v in line.split()] for line in lines[:-1] if not line.startswith("log")]
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def hosts(tmp_path_factory):
+    """The C master built for Linux (gcc, dlopen) and, with mingw-w64, for Windows."""
+    folder = tmp_path_factory.mktemp("c_loop")
+    out = {}
+    if GCC:
+        out["linux64"] = folder / "fmi2_c_loop"
+        _run([GCC, "-O1", "-std=c99", f"-I{FMI2_HEADERS}", LOOP, "-o", out["linux64"], "-ldl"])
+    if shutil.which(MINGW):
+        out["win64"] = folder / "fmi2_c_loop.exe"
+        _run([MINGW, "-O1", "-std=c99", f"-I{FMI2_HEADERS}", LOOP, "-o", out["win64"], "-static-libgcc"])
+    return out
+
+
+@pytest.fixture(scope="module")
+def wine_env(tmp_path_factory):
+    """An almost empty environment for wine: a scratch prefix, no debug output, PATH."""
+    if not shutil.which("wine"):
+        pytest.skip("no wine on PATH")
+    env = {"WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
+           "WINEDLLOVERRIDES": "mscoree,mshtml=", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
+    if "HOME" in os.environ:
+        env["HOME"] = os.environ["HOME"]
+    subprocess.run(["wineboot", "-i"] if shutil.which("wineboot") else ["wine", "cmd", "/c", "exit"],
+                   env=env, capture_output=True, timeout=300)
+    return env
+
+
+def c_loop(hosts, units, platform, steps, env=None) -> np.ndarray:
+    """The C master's rows (RECORD per communication point) for ``units``' binaries."""
+    p, c = units["plant"], units["controller"]
+    args = [p.library(platform), p.guid, (p.folder / "resources").as_uri(),
+            c.library(platform), c.guid, (c.folder / "resources").as_uri(), *loop_arguments(units, steps)]
+    if platform == "win64":
+        cmd = ["wine", hosts["win64"], *args]
+    else:
+        cmd = [hosts["linux64"], *args]
+        env = {"PATH": os.environ.get("PATH", "")}
+    return parse_rows(_run(cmd, timeout=600, env=env).stdout)
+
+
+def master_run(plant: Path, controller: Path, record: dict | None = None) -> dict:
+    """The project's master (fmpy) on the Fig. 7 contact experiment: {"time": array, column:
+    array} (``record``: the master's own choice of columns where None)."""
+    from dataclasses import replace
+
+    from harness.cosim.master import run
+    from harness.paper.experiment import setup_for
+    from harness.paper.scenarios import CONTACT
+    setup = setup_for(CONTACT, {"plant": plant, "controller": controller})
+    result = run(setup if record is None else replace(setup, record=record))
+    assert result.error is None, result.error
+    return {"time": np.asarray(result.time), **{name: np.asarray(result[name]) for name in result.columns}}
+
+
+def _ulps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a - b| in units in the last place of a."""
+    return np.abs(a - b) / np.spacing(np.abs(a))
+
+
+STEPS = 4000
+"""The whole Fig. 7 run: 4 s at 1 ms."""
+
+
+@pytest.fixture(scope="module")
+def fig7(native, hosts, tmp_path_factory):
+    """The shipped FMUs unpacked and the C master's Fig. 7 rows for their linux64 binaries."""
+    units = _unpack(native, tmp_path_factory.mktemp("shipped"))
+    return units, c_loop(hosts, units, "linux64", STEPS)
+
+
+# --- 1. the closed loop on Windows (wine) --------------------------------------------------
+@need_gcc
+def test_the_linux_c_master_is_the_project_master_bit_for_bit(native, fig7):
+    """The anchor of the comparisons below: the C master (parameters in initialization mode,
+    the ramp-and-hold reference computed in C) on the linux64 binaries gives the project's
+    fmpy master's Fig. 7 run bit for bit, every recorded plant output at every step."""
+    units, rows = fig7
+    expected = master_run(native["plant"], native["controller"], record={"plant": list(RECORD)})
+    assert rows.shape == (STEPS + 1, len(RECORD))
+    for i, name in enumerate(RECORD):
+        assert np.array_equal(rows[:, i], expected[name]), name
+    x, f_contact = rows[:, 0], rows[:, RECORD.index("f_contact")]
+    assert x.min() == 0.02 and 0.0556 < x.max() < 0.0558 and f_contact.max() > 10.0   # it reached the wall
+
+
+@need_mingw
+@need_wine
+def test_the_win64_dlls_under_wine_run_fig7_as_the_linux64_binaries_do(fig7, hosts, wine_env):
+    """Plant and controller DLLs, coupled by the C master built with mingw-w64, under wine
+    with no Python anywhere (environment: WINEPREFIX, WINEDEBUG, WINEDLLOVERRIDES, PATH, HOME).
+
+    The bound, measured (mingw-w64 gcc 12, wine 8.0, glibc 2.36): over the 4001 points of the
+    Fig. 7 run the piston position x, velocity, chamber pressures, spool positions and contact
+    force are the linux64 binaries' bit for bit; the mass flow mdot_a, an output computed from
+    the state and not fed back, differs at one point by 4 units in the last place.  The maths
+    functions differ (test_the_maths_functions_of_the_two_c_libraries), but rarely (about
+    0.1 % of the arguments, by 1 ulp), and a 1-ulp change of a mass flow moves a pressure's
+    increment over a step (a few kPa at most) by some 1e-13 Pa, far below half an ulp of the
+    pressure (1.5e-11 Pa at 2 bar): it rounds away.  Deterministic (the same binaries and
+    inputs give the same bits every run), so the states are held bit for bit and mdot_a to
+    8 ulps (at most 2^-49 relative)."""
+    units, lin = fig7
+    win = c_loop(hosts, units, "win64", STEPS, env=wine_env)
+    assert win.shape == lin.shape
+    for i, name in enumerate(RECORD):
+        if name == "mdot_a":
+            assert np.all(_ulps(lin[:, i], win[:, i]) <= 8), (name, _ulps(lin[:, i], win[:, i]).max())
+        else:
+            assert np.array_equal(lin[:, i], win[:, i]), (name, np.abs(lin[:, i] - win[:, i]).max())
+
+
+LIBM_CASES = 20000
+LIBM_BOUND = {"floor": 0, "rint": 0, "fmod2": 0, "sinh": 2}
+"""Largest difference, in ulps, of mingw-w64's result from glibc's per case; 1 if not named."""
+
+
+@need_gcc
+@need_mingw
+@need_wine
+def test_the_maths_functions_of_the_two_c_libraries(wine_env, tmp_path):
+    """tests/c_host/libm_compare.c, built with gcc (glibc's libm) and with mingw-w64 (run
+    under wine), over 20,000 arguments per case in the model's ranges.  Measured (gcc 12,
+    glibc 2.36, mingw-w64 gcc 12, wine 8.0), differing results / 20,000, all of 1 ulp:
+    exp 15-18, sin 31-55, cos 3-24, pow(r, 1/kappa) and pow(r, (kappa-1)/kappa) 23 each,
+    pow(x, 2) 22, pow(x, -0.2) 16, pow(x, 3) 5180 (mingw-w64 multiplies x x x: two
+    roundings), log 14, sqrt 6 (mingw-w64's x87 fsqrt rounds twice; glibc's is exact);
+    cosh 769 and sinh 52 (up to 2 ulps) come from msvcrt.dll, so under wine they are wine's
+    and on Windows Microsoft's; floor, rint and fmod are the same.  Neither library is
+    correctly rounded throughout: against 200-bit values glibc's exp, sin, cos, pow, log
+    miss by 1 ulp at about 0.1 % of these arguments, mingw-w64's at about 0.05 %."""
+    source = HERE / "c_host" / "libm_compare.c"
+    flags = ["-O2", "-std=c99", "-fno-builtin", "-ffp-contract=off", "-Wall", "-Wextra"]
+    lin_exe, win_exe = tmp_path / "libm_compare", tmp_path / "libm_compare.exe"
+    _run([GCC, *flags, source, "-o", lin_exe, "-lm"])
+    _run([MINGW, *flags, source, "-o", win_exe, "-static-libgcc"])
+    lin = _run([lin_exe, LIBM_CASES]).stdout.splitlines()
+    win = _run(["wine", win_exe, LIBM_CASES], env=wine_env).stdout.replace("\r", "").splitlines()
+    assert lin[-1] == win[-1] == "done" and len(lin) == len(win)
+    worst, differing = {}, {}
+    for a, b in zip(lin[:-1], win[:-1]):
+        case, arg, x = a.split()
+        case_w, arg_w, y = b.split()
+        assert (case, arg) == (case_w, arg_w)          # the same arguments on both
+        fx, fy = (struct.unpack("<d", struct.pack("<Q", int(v, 16)))[0] for v in (x, y))
+        ulps = 0.0 if x == y else abs(fx - fy) / np.spacing(abs(fx))
+        worst[case] = max(worst.get(case, 0.0), ulps)
+        differing[case] = differing.get(case, 0) + (x != y)
+    assert len(worst) == 18
+    for case, ulps in worst.items():
+        assert ulps <= LIBM_BOUND.get(case, 1), (case, ulps, differing[case])
+    assert differing["pow_cube"] > 1000 and differing["sqrt"] > 0    # what the docstring says
+    print({case: (differing[case], worst[case]) for case in worst})
+
+
+# --- 2. what the DLLs import -----------------------------------------------------------------
+@need_mingw
+@need_objdump
+def test_the_win64_dlls_import_only_kernel32_and_msvcrt(native, tmp_path):
+    """Nothing a bare Windows lacks: no libgcc_s, libwinpthread or other mingw DLL."""
+    for role, fmu in native.items():
+        with zipfile.ZipFile(fmu) as z:
+            dll = z.read(f"binaries/win64/{IDENT[role]}.dll")
+        (tmp_path / f"{role}.dll").write_bytes(dll)
+        text = _run([OBJDUMP, "-p", tmp_path / f"{role}.dll"]).stdout
+        imports = [line.split(":", 1)[1].strip() for line in text.splitlines() if "DLL Name:" in line]
+        assert imports == ["KERNEL32.dll", "msvcrt.dll"], (role, imports)
+
+
+# --- 3. rebuilt from sources/ alone -------------------------------------------------------------
+def rebuilt(fmu: Path, folder: Path, platforms=("linux64", "win64")) -> Path:
+    """A copy of ``fmu`` whose binaries are compiled again from its sources/ alone, in a
+    folder holding nothing else (the user's commands of the module's docstring)."""
+    unpacked = Unpacked(fmu, folder / "unpacked")
+    sources = sorted((unpacked.folder / "sources").glob("*.c"))
+    assert sources
+    for platform in platforms:
+        out = unpacked.library(platform)
+        out.unlink()
+        compiler, flags, libs = (GCC, LINUX_FLAGS, ["-lm"]) if platform == "linux64" else (MINGW, WIN_FLAGS, [])
+        done = _run([compiler, *flags, *sources, "-o", out, *libs], cwd=unpacked.folder)
+        assert not done.stderr.strip(), done.stderr
+    copy = folder / fmu.name
+    with zipfile.ZipFile(fmu) as z, zipfile.ZipFile(copy, "w", zipfile.ZIP_DEFLATED) as out:
+        for item in z.infolist():
+            path = unpacked.folder / item.filename
+            out.writestr(item, path.read_bytes() if "binaries/" in item.filename else z.read(item))
+    return copy
+
+
+@pytest.fixture(scope="module")
+def rebuilt_fmus(native, tmp_path_factory):
+    if not shutil.which(MINGW):
+        pytest.skip(f"no {MINGW} on PATH")
+    folder = tmp_path_factory.mktemp("rebuilt")
+    return {role: rebuilt(fmu, folder / role) for role, fmu in native.items()}
+
+
+@need_gcc
+def test_build_description_lists_exactly_the_c_files_in_sources(native):
+    """sources/buildDescription.xml (FMI 3.0's form) names every .c file in sources/ once and
+    nothing else, for this modelIdentifier; modelDescription's SourceFiles say the same; every
+    other file there is a header a C file includes."""
+    for role, fmu in native.items():
+        with zipfile.ZipFile(fmu) as z:
+            names = [n.split("/", 1)[1] for n in z.namelist() if n.startswith("sources/") and n != "sources/"]
+            build = ET.fromstring(z.read("sources/buildDescription.xml"))
+            md = ET.fromstring(z.read("modelDescription.xml"))
+            texts = "\n".join(z.read(f"sources/{n}").decode() for n in names if n.endswith((".c", ".h")))
+        configs = build.findall("BuildConfiguration")
+        assert len(configs) == 1 and configs[0].get("modelIdentifier") == IDENT[role]
+        listed = [f.get("name") for f in configs[0].iter("SourceFile")]
+        c_files = sorted(n for n in names if n.endswith(".c"))
+        assert sorted(listed) == c_files and len(set(listed)) == len(listed), (role, listed, names)
+        assert [f.get("name") for f in md.find("CoSimulation/SourceFiles")] == listed
+        headers = [n for n in names if n.endswith(".h")]
+        assert sorted(set(names) - set(c_files) - set(headers)) == ["buildDescription.xml"], names
+        for h in headers:
+            assert f'#include "{h}"' in texts, (role, h)
+
+
+@need_gcc
+@need_mingw
+def test_the_fmus_rebuilt_from_sources_run_fig7_as_the_built_ones_under_the_project_master(native, rebuilt_fmus):
+    """gcc on sources/*.c alone, swapped into a copy of the FMU: the project's master (fmpy)
+    gives the built FMUs' Fig. 7 run, every result column equal (np.array_equal); the
+    reference FMU rebuilt gives the built one's outputs under fmpy's simulate_fmu."""
+    from fmpy import simulate_fmu
+    built = master_run(native["plant"], native["controller"])
+    again = master_run(rebuilt_fmus["plant"], rebuilt_fmus["controller"])
+    assert list(again) == list(built) and len(built) > 20 and len(built["time"]) == STEPS + 1
+    for name in built:
+        assert np.array_equal(again[name], built[name], equal_nan=True), name
+    kw = dict(stop_time=1.0, output_interval=1e-3, fmi_type="CoSimulation",
+              start_values={"kind": 2, "pa_amplitude": 5e4})
+    a, b = simulate_fmu(str(native["reference"]), **kw), simulate_fmu(str(rebuilt_fmus["reference"]), **kw)
+    assert a.dtype.names == b.dtype.names and len(a) == 1001
+    for name in a.dtype.names:
+        assert np.array_equal(a[name], b[name]), name
+
+
+@need_gcc
+@need_mingw
+@need_wine
+def test_the_dlls_rebuilt_from_sources_run_fig7_under_wine_as_the_shipped_dlls(fig7, rebuilt_fmus, hosts,
+                                                                             wine_env, tmp_path):
+    """mingw-w64 on sources/*.c alone: under wine the C master gives the shipped win64 DLLs'
+    Fig. 7 rows bit for bit; the rebuilt DLLs import nothing more than the shipped ones."""
+    shipped_units, _ = fig7
+    units = _unpack(rebuilt_fmus, tmp_path)
+    again = c_loop(hosts, units, "win64", STEPS, env=wine_env)
+    shipped = c_loop(hosts, shipped_units, "win64", STEPS, env=wine_env)
+    assert again.shape == (STEPS + 1, len(RECORD)) and np.array_equal(again, shipped)
+    if shutil.which(OBJDUMP):
+        for role in ("plant", "controller"):
+            text = _run([OBJDUMP, "-p", units[role].library("win64")]).stdout
+            assert [ln.split(":", 1)[1].strip() for ln in text.splitlines() if "DLL Name:" in ln] == \
+                ["KERNEL32.dll", "msvcrt.dll"]
