@@ -377,3 +377,17 @@ def test_the_dlls_rebuilt_from_sources_run_fig7_under_wine_as_the_shipped_dlls(f
             text = _run([OBJDUMP, "-p", units[role].library("win64")]).stdout
             assert [ln.split(":", 1)[1].strip() for ln in text.splitlines() if "DLL Name:" in ln] == \
                 ["KERNEL32.dll", "msvcrt.dll"]
+
+
+def test_the_linux64_binaries_need_no_glibc_newer_than_2_17(native, tmp_path):
+    """As the Python-backed FMUs' binaries: the standalone FMUs load on RHEL 7 and later
+    (exp, pow and log are taken at their first versions: pymath.h)."""
+    import re
+    objdump = shutil.which("objdump")
+    if not objdump:
+        pytest.skip("no objdump")
+    for role, fmu in native.items():
+        lib = Unpacked(fmu, tmp_path / role).library("linux64")
+        table = subprocess.run([objdump, "-T", str(lib)], capture_output=True, text=True, check=True).stdout
+        versions = {tuple(map(int, v.split("."))) for v in re.findall(r"GLIBC_([0-9.]+)\)?\s", table)}
+        assert versions and max(versions) <= (2, 17), (role, sorted(versions))

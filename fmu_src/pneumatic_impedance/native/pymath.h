@@ -14,11 +14,12 @@
 #include <math.h>
 #include <setjmp.h>
 #if defined(__GLIBC__) && defined(__x86_64__)
-/* exp and pow at their first glibc versions, so the compiled step loads with glibc 2.17 as
- * the FMU's other libraries do; glibc 2.29 gave them a new default version that only drops
- * the SVID errno wrapper (the same results: the bit-identity test against CPython checks it) */
+/* exp, pow and log at their first glibc versions, so the compiled code loads with glibc 2.17
+ * as the FMUs' other libraries do; glibc 2.29 gave them a new default version that only drops
+ * the SVID errno wrapper (the same results: the bit-identity tests against CPython check it) */
 __asm__(".symver exp,exp@GLIBC_2.2.5");
 __asm__(".symver pow,pow@GLIBC_2.2.5");
+__asm__(".symver log,log@GLIBC_2.2.5");
 #endif
 #include <stdarg.h>
 #include <stdio.h>
