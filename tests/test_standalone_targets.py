@@ -391,3 +391,27 @@ def test_the_linux64_binaries_need_no_glibc_newer_than_2_17(native, tmp_path):
         table = subprocess.run([objdump, "-T", str(lib)], capture_output=True, text=True, check=True).stdout
         versions = {tuple(map(int, v.split("."))) for v in re.findall(r"GLIBC_([0-9.]+)\)?\s", table)}
         assert versions and max(versions) <= (2, 17), (role, sorted(versions))
+
+
+@need_gcc
+def test_a_build_for_a_target_without_threads_runs_fig7_alike(native, tmp_path):
+    """sources/ compiled with -DNM_SINGLE_THREADED (a real-time target without POSIX threads):
+    no thread symbol is needed, and the Fig. 7 run is the built FMUs' bit for bit."""
+    copies = {}
+    for role in ("plant", "controller"):
+        unpacked = Unpacked(native[role], tmp_path / role / "unpacked")
+        out = unpacked.library("linux64")
+        out.unlink()
+        done = _run([GCC, *LINUX_FLAGS, "-DNM_SINGLE_THREADED", *sorted((unpacked.folder / "sources").glob("*.c")),
+                     "-o", out, "-lm"], cwd=unpacked.folder)
+        assert not done.stderr.strip(), done.stderr
+        assert "pthread" not in _run(["nm", "-D", out]).stdout
+        copies[role] = tmp_path / role / native[role].name
+        with zipfile.ZipFile(native[role]) as z, zipfile.ZipFile(copies[role], "w") as zout:
+            for item in z.infolist():
+                path = unpacked.folder / item.filename
+                zout.writestr(item, path.read_bytes() if "binaries/linux64" in item.filename else z.read(item))
+    built = master_run(native["plant"], native["controller"])
+    again = master_run(copies["plant"], copies["controller"])
+    for name in built:
+        assert np.array_equal(again[name], built[name], equal_nan=True), name

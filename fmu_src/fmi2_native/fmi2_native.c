@@ -21,7 +21,8 @@
  *     serialized state carries a header (model, GUID, sizes, checksum) checked on reading;
  *   - NULL arguments and bad value references are refused with a message, never a crash.
  * Instances are independent: each may run in its own thread; the list of FMU states, the
- * one thing they share, is guarded by a lock.
+ * one thing they share, is guarded by a lock (POSIX threads, or Windows SRW locks; none
+ * where compiled with -DNM_SINGLE_THREADED, for a target without threads).
  */
 #if defined(_WIN32)
 #ifndef __USE_MINGW_ANSI_STDIO
@@ -34,7 +35,7 @@
 #define NOGDI
 #define NOMINMAX
 #include <windows.h>
-#else
+#elif !defined(NM_SINGLE_THREADED)
 #ifndef _POSIX_C_SOURCE
 #define _POSIX_C_SOURCE 200809L
 #endif
@@ -59,6 +60,10 @@
 static SRWLOCK registry_lock = SRWLOCK_INIT;
 #define LOCK() AcquireSRWLockExclusive(&registry_lock)
 #define UNLOCK() ReleaseSRWLockExclusive(&registry_lock)
+#elif defined(NM_SINGLE_THREADED)
+/* a target without threads (cc -DNM_SINGLE_THREADED): all instances in one thread */
+#define LOCK() ((void)0)
+#define UNLOCK() ((void)0)
 #else
 static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
 #define LOCK() pthread_mutex_lock(&registry_lock)
