@@ -229,6 +229,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt as e:          # Ctrl-C, or SIGTERM (results.Terminated)
         name = "SIGTERM" if type(e).__name__ == "Terminated" else "SIGINT"
         w = getattr(e, "written", None)
+        if getattr(e, "sweep", None) is not None:
+            print(f"python -m harness {args.command}: stopped by {name}, the {args.command} was interrupted "
+                  f"(not an FMU's fault); {sweep_stopped_text(e.sweep, args.command)}", file=sys.stderr)
+            return EXIT_SIGNAL + (15 if name == "SIGTERM" else 2)
         if w and w["rows"]:
             what = (f"wrote {w['csv']} ({w['rows']} rows, up to t = {w['until']:.6g} s) and {w['json']}, "
                     "which says \"complete\": false")
@@ -245,6 +249,21 @@ def main(argv=None) -> int:
     except MissingExtra as e:
         print(f"python -m harness {args.command}: {e}", file=sys.stderr)
         return EXIT_MISSING
+
+
+def sweep_stopped_text(s: dict, command: str) -> str:
+    """What an interrupted sweep or envelope left: the rows of the cases that had finished
+    (the table is appended to as each case finishes, and a rerun skips the cases in it)."""
+    table, done = s["table"], s["skipped"] + s["ran"]
+    drawn = "no plot or Parquet copy was made" if command == "sweep" else "no figure was drawn"
+    if not Path(table).is_file():
+        return f"no case had finished and nothing was written ({table} not made)"
+    if not done:
+        return (f"no case had finished: {table} has its header and no rows; {drawn}; the same command "
+                f"runs the {s['cases']} cases")
+    before = f", {s['skipped']} from before" if s["skipped"] else ""
+    return (f"{table} keeps the rows of the {done} of {s['cases']} cases that finished ({s['ran']} now{before}); "
+            f"{drawn}; the same command runs the {s['remaining']} others and skips those in the table")
 
 
 def _misspelt(parser, argv) -> str:

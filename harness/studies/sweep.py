@@ -14,9 +14,11 @@ import csv
 import hashlib
 import itertools
 import json
+import logging
 import math
 import os
 import random
+import signal
 import tempfile
 import traceback
 from pathlib import Path
@@ -130,7 +132,7 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
     Returns counts: cases, skipped (already in the table), ran, failed (an error) and
     tripped (the controller's monitor went to its safe state).  ``columns``: names of the
     ``extra`` columns."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, LocalCluster
     table = Path(table)
     table.parent.mkdir(parents=True, exist_ok=True)
     done = done_ids(table)
@@ -141,36 +143,70 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
     if not pending:
         return stats
     check_header(table, columns)
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
-    try:
-        data = client.scatter({role: Path(p).read_bytes() for role, p in fmus.items()}, broadcast=True)
-        futures = [client.submit(run_case, c, scenario, data, step, duration, base, coupling, extra, pure=False)
-                   for c in pending]
-        new = not table.exists()
-        with open(table, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
-            if new:
-                writer.writeheader()
-            for k, fut in enumerate(as_completed(futures), 1):
-                row = fut.result()
-                writer.writerow(row)
-                f.flush()
-                stats["ran"] += 1
-                stats["failed"] += bool(row["error"])
-                stats["tripped"] += bool(row.get("fault_code")) and not row["error"]
-                if progress:
-                    progress(k, len(pending))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    from ..cosim.results import interrupts_raised
+    from . import dask_quiet
+    cluster = client = None
+    with dask_quiet.quiet():
+        try:
+            if scheduler:
+                client = Client(scheduler)
+            else:
+                # workers started with SIGINT ignored: a Ctrl-C now is not acted on until they run
+                with dask_quiet.signals_ignored(signal.SIGINT):
+                    cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1,
+                                           processes=True, dashboard_address=None, silence_logs=logging.CRITICAL)
+                client = Client(cluster)
+                client.register_plugin(dask_quiet.QuietWorker())
+            with interrupts_raised():
+                _run_pending(client, pending, table, columns, stats, progress,
+                             (fmus, scenario, step, duration, base, coupling, extra))
+        except KeyboardInterrupt as e:       # Ctrl-C or SIGTERM: the rows so far stay in the table
+            e.sweep = {"table": table, **stats, "remaining": len(pending) - stats["ran"]}
+            raise
+        finally:
+            # client first, then the cluster (its workers, then its scheduler); a second Ctrl-C
+            # while they close would only break the closing off half-way
+            with dask_quiet.signals_ignored(signal.SIGINT, signal.SIGTERM):
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
     return stats
+
+
+def _run_pending(client, pending: list, table: Path, columns: list, stats: dict, progress, args: tuple) -> None:
+    """Submit the cases and append each row to ``table`` as it finishes.  A case whose
+    worker died under it (distributed's ``KilledWorker``) is a failed row with the reason."""
+    from dask.distributed import as_completed
+    fmus, scenario, step, duration, base, coupling, extra = args
+    data = client.scatter({role: Path(p).read_bytes() for role, p in fmus.items()}, broadcast=True)
+    futures = {client.submit(run_case, c, scenario, data, step, duration, base, coupling, extra, pure=False): c
+               for c in pending}
+    new = not table.exists()
+    with open(table, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        if new:
+            writer.writeheader()
+            f.flush()
+        for k, fut in enumerate(as_completed(futures), 1):
+            try:
+                row = fut.result()
+            except Exception as e:  # noqa: BLE001 - the case did not run: a failed row, the sweep goes on
+                row = failed_row(futures[fut], f"did not run on dask: {type(e).__name__}: {e}")
+            writer.writerow(row)
+            f.flush()
+            stats["ran"] += 1
+            stats["failed"] += bool(row["error"])
+            stats["tripped"] += bool(row.get("fault_code")) and not row["error"]
+            if progress:
+                progress(k, len(pending))
+
+
+def failed_row(case: dict, error: str) -> dict:
+    """The row of a case that did not give a result."""
+    row = {"case_id": case_id(case), **case, **{m: math.nan for m in METRICS[:-1]}}
+    row.update(stable=0.0, instability="run failed", error=error.replace("\n", " ")[:500])
+    return row
 
 
 def read_table(table: Path) -> list:
