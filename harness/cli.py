@@ -570,12 +570,15 @@ def cmd_sweep(args) -> int:
 
 @contextlib.contextmanager
 def _table_checked():
-    """A table written with other columns is refused in one line, as bad input."""
-    from .studies.sweep import TableMismatch
+    """A table written with other columns, or a scheduler that does not answer, is refused in
+    one line, as bad input."""
+    from .studies.sweep import SchedulerUnreachable, TableMismatch
     try:
         yield
     except TableMismatch as e:
         raise UsageError(f"--name: {e}") from None
+    except SchedulerUnreachable as e:
+        raise UsageError(f"--scheduler {e}") from None
 
 
 def stats_done(k: int, n: int, total: int) -> int:

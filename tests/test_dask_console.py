@@ -141,3 +141,19 @@ def test_the_clients_dask_log_is_held_back_for_the_sweep_only(tmp_path):
     assert r.returncode == 0, r.stderr
     lines = r.stderr.splitlines()
     assert len(lines) == 1 and lines[0].endswith("distributed.scheduler - ERROR - after the sweep"), r.stderr
+
+
+@pytest.mark.fmu
+def test_a_scheduler_that_does_not_answer_is_one_line(fmus, tmp_path):
+    import socket
+    with socket.socket() as s:                  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**_env(), "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
+    r = subprocess.run([sys.executable, "-m", "harness", "sweep", "--grid", "controller.m=1,2", "--scheduler",
+                        f"tcp://127.0.0.1:{port}", *_fmu_dir(fmus)], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [
+        f"python -m harness sweep: error: --scheduler tcp://127.0.0.1:{port}: no dask scheduler answered "
+        f"(Timed out trying to connect to tcp://127.0.0.1:{port} after 2 s)"], r.stderr

@@ -106,6 +106,10 @@ class TableMismatch(ValueError):
     appending would misplace every cell."""
 
 
+class SchedulerUnreachable(ValueError):
+    """``--scheduler`` names an address where no dask scheduler answers."""
+
+
 def check_header(table: Path, columns: list) -> None:
     """Refuse to append to ``table`` if its header is not ``columns``."""
     if not Path(table).is_file():
@@ -149,7 +153,10 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
     with dask_quiet.quiet():
         try:
             if scheduler:
-                client = Client(scheduler)
+                try:
+                    client = Client(scheduler)
+                except OSError as e:
+                    raise SchedulerUnreachable(f"{scheduler}: no dask scheduler answered ({e})") from None
             else:
                 # workers started with SIGINT ignored: a Ctrl-C now is not acted on until they run
                 with dask_quiet.signals_ignored(signal.SIGINT):
