@@ -135,12 +135,7 @@ class Exchange:
 
     def exchange(self, t: float) -> None:
         """Sources, then each FMU's known inputs and its outputs, then the backward links."""
-        for name, fn in self.sources.items():
-            values = self.current[name] = fn(t)
-            missing = [k for k in self._source_keys[name] if k not in values]
-            if missing:
-                raise CoSimulationError(name, "source", t, "error",
-                                        [("error", "", f"source {name!r} gave no {', '.join(missing)}")])
+        self.sources_at(t)
         for writes, reads in self._steps:
             for w in writes:
                 self._write(*w)
@@ -148,6 +143,16 @@ class Exchange:
                 port.transfer()
         for w in self._late_writes:
             self._write(*w)
+
+    def sources_at(self, t: float) -> None:
+        """Every source's values at ``t`` into ``current``; a CoSimulationError names the
+        signals a source did not give."""
+        for name, fn in self.sources.items():
+            values = self.current[name] = fn(t)
+            missing = [k for k in self._source_keys[name] if k not in values]
+            if missing:
+                raise CoSimulationError(name, "source", t, "error",
+                                        [("error", "", f"source {name!r} gave no {', '.join(missing)}")])
 
     def row(self) -> list:
         """The recorded values at this point (after ``exchange``)."""

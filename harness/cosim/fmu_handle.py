@@ -9,7 +9,7 @@ import io
 import shutil
 import tempfile
 import zipfile
-from ctypes import POINTER, byref, c_double, c_int, c_size_t, c_uint, c_void_p, cast
+from ctypes import CFUNCTYPE, addressof, byref, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -279,6 +279,19 @@ class FmuHandle:
                 shutil.rmtree(self._unzipdir, ignore_errors=True)
 
 
+_LEAN = CFUNCTYPE(c_int)
+
+
+def lean_function(fn):
+    """The C function of the ctypes function ``fn`` (fmpy's, whose argtypes check and convert
+    every argument at every call) without argtypes: called with ctypes objects of the
+    function's own C types (``c_void_p``, ``c_size_t``, ``c_double``, ``c_int``), it passes
+    them on as they are; returns the C int it returns (an fmi2Status)."""
+    lean = _LEAN(cast(fn, c_void_p).value)
+    lean.argtypes = None
+    return lean
+
+
 class Port:
     """A fixed list of variables of one FMU and one type, exchanged through pre-allocated
     ctypes arrays by the raw fmi2Get/fmi2Set function: no allocation per call (fmpy's
@@ -291,10 +304,14 @@ class Port:
         self.vr = (c_uint * self.n)(*[handle.vr(n) for n in names])
         self.values = (C_TYPES[kind] * self.n)()
         self.call_name = f"fmi2{'Set' if write else 'Get'}{kind}"
-        fn = raw_function(handle.fmu, self.call_name)
-        # the arguments converted once: ctypes then only passes them on
-        args = (c_void_p(handle.fmu.component), cast(self.vr, POINTER(c_uint)), c_size_t(self.n),
-                cast(self.values, POINTER(C_TYPES[kind])))
+        fn = lean_function(raw_function(handle.fmu, self.call_name))
+        # the arguments converted once, as the C types they are passed as: ctypes then only
+        # passes them on (with no argtypes to check them against: half the cost of a call)
+        args = (c_void_p(handle.fmu.component), c_void_p(addressof(self.vr)), c_size_t(self.n),
+                c_void_p(addressof(self.values)))
+        self.function, self.arguments = fn, args
+        """The raw call and its converted arguments: ``function(*arguments)`` is the FMI call
+        and returns its status (for a stepping loop that checks the status itself)."""
         self._call = lambda: fn(*args)
 
     def transfer(self) -> None:

@@ -249,9 +249,15 @@ def _python_loop(setup: Setup, done: _Progress, plan: Exchange, n_steps: int) ->
     """The stepping loop in Python: at each communication point the value exchange and one
     recorded row, then every FMU's doStep (redone in sub-steps after an fmi2Discard where
     ``setup.retry_discard`` asks for it); the timed branches apart, so that an untimed run
-    pays no clock reads."""
-    clock = _time.perf_counter
+    pays no clock reads.  An untimed run without retries takes ``python_loop.PythonLoop``:
+    the same calls with less interpreter work per point."""
     handles, data, spent, times = done.handles, done.data, done.spent, done.times
+    if not setup.timing and not setup.retry_discard:   # the same calls, leaner (``python_loop``)
+        from .python_loop import PythonLoop
+        PythonLoop(plan, handles, setup.sources, n_steps, setup.start_time, setup.step).run(
+            times, data, setup.progress)
+        return
+    clock = _time.perf_counter
     exchange, h, t0 = plan.exchange, setup.step, setup.start_time
     for i in range(n_steps + 1):
         t = t0 + i * h
