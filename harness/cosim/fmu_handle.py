@@ -83,10 +83,19 @@ def _loaded_slave(folder: str, name: str):
         return None
 
 
+_LIBRARIES: dict = {}
+"""Unpacked folder -> the path of its binary found there (searched once per folder)."""
+
+
 def _library(folder: str, md) -> Path:
-    binaries = Path(folder) / "binaries"
-    found = list(binaries.glob(f"*/{md.coSimulation.modelIdentifier}.*")) if md.coSimulation else []
-    return found[0] if found else binaries / "missing"
+    found = _LIBRARIES.get(folder)
+    if found is None:
+        binaries = Path(folder) / "binaries"
+        hits = list(binaries.glob(f"*/{md.coSimulation.modelIdentifier}.*")) if md.coSimulation else []
+        found = hits[0] if hits else binaries / "missing"
+        if hits:
+            _LIBRARIES[folder] = found
+    return found
 
 
 @atexit.register

@@ -293,12 +293,13 @@ def _python_loop(setup: Setup, done: _Progress, plan: Exchange, n_steps: int) ->
 def _result(setup: Setup, done: _Progress, error: Optional[str], wall_time: float, loop_time: float) -> Result:
     """The rows recorded (all, or those before the run stopped) and the run's settings."""
     rows = ~np.isnan(done.times)
+    n_rows = int(rows.sum())
     table = done.data.table() if done.data is not None else None
-    cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(done.columns.values())}
+    cols = {} if table is None else {name: table[:n_rows, j] for j, name in enumerate(done.columns.values())}
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": setup.step,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
-                "steps_done": int(rows.sum()) - 1, "loop": done.loop}
+                "steps_done": n_rows - 1, "loop": done.loop}
     return Result(done.times[rows], cols, settings, error, wall_time,
                   done.spent if setup.timing else None, done.retries, loop_time)
 
