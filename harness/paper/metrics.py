@@ -75,10 +75,29 @@ def _mode(scenario) -> str:
     return MODES[int(scenario.merged("controller")["mode"]) - 1]
 
 
+_STOP_TIMES: dict = {}
+"""(reference, times' bytes) -> its stop time, for the last few references that hash (a
+sweep's cases share one reference and one time grid: evaluated once, not per case)."""
+STOP_TIMES_KEPT = 8
+
+
 def reference_stop_time(scenario, t) -> float:
     """When ``scenario``'s reference stands still from (inf if it moves at the end)."""
+    t = np.asarray(t)
+    try:
+        key = (scenario.reference, t.dtype.str, t.tobytes())
+        hash(key)
+    except TypeError:            # a reference that does not hash: evaluated every time
+        key = None
+    if key is not None and key in _STOP_TIMES:
+        return _STOP_TIMES[key]
     ref = np.array([scenario.reference(float(ti)) for ti in t]).reshape(-1, 3)
-    return reference_stop(t, ref[:, 1], ref[:, 2])
+    stop = reference_stop(t, ref[:, 1], ref[:, 2])
+    if key is not None:
+        if len(_STOP_TIMES) >= STOP_TIMES_KEPT:
+            del _STOP_TIMES[next(iter(_STOP_TIMES))]
+        _STOP_TIMES[key] = stop
+    return stop
 
 
 def summarise(scenario, result) -> dict:
