@@ -29,3 +29,29 @@ def test_budget_percentiles_and_margins_of_a_known_sample_set():
     assert b["max_us"] == pytest.approx(500.0)
     assert b["margin_p99"] == pytest.approx(50.0)
     assert 20.0 < b["p999_us"] < 500.0         # numpy's linear interpolation between the two
+
+
+@pytest.fixture(scope="module")
+def native_controller(tmp_path_factory):
+    from fmu_src.c_compiler import find_compiler
+    if not find_compiler():
+        pytest.skip("no C compiler: no standalone C FMU, no C rig")
+    from fmu_src.fmi2_native.build import build_native
+    return build_native(tmp_path_factory.mktemp("native"), roles=("controller",), win64=False)["controller"]
+
+
+@pytest.mark.fmu
+def test_the_c_rig_replays_the_standalone_controller_as_fmpy_does(fmus, native_controller, tmp_path):
+    """The C host (``controller_rig.c``) makes the calls the fmpy replay makes, so the
+    standalone controller computes there what it computes in the closed loop."""
+    from harness.bench.rig_budget import controller_samples_c
+    setup = setup_for(CONTACT, {**fmus, "controller": native_controller}, duration=0.3)
+    result = run(setup)
+    assert result.error is None
+    seconds, outputs = controller_samples_c(native_controller, result, setup.parameters["controller"],
+                                            setup.step, tmp_path)
+    assert len(seconds) == len(result.time) and np.all(seconds > 0.0)
+    _, via_fmpy = controller_samples(native_controller, result, setup.parameters["controller"], setup.step)
+    for name in ("u_valve_a", "u_valve_b", "fd"):
+        assert np.array_equal(outputs[name], result[name]), name
+        assert np.array_equal(outputs[name], via_fmpy[name]), name
