@@ -9,6 +9,12 @@ machine is shared and noisy.  The master runs its C stepping loop (``Setup.loop`
 whose timers also give each exchange call's time; the real-time factor is given for both
 loops on CPU time, side by side.  The monolithic loop runs the plant's compiled step taken
 from the plant FMU, the step the FMU runs, so the FMI cost compares like with like.
+
+The same run measures the standalone C FMUs (``fmu_src.fmi2_native.build``, built into a
+temporary folder) beside the Python-backed ones, repetitions interleaved (``side_by_side``):
+the real-time factor of both stepping loops, sweep cases per CPU minute per worker, the
+controller FMU alone per sample (through fmpy, and from a C host for the C FMU), the
+ratios, and the valve activity of each kind's run.
 """
 from __future__ import annotations
 
@@ -230,17 +236,139 @@ def profile(setup, top: int = 12) -> dict:
     return {name: own / total for name, own in groups.items()}
 
 
-STAGES = ("repetitions", "controller alone", "other masters", "duration and step", "memory", "accuracy")
+KINDS = {"python": "Python-backed FMUs", "c": "standalone C FMUs"}
+"""The two kinds of FMU the benchmark sets side by side: ``python -m harness build``'s and
+``fmu_src.fmi2_native.build``'s (the same variables, bit-identical results)."""
+
+
+def native_fmus(folder: Path | None = None):
+    """The standalone C FMUs (plant and controller) built into ``folder`` (a temporary one by
+    default), or a str saying why they could not be built."""
+    from fmu_src.fmi2_native.build import build_native
+    folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="bench_native_"))
+    try:
+        built = build_native(folder, roles=("controller", "plant"), win64=False)
+    except Exception as e:  # noqa: BLE001 - no compiler, a build error: the Python kind is still measured
+        return f"the standalone C FMUs could not be built: {e}"
+    if set(built) != {"controller", "plant"}:
+        return f"the standalone C FMUs could not be built (built only {', '.join(built) or 'none'})"
+    return built
+
+
+def sweep_case_cpu(fmus: dict, duration: float, step: float, loop: str = "auto") -> float:
+    """CPU seconds of one sweep case (``sweep.run_case``: the contact scenario with one
+    setting changed, the run and its summary and verdict), as a sweep's worker spends them."""
+    from ..studies.sweep import run_case
+    data = {role: Path(fmus[role]).read_bytes() for role in ("plant", "controller")}
+    c0 = time.process_time()
+    row = run_case({"controller.k": 800.0}, "contact", data, step, duration, loop=loop)
+    cpu = time.process_time() - c0
+    if row["error"]:
+        raise RuntimeError(row["error"])
+    return cpu
+
+
+def side_by_side(kinds: dict, reps: int, duration: float = 4.0, h: float = 1e-3) -> dict:
+    """Both kinds of FMU in one run, repetitions interleaved: the real-time factor on CPU time
+    of the whole ``run()`` with the C and the Python stepping loop, the sweep cases per CPU
+    minute per worker, the controller FMU alone per sample (through fmpy; and from a C host,
+    ``rig_budget.controller_samples_c``, for the kind that needs no Python), the ratios C /
+    Python kind, and whether both kinds record the same run bit for bit."""
+    from .rig_budget import controller_samples_c
+    figures: dict = {k: {"cpu_rtf": {"c": [], "python": []}, "sweep_cpu_s": []} for k in kinds}
+    setups = {k: setup_for(CONTACT, f, duration=duration, step=h) for k, f in kinds.items()}
+    for k, s in setups.items():             # imports, unpacking, first loads: not measured
+        for loop in ("c", "python"):
+            run(replace(s, loop=loop, stop_time=0.1))
+        sweep_case_cpu(kinds[k], 0.1, h)
+    for _ in range(reps):
+        for k, s in setups.items():
+            for loop in ("c", "python"):
+                c0 = time.process_time()
+                r = run(replace(s, loop=loop))
+                cpu = time.process_time() - c0
+                if r.error:
+                    raise RuntimeError(r.error)
+                figures[k]["cpu_rtf"][loop].append(duration / cpu)
+            figures[k]["sweep_cpu_s"].append(sweep_case_cpu(kinds[k], duration, h))
+    records = {k: run(s) for k, s in setups.items()}
+    for k, f in figures.items():
+        f["cpu_rtf"] = {loop: _stats(v) for loop, v in f["cpu_rtf"].items()}
+        f["sweep_cases_per_cpu_minute"] = _stats([60.0 / c for c in f["sweep_cpu_s"]])
+        f["sweep_cpu_s"] = _stats(f["sweep_cpu_s"])
+        rec, params = records[k], setups[k].parameters["controller"]
+        samples = np.concatenate([controller_samples(kinds[k]["controller"], rec, params, h)[0]
+                                  for _ in range(max(1, reps // 2))])
+        f["controller_per_sample_fmpy"] = budget(samples, h)
+        if k == "c":
+            samples = np.concatenate([controller_samples_c(kinds[k]["controller"], rec, params, h)[0]
+                                      for _ in range(max(1, reps // 2))])
+            f["controller_per_sample_c_host"] = budget(samples, h)
+        f.update(valve_activity(rec))
+    out = {"kinds": figures}
+    if set(kinds) == set(KINDS):
+        py, c = figures["python"], figures["c"]
+        out["ratios_c_over_python"] = {
+            "cpu_rtf_c_loop": c["cpu_rtf"]["c"][0] / py["cpu_rtf"]["c"][0],
+            "cpu_rtf_python_loop": c["cpu_rtf"]["python"][0] / py["cpu_rtf"]["python"][0],
+            "sweep_cases_per_cpu_minute": c["sweep_cases_per_cpu_minute"][0] / py["sweep_cases_per_cpu_minute"][0],
+            "controller_median_fmpy": py["controller_per_sample_fmpy"]["median_us"]
+            / c["controller_per_sample_fmpy"]["median_us"]}
+        out["same_record"] = all(np.array_equal(records["python"][n], records["c"][n], equal_nan=True)
+                                 for n in records["python"].columns)
+    return out
+
+
+def side_by_side_table(f: dict, h: float) -> str:
+    """The side-by-side figures as a table: a row per figure, a column per kind."""
+    kinds = [k for k in KINDS if k in f["kinds"]]
+    per = f["kinds"]
+
+    def rig(b):
+        return f"{b['median_us']:.2f} / {b['p999_us']:.1f} us" if b else "-"
+    rows = [("real-time factor on CPU time, C stepping loop",
+             *[f"{per[k]['cpu_rtf']['c'][0]:.1f}" for k in kinds]),
+            ("real-time factor on CPU time, Python stepping loop",
+             *[f"{per[k]['cpu_rtf']['python'][0]:.1f}" for k in kinds]),
+            ("sweep cases (contact, 4 s) per CPU minute per worker",
+             *[f"{per[k]['sweep_cases_per_cpu_minute'][0]:.0f}" for k in kinds]),
+            (f"controller FMU alone per {h * 1e3:g} ms sample via fmpy: median / 99.9 %",
+             *[rig(per[k]["controller_per_sample_fmpy"]) for k in kinds]),
+            (f"controller FMU alone per {h * 1e3:g} ms sample, C host: median / 99.9 %",
+             *[rig(per[k].get("controller_per_sample_c_host")) for k in kinds]),
+            ("valve commands above 50 Hz, RMS (larger valve)", *[f"{per[k]['valve_hf_rms_V']:.3f} V" for k in kinds]),
+            ("valve commands at 0 V or 10 V", *[f"{100 * per[k]['valve_at_limit_fraction']:.2f} %" for k in kinds])]
+    header = ("quantity (medians)", *[KINDS[k] for k in kinds])
+    if "ratios_c_over_python" in f:
+        r = f["ratios_c_over_python"]
+        header += ("C / Python",)
+        rows = [row + (ratio,) for row, ratio in zip(rows, (
+            f"{r['cpu_rtf_c_loop']:.2f}", f"{r['cpu_rtf_python_loop']:.2f}", f"{r['sweep_cases_per_cpu_minute']:.2f}",
+            f"1 / {r['controller_median_fmpy']:.1f}", "", "", ""))]
+    w = [max(len(row[i]) for row in rows + [header]) for i in range(len(header))]
+    lines = ["  " + "  ".join(f"{c:{w[i]}}" if i == 0 else f"{c:>{w[i]}}" for i, c in enumerate(header)),
+             "  " + "-" * (sum(w) + 2 * (len(w) - 1))]
+    lines += ["  " + "  ".join(f"{c:{w[i]}}" if i == 0 else f"{c:>{w[i]}}" for i, c in enumerate(row)) for row in rows]
+    if "same_record" in f:
+        lines.append(f"  both kinds record the same contact run bit for bit: {f['same_record']}")
+    return "\n".join(lines)
+
+
+STAGES = ("repetitions", "Python and C FMUs side by side", "controller alone", "other masters", "duration and step",
+          "memory", "accuracy")
 
 
 def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, progress=None,
-         out: Path | None = None) -> dict:
-    """Run the benchmark on ``fmus`` (built into a temporary folder if None); print a table;
-    write the figures to ``out`` (JSON) if given.  ``progress(n, stage)`` after each stage,
-    with ``progress.total`` set to the number of stages."""
+         out: Path | None = None, native: dict | None = None) -> dict:
+    """Run the benchmark on ``fmus`` (the Python-backed FMUs, built into a temporary folder if
+    None) and, side by side, on ``native`` (the standalone C FMUs, built into a temporary
+    folder if None); print a table; write the figures to ``out`` (JSON) if given.
+    ``progress(n, stage)`` after each stage, with ``progress.total`` set to the number of stages."""
     if fmus is None:
         import build_fmu
         fmus = build_fmu.build(Path(tempfile.mkdtemp(prefix="bench_fmus_")))
+    if native is None:
+        native = native_fmus()
     if progress is not None:
         progress.total = len(STAGES)
 
@@ -285,6 +413,13 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
                         per_call.setdefault(key[5:], []).append(value / n * 1e6)
         mono.append(monolithic(base, library=library))
     stage("repetitions")
+    if isinstance(native, str):
+        print(f"note: {native}; the side-by-side figures have the Python-backed FMUs only")
+        kinds = side_by_side({"python": fmus}, reps, duration, h)
+        kinds["c_fmus"] = native
+    else:
+        kinds = side_by_side({"python": fmus, "c": native}, reps, duration, h)
+    stage("Python and C FMUs side by side")
     split: dict = {}
     monolithic(base, split, library=library)
     mono_split = {k: v / n * 1e6 for k, v in split.items()}
@@ -332,9 +467,12 @@ def main(reps: int = 5, fmus: dict | None = None, with_profile: bool = False, pr
         "fmpy_ssp_s": _stats(fmpy_ssp) if fmpy_ssp else None,
         "fmpy_over_ecos": statistics.median(fmpy_ssp) / statistics.median(ecos) if ecos else None,
         "controller_alone_per_sample": rig, "wall_vs_duration_s": scaling, "wall_vs_step_s": steps,
-        "peak_memory_MB": mem, "plant_accuracy": acc}
+        "peak_memory_MB": mem, "plant_accuracy": acc, "side_by_side": kinds}
     print(f"contact experiment (Fig. 7 set), {duration:g} s simulated, step {h * 1e3:g} ms, {reps} repetitions")
     print(table(figures, duration, h))
+    print(f"Python-backed and standalone C FMUs side by side (CPU time of the whole run; {reps} repetitions "
+          "interleaved; read the ratios)")
+    print(side_by_side_table(kinds, h))
     if with_profile:
         figures["profile_shares"] = profile(lean)
     if out is not None:
