@@ -7,9 +7,10 @@ One run measures both side by side (the machine is shared and noisy: read the ra
 times are given as CPU time of this process, which another process's load hardly
 changes, and as wall time): the plant's doStep alone on the contact experiment (4 s
 at 1 ms, the valve commands of the closed loop with the Python controller replayed,
-no FMI), the closed loop through the fmpy master in three configurations
+no FMI), the closed loop through the fmpy master in five configurations
 (``CONFIGURATIONS``: the Python plant step in the Python loop, the compiled step in the
-Python loop, the compiled step in the C loop), the time of a sweep case with each, where
+Python loop, the compiled step in the C loop; the standalone C FMUs, built into the same
+temporary folder, in either loop), the time of a sweep case with each, where
 a macro step of the C loop goes (its C timers, per FMU and per exchange call), the same
 with the controller's law replaced by fixed commands (the most a compiled law could
 save), the per-call split between the adapter and the FMI runtime, and the plant's error against the tight-tolerance
@@ -23,6 +24,7 @@ import argparse
 import contextlib
 import ctypes
 import json
+import math
 import statistics
 import sys
 import tempfile
@@ -41,9 +43,13 @@ from ..paper.scenarios import CONTACT
 
 
 CONFIGURATIONS = {"old": ("python", "python"), "compiled_python_loop": ("compiled", "python"),
-                  "new": ("compiled", "c")}
-"""Name -> (plant step, master's stepping loop): the Python plant in the Python loop (before
-the compiled step), the compiled step in the Python loop, the compiled step in the C loop."""
+                  "new": ("compiled", "c"), "native_python_loop": ("native", "python"), "native": ("native", "c")}
+"""Name -> (FMUs, master's stepping loop): the Python-backed FMUs with the Python plant step in
+the Python loop (before the compiled step), with the compiled step in the Python loop and in
+the C loop; the standalone C FMUs (no Python) in the Python loop and in the C loop."""
+LABELS = {"old": "Python plant step, Python loop", "compiled_python_loop": "compiled plant step, Python loop",
+          "new": "compiled plant step, C loop", "native_python_loop": "standalone C FMUs, Python loop",
+          "native": "standalone C FMUs, C loop"}
 
 
 def without_compiled_step(fmu: Path, dest: Path) -> Path:
@@ -324,18 +330,23 @@ def main(reps: int = 3) -> dict:
     fmus = build_fmu.build(tmp / "compiled")
     (tmp / "python").mkdir()
     both = {"compiled": fmus, "python": {**fmus, "plant": without_compiled_step(fmus["plant"], tmp / "python")}}
+    from .bench import native_fmus
+    native = native_fmus(tmp / "native")
+    if isinstance(native, str):
+        raise RuntimeError(native)
+    both["native"] = native
     library = compiled.library_from_fmu(fmus["plant"], tmp / "lib")   # the very library the FMU runs
     if library is None:
         raise RuntimeError("the plant FMU has no compiled step (no C compiler?): nothing to compare")
 
-    mono = {p: {"cpu_us": [], "wall_us": []} for p in both}
+    mono = {p: {"cpu_us": [], "wall_us": []} for p in ("compiled", "python")}
     outputs = {}
     for path, lib in (("compiled", library), ("python", None)):
         m = monolithic(lib)
         assert m["path"] == path
         outputs[path], commands, ctrl_inputs = m["rows"], m["commands"], m["controller_inputs"]
     identical = outputs["compiled"] == outputs["python"]
-    alone = {p: {"cpu_us": [], "wall_us": []} for p in both}
+    alone = {p: {"cpu_us": [], "wall_us": []} for p in ("compiled", "python")}
     master = {c: {"rtf": [], "cpu_rtf": [], "plant_us": [], "fmi_cost_us": [], "cosim_over_mono": []}
               for c in CONFIGURATIONS}
     sweep = {c: {"cpu_s": [], "wall_s": []} for c in CONFIGURATIONS}
@@ -353,18 +364,22 @@ def main(reps: int = 3) -> dict:
             mono[path]["cpu_us"].append(m["cpu"] * 1e6)
             mono[path]["wall_us"].append(m["wall"] * 1e6)
         for config, (path, loop) in CONFIGURATIONS.items():
-            c0 = time.process_time()
-            r = run(replace(setup_for(CONTACT, both[path]), timing=True, loop=loop))
+            c0 = time.process_time()       # untimed: a timed run has clock reads (and the plain Python loop)
+            r = run(replace(setup_for(CONTACT, both[path]), loop=loop))
             cpu = time.process_time() - c0
             if r.error:
                 raise RuntimeError(r.error)
-            n = len(r.time) - 1
-            wall_mono = statistics.median(mono[path]["wall_us"][-1:]) * 1e-6
             master[config]["rtf"].append(CONTACT.duration / r.wall_time)
             master[config]["cpu_rtf"].append(CONTACT.duration / cpu)
+            r = run(replace(setup_for(CONTACT, both[path]), timing=True, loop=loop))
+            if r.error:
+                raise RuntimeError(r.error)
+            n = len(r.time) - 1
+            wall_mono = statistics.median(mono["python" if path == "python" else "compiled"]["wall_us"][-1:]) * 1e-6
             master[config]["plant_us"].append(r.timing["plant"] / n * 1e6)
-            master[config]["fmi_cost_us"].append((r.timing["loop"] / n - wall_mono) * 1e6)
-            master[config]["cosim_over_mono"].append(r.timing["loop"] / n / wall_mono)
+            like = path != "native"        # the monolithic loop runs the Python controller's law
+            master[config]["fmi_cost_us"].append((r.timing["loop"] / n - wall_mono) * 1e6 if like else math.nan)
+            master[config]["cosim_over_mono"].append(r.timing["loop"] / n / wall_mono if like else math.nan)
         controller.append(controller_alone(ctrl_inputs) * 1e6)
         for config, (path, loop) in CONFIGURATIONS.items():
             data = {role: Path(both[path][role]).read_bytes() for role in ("plant", "controller")}
@@ -401,6 +416,10 @@ def main(reps: int = 3) -> dict:
         "sweep_case": medians(sweep),
         "sweep_case_ratio_cpu": med(sweep["old"]["cpu_s"]) / med(sweep["new"]["cpu_s"]),
         "sweep_case_ratio_cpu_c_loop": med(sweep["compiled_python_loop"]["cpu_s"]) / med(sweep["new"]["cpu_s"]),
+        "master_cpu_rtf_ratio_native": med(master["native"]["cpu_rtf"]) / med(master["new"]["cpu_rtf"]),
+        "master_cpu_rtf_ratio_native_python_loop": (med(master["native_python_loop"]["cpu_rtf"])
+                                                    / med(master["compiled_python_loop"]["cpu_rtf"])),
+        "sweep_case_ratio_cpu_native": med(sweep["new"]["cpu_s"]) / med(sweep["native"]["cpu_s"]),
         "per_step_c_loop_us": parts,
         "plant_error_contact_4s_closed_loop": contact_error, "plant_error_contact_4s_replay": replay_error,
         "plant_error_step_size_test": step_error}
@@ -411,26 +430,25 @@ def main(reps: int = 3) -> dict:
           f"({a['compiled']['wall_us']:.1f} wall), Python {a['python']['cpu_us']:.1f} us CPU "
           f"({a['python']['wall_us']:.1f} wall) per step, ratio {figures['plant_doStep_alone_ratio_cpu']:.1f}; "
           f"closed-loop trajectories bit-identical: {identical}")
-    for config, label in (("old", "Python plant step, Python loop"),
-                          ("compiled_python_loop", "compiled plant step, Python loop"),
-                          ("new", "compiled plant step, C loop")):
+    for config, label in LABELS.items():
         print(f"  through the fmpy master (contact, 4 s), {label}: real-time factor {m[config]['cpu_rtf']:.1f} on "
               f"CPU time ({m[config]['rtf']:.1f} wall); plant doStep {m[config]['plant_us']:.1f} us; FMI cost "
               f"(master loop - monolithic loop, wall) {m[config]['fmi_cost_us']:.1f} us per step; co-simulation / "
               f"monolithic {m[config]['cosim_over_mono']:.2f}")
     print(f"  real-time factor ratios (CPU): new / old {figures['master_cpu_rtf_ratio']:.2f} "
           f"({figures['master_rtf_ratio']:.2f} wall), C loop / Python loop with the compiled plant "
-          f"{figures['master_cpu_rtf_ratio_c_loop']:.2f}")
+          f"{figures['master_cpu_rtf_ratio_c_loop']:.2f}; standalone C FMUs / Python-backed FMUs (compiled plant), "
+          f"C loop {figures['master_cpu_rtf_ratio_native']:.2f}, Python loop "
+          f"{figures['master_cpu_rtf_ratio_native_python_loop']:.2f}")
     print(f"  controller alone: {figures['controller_alone_cpu_us_per_sample']:.1f} us CPU per sample; "
           f"monolithic loop (no FMI) per step: {mo['compiled']['cpu_us']:.1f} us CPU with the compiled plant, "
           f"{mo['python']['cpu_us']:.1f} with the Python plant")
-    for config, label in (("old", "old (Python plant, Python loop)"),
-                          ("compiled_python_loop", "compiled plant, Python loop"),
-                          ("new", "new (compiled plant, C loop)")):
+    for config, label in LABELS.items():
         print(f"  sweep case (contact, 4 s), {label}: {w[config]['cpu_s']:.3f} s CPU ({w[config]['wall_s']:.3f} wall), "
               f"{60 / w[config]['cpu_s']:.0f} cases per CPU minute per worker")
     print(f"  sweep cases per minute, new / old {figures['sweep_case_ratio_cpu']:.2f}, "
-          f"C loop / Python loop with the compiled plant {figures['sweep_case_ratio_cpu_c_loop']:.2f} (CPU)")
+          f"C loop / Python loop with the compiled plant {figures['sweep_case_ratio_cpu_c_loop']:.2f}, "
+          f"standalone C FMUs / Python-backed FMUs in the C loop {figures['sweep_case_ratio_cpu_native']:.2f} (CPU)")
     print_parts(parts)
     for name, e in (("whole 4 s contact run, closed loop", contact_error),
                     ("the contact run's valve commands replayed open loop", replay_error),
