@@ -187,12 +187,13 @@ def rest_window(t_end: float, t_stop: float, length: float = WINDOW) -> Optional
     return (start, t_end) if t_end - start >= length - 1e-9 else None
 
 
-def sustained(t, x, limit: float) -> bool:
+def sustained(t, x, limit: float, trend=None) -> bool:
     """Whether ``x`` oscillates without decaying over ``t``: its detrended peak to peak exceeds
     ``limit`` over the whole window and over its second half, and it crosses its trend line
-    at least ``MIN_CROSSINGS`` times (a decaying transient or a single step does not)."""
+    at least ``MIN_CROSSINGS`` times (a decaying transient or a single step does not).
+    ``trend``: ``detrended(t, x)`` where the caller has it already."""
     t = np.asarray(t, dtype=float)
-    y = detrended(t, x)
+    y = detrended(t, x) if trend is None else trend
     if len(y) < 8 or not np.ptp(y) > limit:
         return False
     late = t >= t[0] + 0.5 * (t[-1] - t[0])
@@ -327,10 +328,16 @@ def _judge_at_rest(v: Verdict, t, cols, k, contact: bool, rest: tuple, force_law
     sel = t >= rest[0]
     v.window_s = [float(rest[0]), float(rest[1])]
     ts = t[sel]
+    trends: dict = {}
+
+    def trend(c):
+        """``detrended(ts, cols[c][sel])``, computed once per column."""
+        if c not in trends:
+            trends[c] = detrended(ts, cols[c][sel])
+        return trends[c]
 
     def pp(names):
-        return max(float(np.ptp(detrended(ts, cols[c][sel]))) for c in names) if all(c in cols for c in names) \
-            else math.nan
+        return max(float(np.ptp(trend(c))) for c in names) if all(c in cols for c in names) else math.nan
     v.position_pp_m, v.pressure_pp_Pa, v.valve_pp_V = pp(("x",)), pp(("pa", "pb")), pp(("u_valve_a", "u_valve_b"))
     if contact:
         v.contact_force_pp_N = pp(("f_contact",))
@@ -343,7 +350,7 @@ def _judge_at_rest(v: Verdict, t, cols, k, contact: bool, rest: tuple, force_law
     measured = {"contact force": v.contact_force_pp_N, "position": v.position_pp_m,
                 "chamber pressure": v.pressure_pp_Pa, "valve command": v.valve_pp_V}
     for name, names, scale, unit in SIGNALS:
-        if math.isfinite(measured[name]) and any(sustained(ts, cols[c][sel], limits[name]) for c in names):
+        if math.isfinite(measured[name]) and any(sustained(ts, cols[c][sel], limits[name], trend(c)) for c in names):
             osc = _oscillation(name, ts, [cols[c][sel] for c in names], scale, unit)
             v.oscillations.append(osc)
             v.reasons.append(osc.text())
