@@ -249,9 +249,15 @@ def _python_loop(setup: Setup, done: _Progress, plan: Exchange, n_steps: int) ->
     """The stepping loop in Python: at each communication point the value exchange and one
     recorded row, then every FMU's doStep (redone in sub-steps after an fmi2Discard where
     ``setup.retry_discard`` asks for it); the timed branches apart, so that an untimed run
-    pays no clock reads."""
-    clock = _time.perf_counter
+    pays no clock reads.  An untimed run without retries takes ``python_loop.PythonLoop``:
+    the same calls with less interpreter work per point."""
     handles, data, spent, times = done.handles, done.data, done.spent, done.times
+    if not setup.timing and not setup.retry_discard:   # the same calls, leaner (``python_loop``)
+        from .python_loop import PythonLoop
+        PythonLoop(plan, handles, setup.sources, n_steps, setup.start_time, setup.step).run(
+            times, data, setup.progress)
+        return
+    clock = _time.perf_counter
     exchange, h, t0 = plan.exchange, setup.step, setup.start_time
     for i in range(n_steps + 1):
         t = t0 + i * h
@@ -287,12 +293,13 @@ def _python_loop(setup: Setup, done: _Progress, plan: Exchange, n_steps: int) ->
 def _result(setup: Setup, done: _Progress, error: Optional[str], wall_time: float, loop_time: float) -> Result:
     """The rows recorded (all, or those before the run stopped) and the run's settings."""
     rows = ~np.isnan(done.times)
+    n_rows = int(rows.sum())
     table = done.data.table() if done.data is not None else None
-    cols = {} if table is None else {name: table[:int(rows.sum()), j] for j, name in enumerate(done.columns.values())}
+    cols = {} if table is None else {name: table[:n_rows, j] for j, name in enumerate(done.columns.values())}
     settings = {"fmus": {k: str(v) for k, v in setup.fmus.items()}, "parameters": setup.parameters,
                 "connections": [list(c) for c in setup.connections], "step": setup.step,
                 "start_time": setup.start_time, "stop_time": setup.stop_time, "coupling": setup.coupling,
-                "steps_done": int(rows.sum()) - 1, "loop": done.loop}
+                "steps_done": n_rows - 1, "loop": done.loop}
     return Result(done.times[rows], cols, settings, error, wall_time,
                   done.spent if setup.timing else None, done.retries, loop_time)
 
