@@ -334,14 +334,18 @@ static void begin_call(Instance *in)
     in->ctx.error[0] = '\0';
 }
 
+/* the values and the model's state before a call, to restore them if it fails (a model
+ * that is ``atomic`` leaves them as they were itself) */
 static void backup(Instance *in)
 {
+    if (NM_MODEL.atomic) return;
     memcpy(in->spare_values, in->values, n_values() * sizeof(double));
     memcpy(in->spare_model, in->model, model_size());
 }
 
 static void roll_back(Instance *in)
 {
+    if (NM_MODEL.atomic) return;
     memcpy(in->values, in->spare_values, n_values() * sizeof(double));
     memcpy(in->model, in->spare_model, model_size());
 }

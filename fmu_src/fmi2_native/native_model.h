@@ -27,7 +27,7 @@
 /* what a model function returns: as the Python model's call would end */
 enum {
     NM_OK = 0,       /* returned */
-    NM_DISCARD = 2,  /* a FloatingPointError: the layer restores the state from before the call */
+    NM_DISCARD = 2,  /* a FloatingPointError: the state is as before the call (``atomic``) */
     NM_ERROR = 3     /* any other exception: a refusal, the reason in ctx->error */
 };
 
@@ -89,6 +89,12 @@ typedef struct {
     /* 1 if a value of input vr out of its range is taken with a warning (a failed sensor
      * the model's monitor judges: ModelDefaults.watched_inputs), 0 if it is refused */
     int (*watches)(const void *state, int vr);
+    /* 1 if a call that returns NM_DISCARD or NM_ERROR has left the state as it was, or
+     * changed it as the Python model's call would have before raising (the model works on
+     * a copy, or fails before it changes anything): the layer then keeps no copy of its own
+     * to restore (two memcpy a call); 0: the layer copies values and state before each call
+     * and restores them on a failure */
+    int atomic;
 } NmModel;
 
 extern const NmModel NM_MODEL;

@@ -82,4 +82,5 @@ static int watches(const void *state, int vr)
 const NmModel NM_MODEL = {
     "Probe", sizeof(ProbeState), PROBE_N_VARIABLES, PROBE_VARIABLES, 0,
     instantiate, advance, feedthrough, retune, watches,
+    0,   /* not atomic: the layer restores the state after a discarded step */
 };

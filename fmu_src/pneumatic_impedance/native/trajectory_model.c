@@ -159,4 +159,5 @@ static int watches(const void *state, int vr)
 const NmModel NM_MODEL = {
     "ReferenceTrajectory", sizeof(TrajectoryState), REF_N_VARIABLES, REF_VARIABLES,
     1, instantiate, advance, feedthrough, retune, watches,
+    0,
 };

@@ -468,4 +468,5 @@ static int ctrl_watches(const void *state, int vr)
 const NmModel NM_MODEL = {
     "ImpedanceController", sizeof(CtrlState), CTRL_N_VARIABLES, CTRL_VARIABLES, 0,
     ctrl_instantiate, ctrl_advance, ctrl_feedthrough, ctrl_retune, ctrl_watches,
+    1,   /* atomic: a FloatingPointError only from check_samples, before any change */
 };

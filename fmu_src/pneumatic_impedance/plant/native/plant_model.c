@@ -389,4 +389,5 @@ const NmModel NM_MODEL = {
     plant_feedthrough,
     plant_retune,
     plant_watches,
+    1,   /* atomic: each call works on a copy of the state */
 };
