@@ -4,6 +4,9 @@
   variable declarations);
 - ``build``: the FMUs packaged by pythonfmu, with the project's FMI runtime and the
   plant's compiled step put in;
+- ``standalone``: the standalone FMUs, compiled from C alone (the FMI layer in
+  ``fmu_src/fmi2_native`` and each model's C), no Python inside; by default into the Python
+  FMUs' folder's ``c/``;
 - ``manifest``: a build folder's record of the sources its FMUs were built from, so that
   they are reused while those are unchanged, and no file the build did not write is
   overwritten;

@@ -14,6 +14,8 @@ MANIFEST = "built-from.json"
 FMU file's SHA-256 (so a file changed or placed there by a user is recognised as not ours)."""
 BUILDER = Path(__file__).resolve().parent
 """This package: the build's own code is part of what the FMUs are built from."""
+OTHER_BUILDERS = ("standalone.py",)
+"""This package's builders of other kinds of FMU: not part of what the Python FMUs are built from."""
 
 
 class ForeignFileError(RuntimeError):
@@ -29,7 +31,8 @@ def sources_digest() -> str:
     h = hashlib.sha256()
     files = sorted(PACKAGE.rglob("*.py")) + sorted(PACKAGE.rglob("*.[ch]")) + sorted(FMUS.values()) \
         + sorted((SRC / "fmi2_runtime").glob("*.[ch]")) \
-        + sorted((SRC / "fmi2_runtime").glob("*.py")) + sorted(BUILDER.glob("*.py"))
+        + sorted((SRC / "fmi2_runtime").glob("*.py")) \
+        + sorted(f for f in BUILDER.glob("*.py") if f.name not in OTHER_BUILDERS)
     for f in files:
         if "__pycache__" in f.parts:
             continue
@@ -61,6 +64,17 @@ def current_fmus(dest: Path | str = DEFAULT_DEST, rebuild: bool = False, runtime
     the one they were built from, built otherwise (or when ``rebuild``).  A file in ``dest``
     that this function did not write (or that changed since) is never overwritten:
     ForeignFileError names it."""
+    dest = Path(dest)
+    return reuse(dest, {role: dest / name for role, name in FMU_FILES.items()}, sources_digest(),
+                 lambda: build(dest, runtime), rebuild, _built_by_us)
+
+
+def reuse(dest: Path, paths: dict, digest: str, build_all, rebuild: bool = False, built_by_us=None) -> tuple:
+    """({role: path}, built) for any kind of FMU: ``paths`` {role: the file the build writes}
+    are reused while ``dest``'s manifest records ``digest`` and their SHA-256s, else
+    ``build_all()`` ({role: path}) builds them and the manifest is written anew.  A file
+    there that the manifest does not record as ours is refused (ForeignFileError), except,
+    in a folder without a manifest, one that ``built_by_us(path)`` recognises."""
     import json
     dest = Path(dest)
     manifest = dest / MANIFEST
@@ -69,16 +83,15 @@ def current_fmus(dest: Path | str = DEFAULT_DEST, rebuild: bool = False, runtime
     except ValueError:
         known = {}
     ours = {name: sha for name, sha in known.get("files", {}).items()}
-    paths = {role: dest / name for role, name in FMU_FILES.items()}
     intact = all(p.is_file() and ours.get(p.name) == _file_sha(p) for p in paths.values())
-    digest = sources_digest()
     if intact and not rebuild and known.get("digest") == digest:
-        return paths, False
+        return dict(paths), False
     for p in paths.values():
-        if p.exists() and ours.get(p.name) != _file_sha(p) and not (not known and _built_by_us(p)):
+        if p.exists() and ours.get(p.name) != _file_sha(p) and \
+                not (not known and built_by_us is not None and built_by_us(p)):
             raise ForeignFileError(f"{p} was not built here or has changed since: it is not overwritten "
                                    f"(move it away, or run it with --plant/--controller)")
-    fmus = build(dest, runtime)
+    fmus = build_all()
     dest.mkdir(parents=True, exist_ok=True)
     record = {"digest": digest, "files": {Path(p).name: _file_sha(p) for p in fmus.values()}}
     tmp = manifest.with_name(manifest.name + ".tmp")

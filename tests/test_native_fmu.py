@@ -1,5 +1,5 @@
 """The standalone FMUs (C, no Python inside: fmu_src/fmi2_native): the ReferenceTrajectory
-built by fmi2_native.build against its Python FMU.
+built by fmu_build.standalone against its Python FMU.
 
 - its modelDescription declares the Python FMU's variables (and units, structure, default
   experiment, log categories), for every role;
@@ -41,7 +41,7 @@ NOT_A_STATE = "the FMU state given is not a live state of this FMU (another FMU'
 
 @pytest.fixture(scope="module")
 def native(tmp_path_factory):
-    from fmu_src.fmi2_native.build import build_native
+    from fmu_build.standalone import build_native
     return build_native(tmp_path_factory.mktemp("native"), roles=("reference",))["reference"]
 
 
@@ -65,7 +65,7 @@ def _md(fmu):
 
 @pytest.mark.parametrize("role", ["reference", "controller", "plant"])
 def test_model_description_declares_the_python_fmus_variables(fmus, role):
-    from fmu_src.fmi2_native.build import model_description
+    from fmu_build.standalone import model_description
     from fmu_src.fmi2_native.generate import MODELS
     py = _md(fmus[role])
     nat = ET.fromstring(model_description(role, "guid-of-the-c", "v", []).encode())
@@ -499,7 +499,7 @@ def test_win64_binary_under_wine(unpacked, tmp_path):
     calls).  Measured over 20,000 steps: the values of sin and cos differ by at most
     2^-52 (one unit in the last place of 1.0), so each output by at most 2^-51 of its
     amplitude (A, A w, A w^2) plus one rounding of the sum it is added to."""
-    from fmu_src.fmi2_native.build import ALLOWED_IMPORTS, dll_imports
+    from fmu_build.standalone import ALLOWED_IMPORTS, dll_imports
     dll = unpacked / "binaries" / "win64" / "ReferenceTrajectory.dll"
     assert dll.is_file()
     imports = dll_imports(dll)

@@ -38,7 +38,7 @@ TYPES = {v.name: v.type for v in PROBE}
 @pytest.fixture(scope="module")
 def probe(tmp_path_factory):
     """The probe as a role of generate.MODELS while the module runs; its native FMU."""
-    from fmu_src.fmi2_native.build import build_one
+    from fmu_build.standalone import build_one
     from fmu_src.fmi2_native.generate import MODELS, NativeModel
     mp = pytest.MonkeyPatch()
     mp.setitem(MODELS, "probe", NativeModel("Probe", "PROBE", PROBE, (HERE / "native_probe" / "probe_model.c",)))

@@ -1,10 +1,12 @@
-"""Build the standalone FMUs: the FMI 2.0 layer in C (``fmi2_native.c``) compiled with one
-model's C (``generate.MODELS``), no Python inside.
+"""The standalone FMUs: the FMI 2.0 layer in C (``fmu_src/fmi2_native/fmi2_native.c``)
+compiled with one model's C (``fmu_src/fmi2_native/generate.MODELS``), no Python inside.
 
-    python -m fmu_src.fmi2_native.build [--dest build/fmus/native] [role ...]
+    python -m fmu_build.standalone [--dest build/fmus/c] [--no-win64] [role ...]
 
 ``build_native(dest, roles)`` writes ``<ModelName>.fmu`` for every role whose C exists (a
-role without it is skipped with a one-line note).  Each FMU holds:
+role without it is skipped with a one-line note); ``current_standalone_fmus(dest)`` reuses
+them while what they are built from is unchanged (``manifest``'s rules: ``built-from.json``,
+a file the build did not write is never overwritten).  Each FMU holds:
 
 - ``modelDescription.xml``, written from the declarations as the Python FMU's is (the same
   variables, value references, units, ranges, starts, causalities, variabilities, model
@@ -37,13 +39,14 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-from ..c_compiler import find_compiler
-from ..pneumatic_impedance import __version__
-from ..pneumatic_impedance.model_description import extend_model_description
-from .generate import HERE, MODELS, PACKAGE, NativeModel, variables_header
+from fmu_src.c_compiler import find_compiler
+from fmu_src.fmi2_native.generate import HERE, MODELS, PACKAGE, NativeModel, variables_header
+from fmu_src.pneumatic_impedance import __version__
+from fmu_src.pneumatic_impedance.model_description import extend_model_description
 
 SRC = HERE.parent
-DEFAULT_DEST = Path("build") / "fmus" / "native"
+DEFAULT_DEST = Path("build") / "fmus" / "c"
+"""Beside the Python FMUs (``build.DEFAULT_DEST``), in their folder's ``c/``."""
 LAYER_SOURCES = (HERE / "fmi2_native.c", HERE / "nm_context.c")
 INCLUDE_DIRS = (HERE, PACKAGE / "native", PACKAGE / "plant" / "native")
 SCRIPTS = {"controller": SRC / "impedance_controller_fmu.py", "plant": SRC / "pneumatic_plant_fmu.py",
@@ -58,7 +61,7 @@ LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
                   ("logStatusFatal", "Log messages with fmi2Fatal status."),
                   ("logAll", "Log all messages."))
 """The Python FMU's (pythonfmu's Fmi2Slave.log_categories), in its order."""
-GENERATION_TOOL = "pneumatic-impedance native FMI 2.0 layer (C, no Python)"
+GENERATION_TOOL = "pneumatic-impedance standalone FMI 2.0 layer (C, no Python)"
 FMU_HEADER = "nm_fmu.h"
 _INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.M)
 
@@ -107,7 +110,7 @@ def digest(files) -> str:
 
 
 def fmu_header(guid: str) -> str:
-    return (f"/* written by fmu_src/fmi2_native/build.py: the FMU's GUID (checked by fmi2Instantiate and\n"
+    return (f"/* written by fmu_build/standalone.py: the FMU's GUID (checked by fmi2Instantiate and\n"
             f" * in serialized states) */\n#ifndef NM_FMU_H\n#define NM_FMU_H\n#define NM_GUID \"{guid}\"\n#endif\n")
 
 
@@ -128,13 +131,14 @@ def script_info(role: str) -> dict:
     return info
 
 
-def model_description(role: str, guid: str, version: str, sources: list) -> str:
-    """modelDescription.xml of ``role``'s native FMU, as the Python FMU writes its own
+def model_description(role: str, guid: str, version: str, sources: list, date: str | None = None) -> str:
+    """modelDescription.xml of ``role``'s standalone FMU, as the Python FMU writes its own
     (pythonfmu's to_xml, completed by model_description.extend_model_description)."""
     model, info = MODELS[role], script_info(role)
     decls = list(model.declarations)
     attrib = dict(fmiVersion="2.0", modelName=model.model_name, guid=guid, generationTool=GENERATION_TOOL,
-                  generationDateAndTime=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                  generationDateAndTime=date or datetime.datetime.now(datetime.timezone.utc).isoformat(
+                      timespec="seconds"),
                   variableNamingConvention="structured")
     for key in ("description", "author", "license"):
         if info[key] is not None:
@@ -252,12 +256,16 @@ ALLOWED_IMPORTS = re.compile(r"(?i)^(kernel32|msvcrt|ucrtbase|api-ms-win-crt-[a-
 
 
 # --- the FMU ---------------------------------------------------------------------------
+class NoCompiler(BuildError):
+    """No C compiler: the standalone FMUs cannot be built here."""
+
+
 def build_one(role: str, dest: Path, win64: bool = True) -> Path:
-    """``role``'s native FMU in ``dest``; returns its path."""
+    """``role``'s standalone FMU in ``dest``; returns its path."""
     model = MODELS[role]
     cc = find_compiler()
     if not cc:
-        raise BuildError("no C compiler (cc or gcc) on PATH")
+        raise NoCompiler("no C compiler (cc or gcc on PATH, or CC)")
     ident = model.model_name
     with tempfile.TemporaryDirectory(prefix="nm_fmu_") as tmp:
         tmp = Path(tmp)
@@ -266,8 +274,8 @@ def build_one(role: str, dest: Path, win64: bool = True) -> Path:
         (generated / model.header_name).write_text(variables_header(model))
         sources = source_files(model, generated)
         sha = digest(sources)
-        guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"{ident}:native:{sha}"))
-        version = f"{__version__}+native.{sha[:10]}"
+        guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"{ident}:c:{sha}"))
+        version = f"{__version__}+c.{sha[:10]}"
         root = tmp / "fmu"
         src = root / "sources"
         src.mkdir(parents=True)
@@ -301,17 +309,99 @@ def build_one(role: str, dest: Path, win64: bool = True) -> Path:
 
 def build_native(dest: Path | str = DEFAULT_DEST, roles=("controller", "plant", "reference"),
                  win64: bool = True) -> dict:
-    """Build the native FMU of each of ``roles`` whose C exists into ``dest``; returns
+    """Build the standalone FMU of each of ``roles`` whose C exists into ``dest``; returns
     {role: path of the .fmu}.  A role without C is skipped with a one-line note."""
     dest, out = Path(dest), {}
     for role in roles:
         model = MODELS[role]
         missing = [str(p) for p in model.sources if not Path(p).is_file()]
         if missing:
-            _note(f"{role}: no C model yet ({', '.join(missing)}): no native {model.model_name}.fmu")
+            _note(f"{role}: no C model yet ({', '.join(missing)}): no standalone {model.model_name}.fmu")
             continue
         out[role] = build_one(role, dest, win64)
     return out
+
+
+ROLES = ("plant", "controller", "reference")
+_VERSION_STAMP = re.compile(r"[0-9][0-9.]*\+c\.[0-9a-f]{10}")
+
+
+def have_compiler() -> bool:
+    """True where the standalone FMUs can be built (a C compiler on PATH, or CC)."""
+    return bool(find_compiler())
+
+
+def fmu_paths(dest: Path | str = DEFAULT_DEST, roles=ROLES) -> dict:
+    """{role: the file the build writes in ``dest``} for each of ``roles`` whose C exists."""
+    return {role: Path(dest) / f"{MODELS[role].model_name}.fmu" for role in roles
+            if all(Path(p).is_file() for p in MODELS[role].sources)}
+
+
+def sources_digest(roles=ROLES, win64: bool = True) -> str:
+    """SHA-256 over everything the standalone FMUs are built from: each model's C files and
+    headers (the variables header written from the declarations included), its
+    modelDescription.xml, documentation and build description as they would be written (but
+    for the date, GUID and version), this module, and whether a win64 binary is made."""
+    h = hashlib.sha256()
+    h.update(Path(__file__).read_bytes())
+    h.update(f"{__version__}|{win64 and bool(shutil.which(MINGW))}".encode())
+    with tempfile.TemporaryDirectory(prefix="nm_digest_") as tmp:
+        for role in fmu_paths(DEFAULT_DEST, roles):
+            model = MODELS[role]
+            generated = Path(tmp) / role
+            generated.mkdir()
+            (generated / model.header_name).write_text(variables_header(model))
+            sources = source_files(model, generated)
+            for f in sources:
+                h.update(f.name.encode())
+                h.update(f.read_bytes())
+            sources = [*sources, Path(FMU_HEADER)]
+            for text in (model_description(role, "-", "-", sources, date="-"), documentation(role),
+                         build_description(model, sources)):
+                h.update(text.encode())
+    return h.hexdigest()
+
+
+def _built_by_us(path: Path) -> bool:
+    """A standalone FMU in a folder without a manifest (an older build): ours if its
+    modelDescription carries this builder's generation tool and version stamp."""
+    try:
+        from fmpy import read_model_description
+        md = read_model_description(str(path))
+    except Exception:  # noqa: BLE001 - not an FMU at all: not ours
+        return False
+    return md.generationTool == GENERATION_TOOL and bool(_VERSION_STAMP.fullmatch(md.version or "")) \
+        and md.modelName == path.stem
+
+
+def current_standalone_fmus(dest: Path | str = DEFAULT_DEST, rebuild: bool = False, roles=ROLES,
+                            win64: bool = True) -> tuple:
+    """({role: path}, built): the standalone FMUs in ``dest``, reused while what they are built
+    from (``sources_digest``) is unchanged, built otherwise or when ``rebuild``; as
+    ``manifest.current_fmus`` does for the Python FMUs (its ``built-from.json``; a file there
+    that the build did not write is never overwritten: ForeignFileError).  BuildError where
+    they must be built and no C compiler is found."""
+    from .manifest import reuse
+    dest = Path(dest)
+    return reuse(dest, fmu_paths(dest, roles), sources_digest(roles, win64),
+                 lambda: build_native(dest, roles, win64), rebuild, _built_by_us)
+
+
+KINDS = ("python", "c")
+"""The project's two kinds of FMU: the Python-backed ones (``build``, the reference) and these."""
+
+
+def kind_of(fmu) -> str:
+    """"c" for a standalone FMU of this builder, "python" for one packaged by pythonfmu (the
+    project's Python FMUs), "other" for any other FMU (a user's)."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            head = z.read("modelDescription.xml")[:2000].decode("utf-8", "replace")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return "other"
+    tool = re.search(r'generationTool="([^"]*)"', head)
+    tool = html.unescape(tool.group(1)) if tool else ""
+    return "c" if tool == GENERATION_TOOL else "python" if tool.startswith("PythonFMU") else "other"
 
 
 def main(argv=None) -> int:
@@ -329,7 +419,7 @@ def main(argv=None) -> int:
         _note(str(e))
         return 1
     for role, path in built.items():
-        print(f"built native {role} FMU: {path}")
+        print(f"built standalone C {role} FMU: {path}")
     return 0
 
 
