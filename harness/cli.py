@@ -46,7 +46,9 @@ examples:
   python -m harness faults                       the contact experiment with one fault each
   python -m harness bench --reps 3               speed figures; results/bench.json
   python -m harness ssp                          results/loop.ssp for SSP masters, results/cross-check/
-  python -m harness build                        (re)build the FMUs into build/fmus
+  python -m harness run contact --fmus c         the same with the standalone C FMUs (no Python inside)
+  python -m harness build                        (re)build the FMUs: Python ones into build/fmus, C ones
+                                                 into build/fmus/c
 
 Units are SI (m, s, N, Pa).  Positive x extends the rod toward the wall.
 """
@@ -79,6 +81,7 @@ def _parents() -> dict:
     g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus",
                    help="where the project's FMUs are built and reused while their sources are unchanged")
     g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    _fmus_option(g)
     g.add_argument("--plant", type=Path, metavar="FMU", help="run this plant FMU instead of the project's")
     g.add_argument("--controller", type=Path, metavar="FMU", help="run this controller FMU instead of the project's")
     sim = argparse.ArgumentParser(add_help=False)
@@ -99,6 +102,18 @@ def _parents() -> dict:
     g.add_argument("--workers", type=int, help="LocalCluster workers (default: the machine's cores)")
     g.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://host:8786")
     return {"fmu": fmu, "sim": sim, "out": out, "dur": dur, "dask": dask}
+
+
+FMU_SETS = ("python", "c")
+"""``--fmus``: which of the project's FMUs run."""
+
+
+def _fmus_option(group) -> None:
+    group.add_argument("--fmus", choices=FMU_SETS, default="python",
+                       help="which of the project's FMUs run: python, the Python-backed FMUs in FMU_DIR (the "
+                            "reference: the C ones mirror them), or c, the standalone C FMUs (no Python "
+                            "inside) in FMU_DIR/c; both give the same results bit for bit "
+                            "(default: python)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,20 +200,27 @@ def build_parser() -> argparse.ArgumentParser:
     b = add("bench", "speed, overhead, memory and accuracy figures: a table, and <out>/bench.json", ("out",))
     b.add_argument("--reps", type=int, default=5, help="repetitions")
     b.add_argument("--profile", action="store_true", help="also print where one run's time goes (cProfile)")
-    b.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
-    b.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    g = b.add_argument_group("FMUs")
+    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    _fmus_option(g)
     b.set_defaults(func=cmd_bench)
 
     x = add("ssp", "write <out>/loop.ssp (the three FMUs, the wiring, one SSD per experiment) and <out>/cross-check/",
             ("out",))
-    x.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
-    x.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    g = x.add_argument_group("FMUs")
+    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    _fmus_option(g)
     x.set_defaults(func=cmd_ssp)
 
-    bd = add("build", "build the FMUs (always; other commands reuse them while the sources are unchanged)")
+    bd = add("build", "build both kinds of the project's FMUs, the Python-backed ones into FMU_DIR and the "
+             "standalone C ones into FMU_DIR/c (always; other commands reuse them while the sources are "
+             "unchanged); without a C compiler the C ones are skipped")
     bd.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
     bd.add_argument("--runtime", choices=("auto", "native", "pythonfmu"), default="auto",
-                    help="FMI binary: the project's (native), pythonfmu's, or native where a C compiler is found")
+                    help="the Python FMUs' FMI binary: the project's (native), pythonfmu's, or native where a C "
+                         "compiler is found")
     bd.set_defaults(func=cmd_build)
 
     pa = add("params", "list the parameters --set takes: name, unit, range, default, description")
@@ -341,19 +363,33 @@ def _fmu_checks(args, need_fmu_dir: bool = True, scenarios=None) -> None:
 
 
 def fmus_for(args, roles=("plant", "controller")) -> dict:
-    """The FMUs to run: the user's (--plant, --controller) where given, else the project's,
-    reused from --fmu-dir while their sources are unchanged."""
+    """The FMUs to run: the user's (--plant, --controller) where given, else the project's of
+    the kind --fmus names (the Python FMUs in --fmu-dir, the standalone C ones in
+    --fmu-dir/c), reused while their sources are unchanged."""
     import build_fmu
     user = {r: getattr(args, r, None) for r in roles if getattr(args, r, None) is not None}
     if len(user) == len(roles):
         return {r: Path(p) for r, p in user.items()}
+    kind = getattr(args, "fmus", "python")
+    folder = args.fmu_dir / "c" if kind == "c" else args.fmu_dir
     try:
-        built, fresh = build_fmu.current_fmus(args.fmu_dir, rebuild=getattr(args, "rebuild", False))
+        built, fresh = build_fmu.current_kind(args.fmu_dir, kind, rebuild=getattr(args, "rebuild", False))
     except build_fmu.ForeignFileError as e:
         raise UsageError(f"--fmu-dir: {e}") from None
-    print(f"{'built' if fresh else 'reusing'} the FMUs in {args.fmu_dir}"
+    except build_fmu.NoCompiler as e:
+        raise MissingExtra(f"--fmus c: the standalone C FMUs are built here and need a C compiler: {e} "
+                           "(--fmus python runs the Python FMUs)") from None
+    what = "standalone C FMUs" if kind == "c" else "Python FMUs"
+    print(f"{'built' if fresh else 'reusing'} the {what} in {folder}"
           + ("" if fresh else " (sources unchanged; --rebuild to build anyway)"), file=sys.stderr)
     return {**{r: built[r] for r in built}, **{r: Path(p) for r, p in user.items()}}
+
+
+def _kinds_text(fmus: dict) -> str:
+    """Which kind of FMU each of plant and controller is: "c", "python" or "plant c, controller other"."""
+    from fmu_build.standalone import kind_of
+    kinds = {r: kind_of(fmus[r]) for r in ("plant", "controller")}
+    return kinds["plant"] if len(set(kinds.values())) == 1 else ", ".join(f"{r} {k}" for r, k in kinds.items())
 
 
 # --- commands -----------------------------------------------------------------------------------
@@ -374,7 +410,8 @@ def cmd_run(args) -> int:
     print(f"{name}: {scenario.description}")
     if settings:
         print("  settings: " + ", ".join(_setting_text(k, v) for k, v in settings.items()))
-    print(f"  step {args.step:g} s, {args.coupling} master; FMUs: {fmus['plant']}, {fmus['controller']}")
+    print(f"  step {args.step:g} s, {args.coupling} master; FMUs ({_kinds_text(fmus)}): {fmus['plant']}, "
+          f"{fmus['controller']}")
     figure = args.out / name
     figures.remove_figures(figure)          # never leave a previous run's figure beside this run's data
     log = log_printer()
@@ -519,7 +556,7 @@ def cmd_sweep(args) -> int:
     from .studies import sweep as sw
     scenario, base = scenario_from(args, args.scenario)
     check_timing(args.step, scenario.duration)
-    cases = _sweep_cases(args, scenario)
+    cases = sw.labelled(_sweep_cases(args, scenario), args.fmus)
     fmus = _dask_run_fmus(args, scenario)
     from .studies.sweep_plots import TooManyPanels, heat_map, paper_line
     table = args.out / "sweep" / f"{args.name}.csv"
@@ -528,7 +565,8 @@ def cmd_sweep(args) -> int:
     with _table_checked():
         stats = sw.sweep(args.scenario, cases, table, {k: fmus[k] for k in ("plant", "controller")},
                          scheduler=args.scheduler, workers=args.workers, step=args.step, duration=args.duration,
-                         base=base, coupling=args.coupling, progress=lambda k, n: bar(stats_done(k, n, len(cases))))
+                         base=base, coupling=args.coupling, progress=lambda k, n: bar(stats_done(k, n, len(cases))),
+                         fmus_kind=args.fmus)
     wall = time.perf_counter() - t0
     counts = _table_counts(table, cases)
     rows = counts["rows"]
@@ -613,7 +651,8 @@ def cmd_envelope(args) -> int:
     axes = _envelope_axes(args, base)
     fmus = _dask_run_fmus(args)
     table = args.out / "envelope" / f"{args.name}.csv"
-    cases = env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke, *axes)
+    from .studies.sweep import labelled
+    cases = labelled(env.cases(masses, stiffs, args.zeta, centres, walls, couplings, stroke, *axes), args.fmus)
     bar = Progress("envelope", len(cases))
     t0 = time.perf_counter()
     with _table_checked():
@@ -622,7 +661,8 @@ def cmd_envelope(args) -> int:
                                  couplings=couplings, duration=args.duration, step=args.step, base=base,
                                  workers=args.workers, scheduler=args.scheduler,
                                  progress=lambda k, n: bar(stats_done(k, n, len(cases))),
-                                 wall_stiffnesses=axes[0], frictions=axes[1], noises=axes[2])
+                                 wall_stiffnesses=axes[0], frictions=axes[1], noises=axes[2],
+                                 fmus_kind=args.fmus)
     counts = _table_counts(table, cases)
     rows = counts["rows"]
     plots = env.plot(rows, table.with_suffix(""), args.zeta, PAPER_SETS) if rows else []
@@ -739,10 +779,17 @@ def cmd_build(args) -> int:
     check_output("--fmu-dir", args.fmu_dir)
     try:
         fmus, _ = build_fmu.current_fmus(args.fmu_dir, rebuild=True, runtime=args.runtime)
+        for role, path in fmus.items():
+            print(f"built Python {role} FMU: {path}")
+        try:
+            fmus, _ = build_fmu.current_kind(args.fmu_dir, "c", rebuild=True)
+        except build_fmu.NoCompiler as e:
+            print(f"skipped the standalone C FMUs ({e}): --fmus c needs them")
+            return EXIT_OK
     except build_fmu.ForeignFileError as e:
         raise UsageError(f"--fmu-dir: {e}") from None
     for role, path in fmus.items():
-        print(f"built {role} FMU: {path}")
+        print(f"built standalone C {role} FMU: {path}")
     return EXIT_OK
 
 

@@ -48,7 +48,7 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
     if out_dir is None:
         result = run(setup)
         return result, summarise(scenario, result)
-    files = RunFiles(Path(out_dir) / (name or scenario.name), run_record(scenario, {}), units=column_units)
+    files = RunFiles(Path(out_dir) / (name or scenario.name), run_record(scenario, {}, fmus), units=column_units)
     setup, result = replace(setup, sink=files), None
     try:
         with interrupts_raised() as caught:
@@ -65,7 +65,7 @@ def run_scenario(scenario: Scenario, fmus: dict, out_dir: Optional[Path] = None,
             e.written = {"csv": files.csv, "json": files.json, "rows": files.rows_written,
                          "until": setup.start_time + (files.rows_written - 1) * setup.step}
         raise
-    files.finish(result, extra=run_record(scenario, summary))
+    files.finish(result, extra=run_record(scenario, summary, fmus))
     return result, summary
 
 
@@ -88,12 +88,16 @@ def column_units(names) -> dict:
     return out
 
 
-def run_record(scenario: Scenario, summary: dict) -> dict:
+def run_record(scenario: Scenario, summary: dict, fmus: Optional[dict] = None) -> dict:
     """What the JSON of a run says besides the master's settings (``settings``: every
-    parameter set, step, coupling): the description, the settings that differ from the
-    declared defaults and the reference, and the summary."""
-    return _strict({"scenario": scenario.name, "description": scenario.description,
-                    "scenario_settings": scenario.settings(), "summary": summary})
+    parameter set, step, coupling, the FMU files): the description, which kind each FMU is
+    (``fmu_kinds``: "python", "c" for the standalone C FMUs, "other" for a user's), the
+    settings that differ from the declared defaults and the reference, and the summary."""
+    record = {"scenario": scenario.name, "description": scenario.description}
+    if fmus is not None:
+        from fmu_build.standalone import kind_of
+        record["fmu_kinds"] = {role: kind_of(fmus[role]) for role in ("plant", "controller") if role in fmus}
+    return _strict({**record, "scenario_settings": scenario.settings(), "summary": summary})
 
 
 def _strict(obj):

@@ -128,15 +128,16 @@ def measure(scenario, result, summary) -> dict:
 def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,
                  couplings=COUPLINGS, duration: float = 2.5, step: float = 1e-3, base=None,
                  workers=None, scheduler=None, progress=None, wall_stiffnesses=(None,), frictions=(None,),
-                 noises=(None,)) -> dict:
-    """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts."""
+                 noises=(None,), fmus_kind: str = "python") -> dict:
+    """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts.
+    ``fmus_kind``: which of the project's FMUs ``fmus`` are (``sweep.sweep``)."""
     from .sweep import sweep
     from ..paper.scenarios import CONTACT, split_settings
     stroke = CONTACT.with_settings(*split_settings(base or {})).merged("plant")["stroke"]
     todo = cases(masses, stiffnesses, zeta, centres, walls, couplings, stroke, wall_stiffnesses, frictions, noises)
     return sweep("contact", todo, table, fmus,
                  scheduler=scheduler, workers=workers, step=step, duration=duration, progress=progress,
-                 base=base, extra=measure, columns=MEASURES)
+                 base=base, extra=measure, columns=MEASURES, fmus_kind=fmus_kind)
 
 
 def _cells(rows: list, coupling: str, contact: bool):

@@ -32,7 +32,18 @@ METRICS = ("stable", "peak_contact_force_N", "steady_contact_force_N", "steady_a
 
 LABELS = ("master.", "envelope.")
 """Case keys that are no FMU setting: ``master.coupling`` (the master kind),
-``master.scenario`` (the case's scenario instead of the sweep's), ``envelope.*`` (labels)."""
+``master.scenario`` (the case's scenario instead of the sweep's), ``master.fmus`` (which of
+the project's FMUs the case runs, where not the Python ones), ``envelope.*`` (labels)."""
+
+
+def labelled(cases: list, fmus_kind: str = "python") -> list:
+    """The cases with the kind of the project's FMUs they run (``--fmus``) in ``master.fmus``,
+    for any kind but the Python FMUs (whose cases, ids and tables stay as they were): a case of
+    the C FMUs is a case of its own, in a table of its own columns, and never taken for one of
+    the Python FMUs when a sweep resumes."""
+    if fmus_kind == "python":
+        return list(cases)
+    return [{**c, "master.fmus": fmus_kind} for c in cases]
 
 
 def grid(spec: dict) -> list:
@@ -80,6 +91,7 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
         from ..paper.scenarios import SCENARIOS, split_settings
         coupling = case.get("master.coupling", coupling)
         scenario_name = case.get("master.scenario", scenario_name)
+        _check_kind(case.get("master.fmus", "python"), fmu_bytes)
         settings = {k: v for k, v in {**(base or {}), **case}.items() if not k.startswith(LABELS)}
         plant, controller, reference = split_settings(settings)
         scenario = SCENARIOS[scenario_name].with_settings(plant, controller, reference)
@@ -97,6 +109,18 @@ def run_case(case: dict, scenario_name: str, fmu_bytes: dict, step: float, durat
         row.update(stable=0.0, instability="run failed")
         row["error"] = f"{type(e).__name__}: {e}".replace("\n", " ")[:500] or traceback.format_exc(limit=1)
     return row
+
+
+def _check_kind(kind: str, fmu_bytes: dict) -> None:
+    """The FMUs a worker was sent are of the kind its case names (a user's FMU, of kind
+    "other", may stand in for one role)."""
+    import io
+    from fmu_build.standalone import kind_of
+    found = {role: kind_of(io.BytesIO(data)) for role, data in fmu_bytes.items()}
+    wrong = {role: k for role, k in found.items() if k not in (kind, "other")}
+    if wrong:
+        raise ValueError(f"the case runs the {kind} FMUs, but the worker was sent "
+                         + ", ".join(f"a {k} {role} FMU" for role, k in wrong.items()))
 
 
 class TableMismatch(ValueError):
@@ -124,12 +148,15 @@ def done_ids(table: Path) -> set:
 
 def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str | None = None,
           workers: int | None = None, step: float = 1e-3, duration=None, progress=None,
-          base: dict | None = None, coupling: str = "gauss-seidel", extra=None, columns: tuple = ()) -> dict:
+          base: dict | None = None, coupling: str = "gauss-seidel", extra=None, columns: tuple = (),
+          fmus_kind: str = "python") -> dict:
     """Run the cases not yet in ``table`` on dask; append each row as it finishes.
 
     Returns counts: cases, skipped (already in the table), ran, failed (an error) and
     tripped (the controller's monitor went to its safe state).  ``columns``: names of the
-    ``extra`` columns."""
+    ``extra`` columns.  ``fmus_kind``: which of the project's FMUs ``fmus`` are ("python" or
+    "c"), sent to the workers with each case (``labelled``)."""
+    cases = labelled([{k: v for k, v in c.items() if k != "master.fmus"} for c in cases], fmus_kind)
     from dask.distributed import Client, LocalCluster, as_completed
     table = Path(table)
     table.parent.mkdir(parents=True, exist_ok=True)
