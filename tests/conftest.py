@@ -24,3 +24,12 @@ def _native_runtime_only(request):
     if request.node.get_closest_marker("native_runtime"):
         if not has_native_runtime(request.getfixturevalue("fmus")["plant"]):
             pytest.skip("the FMUs carry pythonfmu's binary (no C compiler at build time)")
+
+
+@pytest.fixture(scope="session")
+def c_fmus(tmp_path_factory):
+    """The standalone C FMUs (no Python inside), linux64 only; skipped where no C compiler is."""
+    from fmu_build.standalone import build_native, have_compiler
+    if not have_compiler():
+        pytest.skip("no C compiler: the standalone C FMUs cannot be built here")
+    return build_native(tmp_path_factory.mktemp("c_fmus"), win64=False)
