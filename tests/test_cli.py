@@ -135,7 +135,7 @@ def test_fmus_are_built_once_and_reused_while_the_sources_are_unchanged(tmp_path
     assert len(stamp) == 3
     r = cli("run", "pressure", "--duration", "0.05", "--fmu-dir", str(fmu_dir), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert "reusing the FMUs" in r.stderr
+    assert "reusing the Python FMUs" in r.stderr
     assert {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")} == stamp
 
 

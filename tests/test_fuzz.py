@@ -21,6 +21,12 @@ def test_a_short_seeded_fuzz_run_finds_no_crash_no_hang_and_no_contradiction(fmu
     assert figures["contradictions"] == []
 
 
+def test_the_standalone_c_fmus_in_all_three_roles_too(c_fmus):
+    figures = fuzz(c_fmus, seed=7, sequences=30, batch=15, timeout=300)
+    assert figures["sequences"] == 30 and figures["calls"] > 5000
+    assert not (figures["crashes"] or figures["hangs"] or figures["contradictions"]), figures
+
+
 def test_without_foreign_states_too(fmus):
     figures = fuzz(fmus, seed=8, sequences=15, batch=15, timeout=300, foreign=False)
     assert figures["calls"] > 2000 and not (figures["crashes"] or figures["hangs"] or figures["contradictions"])

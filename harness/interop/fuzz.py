@@ -2,7 +2,7 @@
 binaries, as careful, sloppy and hostile hosts make them, checked against what the FMUs
 promise.
 
-    python -m harness.interop.fuzz --seed 1 --sequences 2000 [--fmu-dir DIR] [--batch 50]
+    python -m harness.interop.fuzz --seed 1 --sequences 2000 [--fmu-dir DIR | --fmus python|c] [--batch 50]
 
 Each batch of sequences runs in a child process, so a crash is a signal and a hang a
 timeout.  The calls go through ctypes straight to the binary (as a C host makes them): wrong
@@ -498,6 +498,9 @@ def main(argv=None) -> int:
     parser.add_argument("--length", type=int, default=120, help="calls per sequence (about)")
     parser.add_argument("--timeout", type=float, default=300.0, help="seconds a batch may take")
     parser.add_argument("--fmu-dir", help="folder of built FMUs (default: build them)")
+    parser.add_argument("--fmus", choices=("python", "c"), default="python",
+                        help="which of the project's FMUs to build and fuzz where no --fmu-dir is given: the "
+                             "Python FMUs (default) or the standalone C FMUs")
     parser.add_argument("--no-foreign-states", action="store_true",
                         help="leave out states of other instances and of other FMUs")
     args = parser.parse_args(argv)
@@ -508,7 +511,8 @@ def main(argv=None) -> int:
     else:
         import build_fmu
         context = tempfile.TemporaryDirectory(prefix="fmi_fuzz_fmus_")
-        fmus = build_fmu.build(context.name)
+        fmus = build_fmu.build(context.name) if args.fmus == "python" else \
+            build_fmu.current_standalone_fmus(Path(context.name) / "c", win64=False)[0]
     try:
         figures = fuzz(fmus, args.seed, args.sequences, args.batch, args.length, args.timeout,
                        not args.no_foreign_states, echo=lambda s: print(s, flush=True))

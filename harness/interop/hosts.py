@@ -3,8 +3,9 @@
 libcosim (PyPI ``libcosimpy``) and fmu-manipulation-toolbox containers (PyPI
 ``fmu-manipulation-toolbox``), so that tests and users can compare them with our master.
 
-The FMUs' own linux64 library (``fmu_src/fmi2_runtime``) finds or loads Python by
-itself: such a host needs nothing.  pythonfmu's library (the fallback where the runtime
+The standalone C FMUs (``fmu_build.standalone``) hold no Python: a host needs nothing for
+them.  The Python FMUs' own linux64 library (``fmu_src/fmi2_runtime``) finds or loads
+Python by itself: such a host needs nothing either.  pythonfmu's library (the fallback where the runtime
 could not be compiled) does not: it expects a process in which Python is loaded, so
 for FMUs that carry it the host needs
   * ``LD_PRELOAD`` = the path of libpython3.x.so (Linux),
@@ -42,13 +43,15 @@ def host_environment() -> dict:
 
 
 def _carries_pythonfmus_binary(ssp: Path) -> bool:
-    """True if an FMU in the SSP has pythonfmu's linux64 library instead of the project's."""
+    """True if a Python FMU in the SSP has pythonfmu's linux64 library instead of the
+    project's (the standalone C FMUs carry no Python at all, and need nothing)."""
     import io
     import zipfile
+    from fmu_build.standalone import kind_of
     from fmu_src.fmi2_runtime import has_native_runtime
     with zipfile.ZipFile(ssp) as outer:
-        return any(not has_native_runtime(io.BytesIO(outer.read(name)))
-                   for name in outer.namelist() if name.endswith(".fmu"))
+        fmus = [io.BytesIO(outer.read(name)) for name in outer.namelist() if name.endswith(".fmu")]
+        return any(kind_of(f) == "python" and not has_native_runtime(f) for f in fmus)
 
 
 def ecos_executable() -> Path:
@@ -291,15 +294,18 @@ def main(argv=None) -> None:
     master, master by master."""
     import argparse
     import tempfile
-    argparse.ArgumentParser(prog="python -m harness.interop.hosts", description=(
+    parser = argparse.ArgumentParser(prog="python -m harness.interop.hosts", description=(
         "The Fig. 7 contact experiment (computational_delay on) in every master installed here "
         "(the fmpy master in each coupling and order, Ecos, libcosim, fmu-manipulation-toolbox "
         "containers): its peak contact force and its largest |x| difference from the fmpy "
-        "master's Jacobi run.")).parse_args(argv)
+        "master's Jacobi run."))
+    parser.add_argument("--fmus", choices=("python", "c"), default="python",
+                        help="the Python FMUs (default) or the standalone C FMUs")
+    args = parser.parse_args(argv)
     import numpy as np
     import build_fmu
     with tempfile.TemporaryDirectory(prefix="hosts_") as tmp:
-        fmus = build_fmu.build(Path(tmp) / "fmus")
+        fmus, _ = build_fmu.current_kind(Path(tmp) / "fmus", args.fmus)
         runs = compare_masters(fmus, Path(tmp))
     x_ref = runs["fmpy master, jacobi"][0]
     print(f"{'master':55s} {'peak force N':>12s} {'max |dx| m':>11s} {'bitwise':>8s}")
