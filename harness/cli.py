@@ -46,6 +46,7 @@ examples:
   python -m harness faults                       the contact experiment with one fault each
   python -m harness bench --reps 3               speed figures; results/bench.json
   python -m harness ssp                          results/loop.ssp for SSP masters, results/cross-check/
+  python -m harness fuzz --fmus c                random FMI call sequences on the C FMUs
   python -m harness run contact --fmus c         the same with the standalone C FMUs (no Python inside)
   python -m harness build                        (re)build the FMUs: Python ones into build/fmus, C ones
                                                  into build/fmus/c
@@ -213,6 +214,21 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
     _fmus_option(g)
     x.set_defaults(func=cmd_ssp)
+
+    fz = add("fuzz", "random FMI call sequences on the project's FMUs' binaries, all three roles, checked "
+             "against what the FMUs promise (harness/interop/fuzz.py): crashes, hangs, contradictions")
+    fz.add_argument("--seed", type=int, default=1, help="random seed")
+    fz.add_argument("--sequences", type=int, default=200, help="call sequences")
+    fz.add_argument("--batch", type=int, default=50, help="sequences per child process")
+    fz.add_argument("--length", type=int, default=120, help="calls per sequence (about)")
+    fz.add_argument("--timeout", type=float, default=300.0, help="seconds a batch may take")
+    fz.add_argument("--no-foreign-states", action="store_true",
+                    help="leave out states of other instances and of other FMUs")
+    g = fz.add_argument_group("FMUs")
+    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    _fmus_option(g)
+    fz.set_defaults(func=cmd_fuzz)
 
     bd = add("build", "build both kinds of the project's FMUs, the Python-backed ones into FMU_DIR and the "
              "standalone C ones into FMU_DIR/c (always; other commands reuse them while the sources are "
@@ -772,6 +788,22 @@ def cmd_ssp(args) -> int:
     for folder in write_cross_check(fmus, args.out / "cross-check").values():
         print(f"wrote {folder} (FMI cross-check files: _in.csv, _ref.csv, _ref.opt)")
     return EXIT_OK
+
+
+def cmd_fuzz(args) -> int:
+    from .interop.fuzz import fuzz
+    for option in ("--sequences", "--batch", "--length", "--timeout"):
+        check_positive(option, getattr(args, option[2:]))
+    check_output("--fmu-dir", args.fmu_dir)
+    fmus = fmus_for(args, roles=("plant", "controller", "reference"))
+    figures = fuzz(fmus, args.seed, args.sequences, args.batch, args.length, args.timeout,
+                   not args.no_foreign_states, echo=lambda s: print(s, flush=True))
+    print(f"sequences {figures['sequences']}, calls {figures['calls']}, crashes {len(figures['crashes'])}, "
+          f"hangs {len(figures['hangs'])}, contradictions {len(figures['contradictions'])}")
+    for kind in ("crashes", "hangs", "contradictions"):
+        for line in figures[kind][:20]:
+            print(f"{'crash' if kind == 'crashes' else kind[:-1]}: {line}")
+    return EXIT_FAILED if figures["crashes"] or figures["hangs"] or figures["contradictions"] else EXIT_OK
 
 
 def cmd_build(args) -> int:
