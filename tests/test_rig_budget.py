@@ -36,7 +36,7 @@ def native_controller(tmp_path_factory):
     from fmu_src.c_compiler import find_compiler
     if not find_compiler():
         pytest.skip("no C compiler: no standalone C FMU, no C rig")
-    from fmu_src.fmi2_native.build import build_native
+    from fmu_build.standalone import build_native
     return build_native(tmp_path_factory.mktemp("native"), roles=("controller",), win64=False)["controller"]
 
 

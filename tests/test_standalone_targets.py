@@ -66,7 +66,7 @@ def native(tmp_path_factory):
     mingw-w64 is on PATH)."""
     if not GCC:
         pytest.skip("no gcc (or cc) on PATH: no standalone FMUs")
-    from fmu_src.fmi2_native.build import build_native
+    from fmu_build.standalone import build_native
     return build_native(tmp_path_factory.mktemp("standalone"), roles=("controller", "plant", "reference"))
 
 

@@ -10,7 +10,7 @@ whose timers also give each exchange call's time; the real-time factor is given 
 loops on CPU time, side by side.  The monolithic loop runs the plant's compiled step taken
 from the plant FMU, the step the FMU runs, so the FMI cost compares like with like.
 
-The same run measures the standalone C FMUs (``fmu_src.fmi2_native.build``, built into a
+The same run measures the standalone C FMUs (``fmu_build.standalone``, built into a
 temporary folder) beside the Python-backed ones, repetitions interleaved (``side_by_side``):
 the real-time factor of both stepping loops, sweep cases per CPU minute per worker, the
 controller FMU alone per sample (through fmpy, and from a C host for the C FMU), the
@@ -238,13 +238,13 @@ def profile(setup, top: int = 12) -> dict:
 
 KINDS = {"python": "Python-backed FMUs", "c": "standalone C FMUs"}
 """The two kinds of FMU the benchmark sets side by side: ``python -m harness build``'s and
-``fmu_src.fmi2_native.build``'s (the same variables, bit-identical results)."""
+``fmu_build.standalone``'s (the same variables, bit-identical results)."""
 
 
 def native_fmus(folder: Path | None = None):
     """The standalone C FMUs (plant and controller) built into ``folder`` (a temporary one by
     default), or a str saying why they could not be built."""
-    from fmu_src.fmi2_native.build import build_native
+    from fmu_build.standalone import build_native
     folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="bench_native_"))
     try:
         built = build_native(folder, roles=("controller", "plant"), win64=False)
