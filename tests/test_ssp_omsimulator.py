@@ -33,7 +33,10 @@ def read_mat(path) -> dict:
 
 
 @pytest.mark.skipif(OMSIMULATOR is None, reason="no OMSimulator here (not on PATH, OMSIMULATOR not set)")
-def test_omsimulator_runs_the_shipped_ssp_without_a_warning_as_the_fmpy_master(fmus, tmp_path):
+@pytest.mark.parametrize("kind", ["python", "c"])
+def test_omsimulator_runs_the_shipped_ssp_without_a_warning_as_the_fmpy_master(kind, request, tmp_path):
+    """Either kind of FMU (the standalone C ones need no Python in OMSimulator's process)."""
+    fmus = request.getfixturevalue("fmus" if kind == "python" else "c_fmus")
     ssp = write_ssp(tmp_path / "loop.ssp", fmus)
     r = subprocess.run([OMSIMULATOR, "--stopTime=4", str(ssp)], cwd=tmp_path, capture_output=True, text=True,
                        timeout=600)
