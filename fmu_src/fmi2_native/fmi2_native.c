@@ -51,7 +51,8 @@
 
 #include "fmi2Functions.h"
 #include "native_model.h"
-#include "nm_fmu.h"                 /* NM_GUID: written by build.py */
+#include "nm_fmu.h"
+#include "py_format.h"                 /* NM_GUID: written by build.py */
 
 #define TIME_TOLERANCE 1e-9         /* fmi_adapter.TIME_TOLERANCE: of the FMU's time, never of the step */
 #define ERROR_TEXT 2048
@@ -153,73 +154,6 @@ static char *vformat(const char *fmt, va_list ap)
     text = (char *)malloc((size_t)n + 1);
     if (text) vsnprintf(text, (size_t)n + 1, fmt, ap);
     return text;
-}
-
-/* the decimal point '.', whatever the host's locale (LC_NUMERIC) */
-static void point(char *s)
-{
-    for (; *s; s++)
-        if (!((*s >= '0' && *s <= '9') || *s == '-' || *s == '+' || *s == 'e' || *s == 'E'
-              || *s == 'n' || *s == 'a' || *s == 'i' || *s == 'f'))
-            *s = '.';
-}
-
-/* Python's format(x, '.<prec>g') */
-static const char *py_g(double x, int prec, char out[48])
-{
-    if (isnan(x)) return strcpy(out, "nan");
-    snprintf(out, 48, "%.*g", prec, x);
-    point(out);
-    return out;
-}
-
-/* Python's repr(float): the shortest digits that read back as x; exponential notation
- * when the decimal point lies more than 16 places right of the first digit or 4 left */
-static const char *py_repr(double x, char out[48])
-{
-    char buf[48], digits[24];
-    int p, nd = 0, e, decpt, i;
-    const char *s;
-    char *o = out;
-    if (isnan(x)) return strcpy(out, "nan");
-    if (isinf(x)) return strcpy(out, x > 0 ? "inf" : "-inf");
-    if (x == 0.0) return strcpy(out, signbit(x) ? "-0.0" : "0.0");
-    for (p = 1; p <= 17; p++) {
-        snprintf(buf, sizeof buf, "%.*e", p - 1, x);
-        point(buf);
-        if (strtod(buf, NULL) == x) break;
-    }
-    s = buf;
-    if (*s == '-') *o++ = *s++;
-    for (; *s && *s != 'e'; s++)
-        if (*s >= '0' && *s <= '9' && nd < 20) digits[nd++] = *s;
-    e = *s ? atoi(s + 1) : 0;
-    while (nd > 1 && digits[nd - 1] == '0') nd--;
-    decpt = e + 1;
-    if (decpt <= -4 || decpt > 16) {
-        *o++ = digits[0];
-        if (nd > 1) {
-            *o++ = '.';
-            for (i = 1; i < nd; i++) *o++ = digits[i];
-        }
-        snprintf(o, 8, "e%c%02d", e < 0 ? '-' : '+', e < 0 ? -e : e);
-        return out;
-    }
-    if (decpt <= 0) {
-        *o++ = '0', *o++ = '.';
-        for (i = 0; i < -decpt; i++) *o++ = '0';
-        for (i = 0; i < nd; i++) *o++ = digits[i];
-    } else if (decpt >= nd) {
-        for (i = 0; i < nd; i++) *o++ = digits[i];
-        for (i = nd; i < decpt; i++) *o++ = '0';
-        *o++ = '.', *o++ = '0';
-    } else {
-        for (i = 0; i < decpt; i++) *o++ = digits[i];
-        *o++ = '.';
-        for (i = decpt; i < nd; i++) *o++ = digits[i];
-    }
-    *o = '\0';
-    return out;
 }
 
 /* repr of a value of variable ``v`` as Python holds it (float, int or bool) */

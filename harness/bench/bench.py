@@ -255,13 +255,15 @@ def native_fmus(folder: Path | None = None):
     return built
 
 
-def sweep_case_cpu(fmus: dict, duration: float, step: float, loop: str = "auto") -> float:
+def sweep_case_cpu(fmus: dict, duration: float, step: float, loop: str = "auto", kind: str = "python") -> float:
     """CPU seconds of one sweep case (``sweep.run_case``: the contact scenario with one
-    setting changed, the run and its summary and verdict), as a sweep's worker spends them."""
-    from ..studies.sweep import run_case
+    setting changed, the run and its summary and verdict), as a sweep's worker spends them;
+    ``kind``: which of the project's FMUs ``fmus`` are ("python" or "c")."""
+    from ..studies.sweep import labelled, run_case
     data = {role: Path(fmus[role]).read_bytes() for role in ("plant", "controller")}
+    case = labelled([{"controller.k": 800.0}], kind)[0]
     c0 = time.process_time()
-    row = run_case({"controller.k": 800.0}, "contact", data, step, duration, loop=loop)
+    row = run_case(case, "contact", data, step, duration, loop=loop)
     cpu = time.process_time() - c0
     if row["error"]:
         raise RuntimeError(row["error"])
@@ -280,7 +282,7 @@ def side_by_side(kinds: dict, reps: int, duration: float = 4.0, h: float = 1e-3)
     for k, s in setups.items():             # imports, unpacking, first loads: not measured
         for loop in ("c", "python"):
             run(replace(s, loop=loop, stop_time=0.1))
-        sweep_case_cpu(kinds[k], 0.1, h)
+        sweep_case_cpu(kinds[k], 0.1, h, kind=k)
     for _ in range(reps):
         for k, s in setups.items():
             for loop in ("c", "python"):
@@ -290,7 +292,7 @@ def side_by_side(kinds: dict, reps: int, duration: float = 4.0, h: float = 1e-3)
                 if r.error:
                     raise RuntimeError(r.error)
                 figures[k]["cpu_rtf"][loop].append(duration / cpu)
-            figures[k]["sweep_cpu_s"].append(sweep_case_cpu(kinds[k], duration, h))
+            figures[k]["sweep_cpu_s"].append(sweep_case_cpu(kinds[k], duration, h, kind=k))
     records = {k: run(s) for k, s in setups.items()}
     for k, f in figures.items():
         f["cpu_rtf"] = {loop: _stats(v) for loop, v in f["cpu_rtf"].items()}

@@ -52,6 +52,12 @@ LABELS = {"old": "Python plant step, Python loop", "compiled_python_loop": "comp
           "native": "standalone C FMUs, C loop"}
 
 
+def _case(path: str) -> dict:
+    """The sweep case measured, labelled with the kind of FMU its configuration runs."""
+    from ..studies.sweep import labelled
+    return labelled([{"controller.k": 800.0}], "c" if path == "native" else "python")[0]
+
+
 def without_compiled_step(fmu: Path, dest: Path) -> Path:
     """A copy of the plant FMU without its compiled step: it runs the Python step."""
     from fmu_src.pneumatic_impedance.plant.compiled import LIBRARY
@@ -353,7 +359,7 @@ def main(reps: int = 3) -> dict:
     controller = []
     for config, (path, loop) in CONFIGURATIONS.items():   # imports, unpacking, first loads: not measured
         run(replace(setup_for(CONTACT, both[path], duration=0.1), loop=loop))
-        run_case({"controller.k": 800.0}, "contact",
+        run_case(_case(path), "contact",
                  {role: Path(both[path][role]).read_bytes() for role in ("plant", "controller")}, 1e-3, 0.1, loop=loop)
     for _ in range(reps):
         for path, lib in (("compiled", library), ("python", None)):
@@ -384,7 +390,7 @@ def main(reps: int = 3) -> dict:
         for config, (path, loop) in CONFIGURATIONS.items():
             data = {role: Path(both[path][role]).read_bytes() for role in ("plant", "controller")}
             c0, w0 = time.process_time(), time.perf_counter()
-            row = run_case({"controller.k": 800.0}, "contact", data, 1e-3, None, loop=loop)
+            row = run_case(_case(path), "contact", data, 1e-3, None, loop=loop)
             sweep[config]["cpu_s"].append(time.process_time() - c0)
             sweep[config]["wall_s"].append(time.perf_counter() - w0)
             if row["error"]:

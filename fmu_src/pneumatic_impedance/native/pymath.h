@@ -26,6 +26,8 @@ __asm__(".symver log,log@GLIBC_2.2.5");
 #include <stdlib.h>
 #include <string.h>
 
+#include "py_format.h"     /* py_repr, py_g */
+
 /* what Python would raise */
 enum { PY_OK = 0, PY_FLOATING_POINT_ERROR = 1, PY_TOO_MANY_STEPS = 2, PY_STEP_SIZE_UNDERFLOW = 3,
        PY_OVERFLOW_ERROR = 4, PY_VALUE_ERROR = 5, PY_ZERO_DIVISION_ERROR = 6 };
@@ -134,71 +136,5 @@ static inline double py_floor(Raise *r, double x)
     return floor(x);
 }
 
-/* repr(x) of a float (CPython's float_repr, "r" format): the shortest digits that read back
- * as x, positional for 1e-4 <= |x| < 1e16 (with ".0" if whole), else d.ddde-XX */
-static inline const char *py_repr(char *buf, size_t n, double x)
-{
-    char digits[32], *e;
-    int precision, exponent, n_digits, i, k = 0;
-    char out[64];
-    if (isnan(x))
-        return snprintf(buf, n, "nan"), buf;
-    if (isinf(x))
-        return snprintf(buf, n, x > 0 ? "inf" : "-inf"), buf;
-    if (x == 0.0)
-        return snprintf(buf, n, signbit(x) ? "-0.0" : "0.0"), buf;
-    for (precision = 1; precision <= 17; precision++) {
-        snprintf(digits, sizeof digits, "%.*e", precision - 1, x);
-        if (strtod(digits, NULL) == x)
-            break;
-    }
-    /* digits: [-]d[.ddd]e[+-]XX */
-    e = strchr(digits, 'e');
-    exponent = atoi(e + 1);
-    *e = '\0';
-    {
-        char mantissa[32];
-        int m = 0;
-        for (i = 0; digits[i]; i++)
-            if (digits[i] >= '0' && digits[i] <= '9')
-                mantissa[m++] = digits[i];
-        mantissa[m] = '\0';
-        while (m > 1 && mantissa[m - 1] == '0')
-            mantissa[--m] = '\0';
-        n_digits = m;
-        if (x < 0)
-            out[k++] = '-';
-        if (exponent < -4 || exponent >= 16) {
-            out[k++] = mantissa[0];
-            if (n_digits > 1) {
-                out[k++] = '.';
-                for (i = 1; i < n_digits; i++)
-                    out[k++] = mantissa[i];
-            }
-            k += snprintf(out + k, sizeof out - (size_t)k, "e%c%02d", exponent < 0 ? '-' : '+',
-                          exponent < 0 ? -exponent : exponent);
-        } else if (exponent < 0) {
-            out[k++] = '0';
-            out[k++] = '.';
-            for (i = 0; i < -exponent - 1; i++)
-                out[k++] = '0';
-            for (i = 0; i < n_digits; i++)
-                out[k++] = mantissa[i];
-            out[k] = '\0';
-        } else {
-            for (i = 0; i <= exponent; i++)
-                out[k++] = i < n_digits ? mantissa[i] : '0';
-            out[k++] = '.';
-            if (n_digits > exponent + 1)
-                for (i = exponent + 1; i < n_digits; i++)
-                    out[k++] = mantissa[i];
-            else
-                out[k++] = '0';
-            out[k] = '\0';
-        }
-    }
-    snprintf(buf, n, "%s", out);
-    return buf;
-}
 
 #endif

@@ -312,8 +312,8 @@ static void advance_step(Raise *r, CtrlState *st, NmContext *ctx, double h)
     double ts = c->ts, end, whole, last, n;
     int on_instant;
     if (!(h > 0.0)) {
-        char bh[40];
-        py_raise(r, PY_VALUE_ERROR, "communication step %s s must be positive", py_repr(bh, sizeof bh, h));
+        char bh[PY_FORMAT_LENGTH];
+        py_raise(r, PY_VALUE_ERROR, "communication step %s s must be positive", py_repr(h, bh));
     }
     check_samples(r, h, ts, c->phase);       /* bounded work per call, refused before any change */
     if (c->phase == 0.0) {                    /* t is a sample instant */

@@ -96,7 +96,7 @@ static inline int monitor_trip_implausible(MeasurementMonitor *m, double x, doub
 {
     static const char *const names[] = {"x_meas", "pa_meas", "pb_meas"};
     double values[3], los[3], his[3];
-    char detail[256], bv[40], bl[40], bh[40];
+    char detail[256], bv[PY_FORMAT_LENGTH], bl[40], bh[40];
     int i;
     values[0] = x;
     values[1] = pa;
@@ -108,7 +108,7 @@ static inline int monitor_trip_implausible(MeasurementMonitor *m, double x, doub
     for (i = 0; i < 3; i++) {
         double value = values[i];
         if (!isfinite(value)) {
-            snprintf(detail, sizeof detail, "%s = %s", names[i], py_repr(bv, sizeof bv, value));
+            snprintf(detail, sizeof detail, "%s = %s", names[i], py_repr(value, bv));
             return monitor_trip(m, MON_NOT_FINITE, detail);
         }
         if (!(los[i] <= value && value <= his[i])) {

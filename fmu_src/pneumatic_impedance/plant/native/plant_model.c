@@ -51,53 +51,6 @@ typedef struct {
     PyRandom rng;               /* PlantState.rng */
 } PlantModelState;
 
-/* repr(x) of a Python float: the shortest digits that read back as x, in fixed notation
- * for decimal exponents -4 < e <= 16, else in exponent notation */
-static const char *plant_repr(char *buf, size_t n, double x)
-{
-    char e[40], digits[24];
-    int p, nd = 0, exp10, decpt, k, len = 0;
-    const char *c;
-    if (isnan(x))
-        return snprintf(buf, n, "nan"), buf;
-    if (isinf(x))
-        return snprintf(buf, n, x > 0 ? "inf" : "-inf"), buf;
-    if (x == 0.0)
-        return snprintf(buf, n, signbit(x) ? "-0.0" : "0.0"), buf;
-    for (p = 1; p <= 17; p++) {
-        snprintf(e, sizeof e, "%.*e", p - 1, x);
-        if (strtod(e, NULL) == x)
-            break;
-    }
-    for (c = e; *c && *c != 'e'; c++)
-        if (*c >= '0' && *c <= '9')
-            digits[nd++] = *c;
-    digits[nd] = '\0';
-    exp10 = atoi(c + 1);
-    decpt = exp10 + 1;
-    if (x < 0)
-        len += snprintf(buf + len, n - (size_t)len, "-");
-    if (decpt <= -4 || decpt > 16) {
-        len += snprintf(buf + len, n - (size_t)len, "%c", digits[0]);
-        if (nd > 1)
-            len += snprintf(buf + len, n - (size_t)len, ".%s", digits + 1);
-        snprintf(buf + len, n - (size_t)len, "e%c%02d", exp10 < 0 ? '-' : '+', abs(exp10));
-    } else if (decpt <= 0) {
-        len += snprintf(buf + len, n - (size_t)len, "0.");
-        for (k = 0; k < -decpt; k++)
-            len += snprintf(buf + len, n - (size_t)len, "0");
-        snprintf(buf + len, n - (size_t)len, "%s", digits);
-    } else if (decpt >= nd) {
-        len += snprintf(buf + len, n - (size_t)len, "%s", digits);
-        for (k = nd; k < decpt; k++)
-            len += snprintf(buf + len, n - (size_t)len, "0");
-        snprintf(buf + len, n - (size_t)len, ".0");
-    } else {
-        snprintf(buf + len, n - (size_t)len, "%.*s.%s", decpt, digits, digits + decpt);
-    }
-    return buf;
-}
-
 /* the kind of a Python exception raised in the C as the model's answer: a
  * FloatingPointError (and its subclasses TooManySteps, StepSizeUnderflow) discards the
  * step, anything else is a refusal with str() of the exception */
@@ -279,9 +232,9 @@ static int plant_advance_body(Raise *r, PlantModelState *state, NmContext *ctx, 
     PlantStepOutputs out;
     PlantStepState *s = &m.s;
     double n, width, z_a, z_b;
-    char b[40];
+    char b[PY_FORMAT_LENGTH];
     if (!(h > 0.0))
-        return nm_fail(ctx, NM_ERROR, "communication step %s s must be positive", plant_repr(b, sizeof b, h));
+        return nm_fail(ctx, NM_ERROR, "communication step %s s must be positive", py_repr(h, b));
     memcpy(&m, state, sizeof m);
     n = h / m.P.h_max;            /* limits.check_internal_steps: a budget sure to run out, refused now */
     if (!(n <= m.P.max_steps))
