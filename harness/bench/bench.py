@@ -346,7 +346,7 @@ def side_by_side_table(f: dict, h: float) -> str:
         header += ("C / Python",)
         rows = [row + (ratio,) for row, ratio in zip(rows, (
             f"{r['cpu_rtf_c_loop']:.2f}", f"{r['cpu_rtf_python_loop']:.2f}", f"{r['sweep_cases_per_cpu_minute']:.2f}",
-            f"1 / {r['controller_median_fmpy']:.1f}", "", "", ""))]
+            f"{1 / r['controller_median_fmpy']:.2f}", "", "", ""))]
     w = [max(len(row[i]) for row in rows + [header]) for i in range(len(header))]
     lines = ["  " + "  ".join(f"{c:{w[i]}}" if i == 0 else f"{c:>{w[i]}}" for i, c in enumerate(header)),
              "  " + "-" * (sum(w) + 2 * (len(w) - 1))]
