@@ -48,9 +48,20 @@ WIN_FLAGS = ("-shared", "-O2", "-fno-builtin", "-ffp-contract=off", "-static-lib
 """What a user types to rebuild an FMU from its sources/ (the module's docstring)."""
 
 need_gcc = pytest.mark.skipif(not GCC, reason="no gcc (or cc) on PATH")
-need_mingw = pytest.mark.skipif(not shutil.which(MINGW), reason=f"no {MINGW} on PATH")
-need_wine = pytest.mark.skipif(not shutil.which("wine"), reason="no wine on PATH")
-need_objdump = pytest.mark.skipif(not shutil.which(OBJDUMP), reason=f"no {OBJDUMP} on PATH")
+UNDER_CI = bool(os.environ.get("CI"))
+"""CI installs mingw-w64 and wine (.ci/run): there a missing tool fails these tests instead of
+skipping them."""
+
+
+def _needs(tool: str, reason: str):
+    if UNDER_CI:
+        return pytest.mark.skipif(False, reason="")
+    return pytest.mark.skipif(not shutil.which(tool), reason=reason)
+
+
+need_mingw = _needs(MINGW, f"no {MINGW} on PATH")
+need_wine = _needs("wine", "no wine on PATH")
+need_objdump = _needs(OBJDUMP, f"no {OBJDUMP} on PATH")
 
 
 def _run(cmd, timeout=300, **kw):
@@ -136,7 +147,7 @@ def hosts(tmp_path_factory):
 @pytest.fixture(scope="module")
 def wine_env(tmp_path_factory):
     """An almost empty environment for wine: a scratch prefix, no debug output, PATH."""
-    if not shutil.which("wine"):
+    if not shutil.which("wine") and not UNDER_CI:
         pytest.skip("no wine on PATH")
     env = {"WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
            "WINEDLLOVERRIDES": "mscoree,mshtml=", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
@@ -311,7 +322,7 @@ def rebuilt(fmu: Path, folder: Path, platforms=("linux64", "win64")) -> Path:
 
 @pytest.fixture(scope="module")
 def rebuilt_fmus(native, tmp_path_factory):
-    if not shutil.which(MINGW):
+    if not shutil.which(MINGW) and not UNDER_CI:
         pytest.skip(f"no {MINGW} on PATH")
     folder = tmp_path_factory.mktemp("rebuilt")
     return {role: rebuilt(fmu, folder / role) for role, fmu in native.items()}
