@@ -88,16 +88,25 @@ def test_an_explicit_order_serves_and_steps_the_controller_first(loop, monkeypat
     with the delay off (direct feedthrough) its outputs at t are read before that instant's
     measurements are set, as in a Jacobi master; the data-flow order (the FMUs merely listed
     controller first) serves the plant first."""
+    from harness.cosim import python_loop
     from harness.cosim.fmu_handle import FmuHandle
-    calls = []
-    step = FmuHandle.step
+    calls, planned = [], []
+    step, plan = FmuHandle.step, python_loop.PythonLoop.__init__
 
-    def recording(self, t, h):
+    def recording(self, t, h):             # the plain loop (a timed run) steps through the handle
         calls.append(self.name)
         step(self, t, h)
+
+    def planning(self, *args, **kwargs):   # the lean loop calls the FMUs' doSteps in this order
+        plan(self, *args, **kwargs)
+        planned.append([handle.name for _, _, handle in self.steps])
     monkeypatch.setattr(FmuHandle, "step", recording)
+    monkeypatch.setattr(python_loop.PythonLoop, "__init__", planning)
     setup = _setup(loop, CONTROLLER_FIRST, "gauss-seidel")
     setup.order, setup.loop, setup.stop_time = CONTROLLER_FIRST, "python", 0.01
+    assert run(setup).error is None
+    assert planned == [list(CONTROLLER_FIRST)]
+    setup.timing = True
     assert run(setup).error is None
     assert calls[:3] == list(CONTROLLER_FIRST)
     monkeypatch.undo()
