@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import os
 import subprocess
 import tempfile
 from pathlib import Path
@@ -58,28 +59,29 @@ def compile_direct(role: str, folder: Path | None = None) -> Path:
     cc = find_compiler()
     if not cc:
         raise CompileError("no C compiler (cc or gcc) on PATH")
-    generated = Path(tempfile.mkdtemp(prefix="nm-gen-"))
-    sources = [*model_sources(model, generated), HERE / "nm_direct.c"]
-    digest = hashlib.sha256()
-    # everything the compiler reads: the sources, the generated header and the headers and C
-    # beside the sources and in the include folders (a model's C may include another .c of
-    # its folder, as the plant's includes simulator.c)
-    folders = {*INCLUDE_DIRS, generated, PACKAGE / "plant" / "native", *(Path(f).parent for f in sources)}
-    for f in [*sources, *sorted(p for d in folders for p in Path(d).glob("*.[ch]"))]:
-        digest.update(Path(f).read_bytes())
-    folder = Path(folder) if folder else Path(tempfile.gettempdir()) / "pneumatic-nm" / digest.hexdigest()[:16]
-    folder.mkdir(parents=True, exist_ok=True)
-    out = folder / f"{model.model_name}_direct.so"
-    if out.exists():
+    with tempfile.TemporaryDirectory(prefix="nm-gen-") as scratch:
+        generated = Path(scratch)
+        sources = [*model_sources(model, generated), HERE / "nm_direct.c"]
+        digest = hashlib.sha256()
+        # everything the compiler reads: the sources, the generated header and the headers and C
+        # beside the sources and in the include folders (a model's C may include another .c of
+        # its folder, as the plant's includes simulator.c)
+        folders = {*INCLUDE_DIRS, generated, PACKAGE / "plant" / "native", *(Path(f).parent for f in sources)}
+        for f in [*sources, *sorted(p for d in folders for p in Path(d).glob("*.[ch]"))]:
+            digest.update(Path(f).read_bytes())
+        folder = Path(folder) if folder else Path(tempfile.gettempdir()) / "pneumatic-nm" / digest.hexdigest()[:16]
+        folder.mkdir(parents=True, exist_ok=True)
+        out = folder / f"{model.model_name}_direct.so"
+        if out.exists():
+            return out
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")     # one per process: processes may compile at once
+        cmd = [*cc, *CFLAGS, "-fPIC", "-shared", "-fvisibility=hidden",
+               *(f"-I{d}" for d in (generated, *INCLUDE_DIRS)), *map(str, sources), "-o", str(tmp), "-lm"]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise CompileError(f"{role} model did not compile:\n{done.stderr}")
+        tmp.replace(out)
         return out
-    tmp = out.with_suffix(f".{digest.hexdigest()[:8]}.tmp")
-    cmd = [*cc, *CFLAGS, "-fPIC", "-shared", "-fvisibility=hidden",
-           *(f"-I{d}" for d in (generated, *INCLUDE_DIRS)), *map(str, sources), "-o", str(tmp), "-lm"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise CompileError(f"{role} model did not compile:\n{done.stderr}")
-    tmp.replace(out)
-    return out
 
 
 class CompiledModel:
