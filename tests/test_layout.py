@@ -5,7 +5,9 @@
 
 Every module's imports are parsed with ``ast`` (lazy imports inside functions included,
 relative imports resolved); one that points against the arrows fails the test, naming the
-file, the line and both rooms."""
+file, the line and both rooms.  Inside the command line, the same one way:
+
+    cli_*.py (the helpers)  <-  commands/  <-  cli.py  <-  __main__.py"""
 import ast
 from pathlib import Path
 
@@ -15,10 +17,15 @@ ROOT = Path(__file__).resolve().parents[1]
 LEVEL = {"fmu_src": 0, "fmu_build": 1, "build_fmu": 2, "harness.cosim": 3, "harness.paper": 4,
          "harness.studies": 5, "harness.interop": 5, "harness.bench": 5, "harness": 6}
 """Room -> its level: a module may import its own level and those below.  ``harness`` is the
-top: the command line (``cli*.py``), ``golden.py``, ``__main__.py``, the package itself and
-``tools/`` (old command paths)."""
-TOP_PACKAGES = {"tools"}
+top: the command line (``cli*.py`` and ``commands/``), ``golden.py``, ``__main__.py``, the package
+itself and ``tools/`` (old command paths)."""
+TOP_PACKAGES = {"tools", "commands"}
 """Packages of harness/ at the top level (they may import any room)."""
+CLI_LEVEL = {"helper": 0, "harness.commands": 1, "harness.cli": 2, "harness.__main__": 3}
+"""The command line's parts -> their level: the helpers (``harness/cli_*.py``: options,
+output, exit codes, the FMUs and the scenario of a command) import no command and not the
+entry; the commands import no other command and not the entry; ``cli.py`` (the parser and
+``main``) imports them; ``__main__.py`` imports it."""
 
 
 def module_name(path: Path) -> str:
@@ -87,3 +94,40 @@ def test_no_module_imports_against_the_direction(path):
         if theirs is not None and LEVEL[theirs] > LEVEL[mine]:
             against.append(f"{path.relative_to(ROOT)}:{line} imports {target} ({theirs} is above {mine})")
     assert not against, "; ".join(against) + " (docs/layout.md#which-way-the-imports-go)"
+
+
+def cli_part(module: str):
+    """The command line's part of a module (a key of CLI_LEVEL), None for one not of it."""
+    parts = module.split(".")
+    if ".".join(parts[:2]) in ("harness.cli", "harness.__main__"):
+        return ".".join(parts[:2])
+    if parts[:2] == ["harness", "commands"]:
+        return ".".join(parts[:3]) if len(parts) > 2 and parts[2] != "__init__" else "harness.commands"
+    if len(parts) > 1 and parts[0] == "harness" and parts[1].startswith("cli_"):
+        return "helper"
+    return None
+
+
+def cli_level(part: str) -> int:
+    return CLI_LEVEL["harness.commands" if part.startswith("harness.commands.") else part]
+
+
+def test_the_command_line_has_its_own_direction():
+    assert cli_part("harness.cli_input.UsageError") == "helper" and cli_part("harness.cli.main") == "harness.cli"
+    assert cli_part("harness.commands.studies.cmd_sweep") == "harness.commands.studies"
+    assert cli_part("harness.studies.sweep") is None and cli_part("harness.commands") == "harness.commands"
+
+
+@pytest.mark.parametrize("path", [*sorted((ROOT / "harness").glob("cli*.py")), ROOT / "harness" / "__main__.py",
+                                  *sorted((ROOT / "harness" / "commands").glob("*.py"))],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_part_of_the_command_line_imports_against_its_direction(path):
+    mine = cli_part(module_name(path))
+    against = []
+    for target, line in imported(path):
+        theirs = cli_part(target)
+        if theirs is None or theirs == mine:
+            continue
+        if cli_level(theirs) > cli_level(mine) or (cli_level(theirs) == cli_level(mine) and mine != "helper"):
+            against.append(f"{path.relative_to(ROOT)}:{line} imports {target}")
+    assert not against, "; ".join(against) + " (cli_*.py <- commands/ <- cli.py <- __main__.py: docs/layout.md)"
