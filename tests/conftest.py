@@ -1,4 +1,6 @@
 """Shared fixtures: the FMUs are built once per test session."""
+import os
+
 import pytest
 
 import build_fmu
@@ -33,3 +35,20 @@ def c_fmus(tmp_path_factory):
     if not have_compiler():
         pytest.skip("no C compiler: the standalone C FMUs cannot be built here")
     return build_native(tmp_path_factory.mktemp("c_fmus"), win64=False)
+
+
+@pytest.fixture(scope="session")
+def wine_prefix(tmp_path_factory) -> str:
+    """One scratch wine prefix for the session, booted once (a prefix's first start takes
+    about 15 s); the tests that run win64 binaries give it as WINEPREFIX."""
+    import shutil
+    import subprocess
+    prefix = str(tmp_path_factory.mktemp("wineprefix"))
+    if shutil.which("wine"):
+        env = {"WINEPREFIX": prefix, "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml=",
+               "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
+        if "HOME" in os.environ:
+            env["HOME"] = os.environ["HOME"]
+        subprocess.run(["wineboot", "-i"] if shutil.which("wineboot") else ["wine", "cmd", "/c", "exit"],
+                       env=env, capture_output=True, timeout=300)
+    return prefix

@@ -491,7 +491,7 @@ def _bits_rows(text: str) -> dict:
 
 @pytest.mark.skipif(not (shutil.which("x86_64-w64-mingw32-gcc") and shutil.which("wine")),
                     reason="no mingw-w64 or no wine")
-def test_win64_binary_under_wine(unpacked, tmp_path):
+def test_win64_binary_under_wine(unpacked, tmp_path, wine_prefix):
     """The DLL needs nothing beyond KERNEL32 and msvcrt; run by a C host under wine, it prints
     the linux64 binary's log lines and, for the ramp, its outputs bit for bit.  The sine and
     the pressure demand differ where the maths libraries do: the DLL's sin and cos are
@@ -512,8 +512,8 @@ def test_win64_binary_under_wine(unpacked, tmp_path):
         done = subprocess.run(cmd, capture_output=True, text=True)
         assert done.returncode == 0 and not done.stderr.strip(), done.stderr
     guid = ET.parse(unpacked / "modelDescription.xml").getroot().get("guid")
-    env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all",
-               WINEDLLOVERRIDES="mscoree,mshtml=")      # a fresh prefix without Mono or Gecko
+    env = dict(os.environ, WINEPREFIX=wine_prefix, WINEDEBUG="-all",
+               WINEDLLOVERRIDES="mscoree,mshtml=")      # the session's prefix, without Mono or Gecko
     steps, h, amplitude, w, pa_amp = 20000, 1e-3, 0.05, 2 * math.pi * 1.5, 5e4
     for kind in (1, 2):
         lin = subprocess.run([str(host), str(unpacked / "binaries" / "linux64" / "ReferenceTrajectory.so"), guid,

@@ -155,17 +155,15 @@ def hosts(tmp_path_factory) -> dict:
 
 
 @pytest.fixture(scope="module")
-def wine(tmp_path_factory, embeddable) -> dict:
-    """A scratch prefix, no debug output, the embeddable CPython on WINEPATH."""
+def wine(wine_prefix, embeddable) -> dict:
+    """The session's scratch prefix, no debug output, the embeddable CPython on WINEPATH."""
     if not shutil.which("wine") and not UNDER_CI:
         pytest.skip("no wine on PATH")
-    env = {"WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
+    env = {"WINEPREFIX": wine_prefix, "WINEDEBUG": "-all",
            "WINEDLLOVERRIDES": "mscoree,mshtml=", "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
            "WINEPATH": str(_windows(embeddable))}
     if "HOME" in os.environ:
         env["HOME"] = os.environ["HOME"]
-    subprocess.run(["wineboot", "-i"] if shutil.which("wineboot") else ["wine", "cmd", "/c", "exit"],
-                   env=env, capture_output=True, timeout=300)
     return env
 
 

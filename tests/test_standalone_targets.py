@@ -145,16 +145,14 @@ def hosts(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def wine_env(tmp_path_factory):
-    """An almost empty environment for wine: a scratch prefix, no debug output, PATH."""
+def wine_env(wine_prefix):
+    """An almost empty environment for wine: the session's scratch prefix, no debug output, PATH."""
     if not shutil.which("wine") and not UNDER_CI:
         pytest.skip("no wine on PATH")
-    env = {"WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
+    env = {"WINEPREFIX": wine_prefix, "WINEDEBUG": "-all",
            "WINEDLLOVERRIDES": "mscoree,mshtml=", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
     if "HOME" in os.environ:
         env["HOME"] = os.environ["HOME"]
-    subprocess.run(["wineboot", "-i"] if shutil.which("wineboot") else ["wine", "cmd", "/c", "exit"],
-                   env=env, capture_output=True, timeout=300)
     return env
 
 
