@@ -145,13 +145,14 @@ static void plant_measure(Raise *r, PlantModelState *m, const PlantTrueOutputs *
 }
 
 /* --- instantiate: PlantSimulator.__init__ ------------------------------------------ */
-static int plant_instantiate_body(Raise *r, PlantModelState *state, NmContext *ctx)
+static int plant_instantiate_body(Raise *r, PlantModelState *state, NmContext *ctx, double h)
 {
     PlantModelState m;
     PlantCalculated c;
     PlantTrueOutputs o;
     const double *v = ctx->values;
     PlantStepState *s = &m.s;
+    (void)h;
     memset(&m, 0, sizeof m);
     plant_check_combination(r, v);
     plant_derive(r, v, &m.P, &c);
@@ -193,7 +194,10 @@ static int plant_instantiate_body(Raise *r, PlantModelState *state, NmContext *c
     return NM_OK;
 }
 
-static int plant_instantiate(void *state, NmContext *ctx)
+/* a call's body with Python's exceptions caught: ``plant_raised`` makes the model's answer */
+typedef int (*PlantBody)(Raise *r, PlantModelState *state, NmContext *ctx, double h);
+
+static int plant_try(PlantBody body, void *state, NmContext *ctx, double h)
 {
     Raise r;
     jmp_buf top;
@@ -202,7 +206,12 @@ static int plant_instantiate(void *state, NmContext *ctx)
     r.message[0] = '\0';
     if (setjmp(top) != 0)
         return plant_raised(ctx, &r);
-    return plant_instantiate_body(&r, (PlantModelState *)state, ctx);
+    return body(&r, (PlantModelState *)state, ctx, h);
+}
+
+static int plant_instantiate(void *state, NmContext *ctx)
+{
+    return plant_try(plant_instantiate_body, state, ctx, 0.0);
 }
 
 /* --- advance: PlantSimulator.step ---------------------------------------------------- */
@@ -269,24 +278,18 @@ static int plant_advance_body(Raise *r, PlantModelState *state, NmContext *ctx, 
 
 static int plant_advance(void *state, NmContext *ctx, double h, double t_end)
 {
-    Raise r;
-    jmp_buf top;
     (void)t_end;
-    r.handler = &top;
-    r.kind = PY_OK;
-    r.message[0] = '\0';
-    if (setjmp(top) != 0)
-        return plant_raised(ctx, &r);
-    return plant_advance_body(&r, (PlantModelState *)state, ctx, h);
+    return plant_try(plant_advance_body, state, ctx, h);
 }
 
 /* --- feedthrough: PlantSimulator.feedthrough ------------------------------------------ */
-static int plant_feedthrough_body(Raise *r, PlantModelState *state, NmContext *ctx)
+static int plant_feedthrough_body(Raise *r, PlantModelState *state, NmContext *ctx, double h)
 {
     PlantModelState m;
     const PlantParams *P = &m.P;
     PlantStepState *s = &m.s;
     double f_ext = ctx->values[PLANT_VR_f_ext], v, rates[PLANT_N];
+    (void)h;
     if (f_ext == state->s.f_ext) {
         /* every call that changes the state leaves the outputs computed for the current f_ext */
         plant_write_outputs(state, ctx);
@@ -305,14 +308,7 @@ static int plant_feedthrough_body(Raise *r, PlantModelState *state, NmContext *c
 
 static int plant_feedthrough(void *state, NmContext *ctx)
 {
-    Raise r;
-    jmp_buf top;
-    r.handler = &top;
-    r.kind = PY_OK;
-    r.message[0] = '\0';
-    if (setjmp(top) != 0)
-        return plant_raised(ctx, &r);
-    return plant_feedthrough_body(&r, (PlantModelState *)state, ctx);
+    return plant_try(plant_feedthrough_body, state, ctx, 0.0);
 }
 
 /* --- retune, watches ------------------------------------------------------------------- */
