@@ -131,3 +131,14 @@ def test_no_part_of_the_command_line_imports_against_its_direction(path):
         if cli_level(theirs) > cli_level(mine) or (cli_level(theirs) == cli_level(mine) and mine != "helper"):
             against.append(f"{path.relative_to(ROOT)}:{line} imports {target}")
     assert not against, "; ".join(against) + " (cli_*.py <- commands/ <- cli.py <- __main__.py: docs/layout.md)"
+
+
+def test_every_package_is_in_the_distribution():
+    """pyproject.toml lists the packages by hand: a package missing there is absent from a
+    non-editable install (`pip install .`), and its imports fail only there."""
+    tomllib = pytest.importorskip("tomllib")      # Python 3.11 on
+    root = ROOT
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(root).parts) for top in ("fmu_src", "fmu_build", "harness")
+             for p in (root / top).rglob("__init__.py") if "__pycache__" not in p.parts}
+    assert found <= listed, f"not in pyproject.toml's packages: {sorted(found - listed)}"
