@@ -14,6 +14,7 @@ from harness.cosim.master import Setup, run
 from harness.interop import hosts
 from harness.interop.ssp import paper_parameter_sets, read_ssp, write_ssp
 from harness.paper.wiring import CLOSED_LOOP
+from test_ssp_ecos import _ecospy
 
 pytestmark = pytest.mark.fmu
 
@@ -29,16 +30,6 @@ def _package(name: str):
         if os.environ.get("CI"):
             raise RuntimeError(f"{name} must be installed in CI (the test extra has it)")
         raise
-
-
-def _ecospy():
-    try:
-        import ecospy
-        return ecospy
-    except (ImportError, OSError) as e:  # OSError: libtbb12 missing
-        if os.environ.get("CI"):
-            raise
-        pytest.skip(f"ecospy not usable here ({e}); CI installs it (apt-get install libtbb12)")
 
 
 @pytest.fixture(scope="module")
