@@ -28,6 +28,7 @@ from .commands.interop import cmd_fuzz, cmd_ssp
 from .commands.params import cmd_params
 from .commands.studies import cmd_envelope, cmd_sweep
 from .paper.scenarios import SCENARIOS
+from .studies.envelope import DURATION as ENVELOPE_DURATION
 
 __all__ = ["EXIT_FAILED", "EXIT_MISSING", "EXIT_OK", "EXIT_SIGNAL", "EXIT_TRIPPED", "EXIT_UNSTABLE", "EXIT_USAGE",
            "MissingExtra", "build_parser", "main"]
@@ -187,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--noise", default="off,on", metavar="off,on",
                    help="sensor noise and quantisation of the plant (its defaults); 'base' leaves them")
     e.add_argument("--couplings", default="gauss-seidel,jacobi", metavar="KIND,..", help="master kinds")
-    e.add_argument("--duration", type=float, default=2.5, help="simulated time of each case (s)")
+    e.add_argument("--duration", type=float, default=ENVELOPE_DURATION, help="simulated time of each case (s)")
     e.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
     e.add_argument("--name", default="envelope", help="table name: <out>/envelope/<name>.csv")
     e.set_defaults(func=cmd_envelope)

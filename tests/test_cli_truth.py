@@ -236,7 +236,8 @@ def test_repeated_discards_and_retries_are_summarised(fmus, tmp_path):
     assert discards[1] == (f"plant: discard: the same message {len(retries) - 1} more times but for its numbers, "
                            f"the last at t = {retries[-1]['time']:.6g} s")
     retried = [ln for ln in r.stdout.splitlines() if "retr" in ln]
-    assert len(retried) == 2 and retried[0].startswith("  retried the step at t = 0.504 s with plant in 2 sub-steps")
+    assert len(retried) == 2 and retried[0].startswith(
+        f"  retried the step at t = {retries[0]['time']:.6g} s with plant in 2 sub-steps")
     assert retried[1].startswith(f"  ... and {len(retries) - 1} more retries: {len(retries)} in all over ")
     assert f"the last at t = {retries[-1]['time']:.6g} s" in retried[1]
 

@@ -54,11 +54,13 @@ def test_the_deadband_lies_inside_the_breakaway_band_and_shows_the_friction(rows
 
 def test_unknown_friction_moves_the_rest_by_about_friction_over_k(rows):
     """Twice the friction it compensates: the piston, stuck at the end of a step, is off by
-    the force it holds over k, which the breakaway bounds and the friction makes nonzero."""
+    the force it holds over k, which the breakaway bounds and the friction makes nonzero
+    (beyond the 0.1 N over k that a run without friction comes within); where in the band it
+    stops depends on how it got there."""
     row = pick(rows, "step up", (2.0, 1.0))
     assert row["verdict"] == "stable"
     k, err = row["k"], abs(row["position_error_m"])
-    assert 0.1 * row["breakaway_pos_N"] / k <= err <= 1.05 * row["breakaway_neg_N"] / k
+    assert 0.1 / k < err <= 1.05 * row["breakaway_neg_N"] / k
 
 
 def test_a_dither_is_valve_activity_above_50_hz_by_itself(rows):

@@ -177,7 +177,7 @@ def test_delay_off_under_a_jacobi_master_is_flagged_unstable(h):
 @pytest.mark.parametrize("h", [0.25e-3, 0.2e-3, 0.1e-3])
 def test_short_jacobi_steps_read_nearly_fresh_inputs_and_are_not_flagged(h):
     """At 0.25 ms the outputs of an instant are read with the inputs set one short step
-    before it, not the previous instant's; that loop is stable (17.7 N peak in the contact
+    before it, not the previous instant's; that loop is stable (18.6 N peak in the contact
     run, as Gauss-Seidel): no warning."""
     assert not [m for m in _run(h, steps=200, jacobi=True, computational_delay=False) if "Jacobi" in m]
 

@@ -252,13 +252,17 @@ def test_the_win64_python_loop_gives_the_standalone_c_dlls_run(win64_python, hos
 
 def test_the_python_plant_alone_gives_the_linux64_bits(fmus, c_fmus_win64, hosts, wine, tmp_path):
     """The Python-backed plant (its Python step, in Windows CPython under wine) with the C
-    controller gives, at every point of Fig. 7, the bits of the same pair on linux64 (there
-    the plant runs its compiled step, which is the Python step's bits)."""
+    controller gives Fig. 7 as the same pair on linux64 does (there the plant runs its
+    compiled step, which is the Python step's bits): no plant message, and within BOUND,
+    since the C controller's win64 DLL computes with mingw-w64's maths library, which rounds
+    one of its flow inversions an ulp apart from glibc's at point 44
+    (tests/test_standalone_targets.py)."""
     units = unpack({"python": fmus, "c": c_fmus_win64}, {"plant": "python", "controller": "c"}, tmp_path)
     win, lin = loop(hosts, units, "win64", STEPS, wine), loop(hosts, units, "linux64", STEPS)
     print(f"Python plant + C controller: win64 {win.wall:.1f} s, linux64 {lin.wall:.1f} s")
     assert not win.log("plant"), win.logs
-    assert np.array_equal(win.rows, lin.rows), _differences(lin.rows, win.rows)
+    differences = _differences(lin.rows, win.rows)
+    assert all(differences[name] <= BOUND[name] for name in RECORD), differences
 
 
 OLD_LOOKUP = '''

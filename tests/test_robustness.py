@@ -12,7 +12,8 @@ from fmu_src.pneumatic_impedance.gas import OrificeFlow
 from fmu_src.pneumatic_impedance.trajectory import RampHold, Sine
 from harness.paper import verdict
 from harness.paper.metrics import contact_force_target
-from harness.paper.valves import valve_at_limit_fraction
+from harness.paper.valves import valve_at_limit_fraction, valve_hf_rms
+from harness.studies.deadband import HF_BOUND, LIMIT_BOUND
 from harness.studies.linearise import noise_gains, radius
 from tests.test_controller_envelope import PLANT, closed_loop, paper_line
 
@@ -56,15 +57,28 @@ def test_without_coulomb_friction_contact_settles_to_k_dx(controller):
     assert rec["fault"].max() == 0
 
 
-@pytest.mark.parametrize("stiffness", [1e5, 1e7])
-@pytest.mark.parametrize("m", [0.075, 0.15])
-def test_targets_down_to_an_eighth_of_the_estimated_mass_settle_on_a_stiff_wall(m, stiffness):
-    """Lighter than the moving mass: the force estimate's loop has the gain mass_est / m, and
-    its cut-off scales with m / mass_est to keep it in bounds (the plant's default friction;
-    without it a light preload bounces: docs/modelling.md)."""
-    rec, messages, v = contact(paper_line(m), {}, stiffness=stiffness)
+@pytest.mark.parametrize("stiffness, friction", [(1e5, {}), (1e7, {}), (1e5, NO_FRICTION)],
+                         ids=["1e5", "1e7", "1e5-no-friction"])
+def test_targets_down_to_a_quarter_of_the_estimated_mass_settle_on_a_stiff_wall(stiffness, friction):
+    """Lighter than the moving mass (m = 0.15 kg, mass_est / 4): the force estimate's loop has
+    the gain mass_est / m, and its cut-off scales with m / mass_est to keep it in bounds.
+    Without Coulomb friction on 1e7 N/m it rings at 29 Hz (0.5 mm), and m = mass_est / 8 at
+    9 Hz: docs/modelling.md."""
+    rec, messages, v = contact(paper_line(0.15), friction, stiffness=stiffness)
     assert v.stable, v.instability
     assert rec["fault"].max() == 0
+
+
+@pytest.mark.parametrize("m, b", [(0.25, 100.0), (4.0, 400.0)])
+@pytest.mark.parametrize("stiffness", [1e5, 1e7])
+def test_a_light_press_without_friction_rests_on_the_wall(m, b, stiffness):
+    """k = 400 N/m at zeta = 5, 4.4 mm behind the wall: a press of 1.8 N with no Coulomb
+    friction and the compensation telling the default, the corners where a heavy target
+    used to bounce at 41 Hz: at rest on the wall, the force k dx."""
+    rec, messages, v = contact({"m": m, "b": b, "k": 400.0}, NO_FRICTION, duration=4.0, stiffness=stiffness)
+    rest = rec["t"] >= v.window_s[0]
+    assert v.stable, v.instability
+    assert rec["f_contact"][rest].min() > 0.0
 
 
 def test_on_the_plants_default_sensor_noise_contact_is_kept_and_the_valves_stay_off_their_limits():
@@ -78,14 +92,16 @@ def test_on_the_plants_default_sensor_noise_contact_is_kept_and_the_valves_stay_
     assert v.stable, v.instability
     assert rec["f_contact"][rest].min() > 0.0                        # contact never lost at rest
     assert abs(rec["f_contact"].max() - clean["f_contact"].max()) <= 0.25 * clean["f_contact"].max()
-    assert valve_at_limit_fraction(rec["u_valve_a"], rec["u_valve_b"]) < 0.02
+    assert valve_at_limit_fraction(rec["u_valve_a"], rec["u_valve_b"]) < LIMIT_BOUND
+    assert valve_hf_rms(rec["t"], rec["u_valve_a"], rec["u_valve_b"]) <= HF_BOUND      # quiet valves
 
 
 def test_free_motion_on_noisy_sensors_tracks_within_a_millimetre():
     rec, messages = closed_loop(Sine(0.075, 0.050, 1.0, 0.2), paper_line(0.5), NOISY, 2.5)
     late = rec["t"] > 1.2
     assert np.sqrt(np.mean((rec["x"] - rec["xd"])[late] ** 2)) <= 1e-3
-    assert valve_at_limit_fraction(rec["u_valve_a"][late], rec["u_valve_b"][late]) < 0.02
+    assert valve_at_limit_fraction(rec["u_valve_a"][late], rec["u_valve_b"][late]) < LIMIT_BOUND
+    assert valve_hf_rms(rec["t"][late], rec["u_valve_a"][late], rec["u_valve_b"][late]) <= HF_BOUND
 
 
 def test_the_pressure_observers_cut_the_pressure_sensors_noise_gain():

@@ -78,9 +78,9 @@ def test_the_c_and_the_python_stepping_loop(fmus, c_fmus, loop):
 
 
 def test_a_monitor_trip_is_the_same_trip(fmus, c_fmus):
-    fault = next(f for f in FAULTS if f.name == "valve_a_stuck")          # trips at 2.23 s
-    py = _run(CONTACT, fmus, 2.4, plant=fault.plant, controller=fault.controller or None)
-    c = _run(CONTACT, c_fmus, 2.4, plant=fault.plant, controller=fault.controller or None)
+    fault = next(f for f in FAULTS if f.name == "supply_lost")            # lost at 2.5 s, trips after
+    py = _run(CONTACT, fmus, 2.8, plant=fault.plant, controller=fault.controller or None)
+    c = _run(CONTACT, c_fmus, 2.8, plant=fault.plant, controller=fault.controller or None)
     assert py["fault"].max() > 0                     # the monitor does trip
     _same(py, c)
 

@@ -43,6 +43,12 @@ GCC = shutil.which("gcc") or shutil.which("cc")
 IDENT = {"plant": "PneumaticPlant", "controller": "ImpedanceController", "reference": "ReferenceTrajectory"}
 RECORD = ("x", "v", "pa", "pb", "spool_a", "spool_b", "f_contact", "mdot_a")
 """Plant outputs the C master prints every step (x first)."""
+WIN64_BOUND = {"x": 2e-11, "v": 2e-8, "pa": 5e-4, "pb": 5e-4, "spool_a": 1e-8, "spool_b": 1e-8, "f_contact": 7e-6,
+               "mdot_a": 2e-11}
+"""Largest |win64 - linux64| of the C FMUs' Fig. 7 run per RECORD column (SI units): ten times
+what was measured (mingw-w64 gcc 12, wine 8.0, glibc 2.36): x 2.3e-12 m, v 1.9e-9 m/s, pa and
+pb 4.9e-5 Pa (2.4e-10 relative), spool_a 7.5e-10, spool_b 1.1e-9, f_contact 7.0e-7 N, mdot_a
+2.3e-12 kg/s."""
 LINUX_FLAGS = ("-shared", "-fPIC", "-O2", "-fno-builtin", "-ffp-contract=off")
 WIN_FLAGS = ("-shared", "-O2", "-fno-builtin", "-ffp-contract=off", "-static-libgcc")
 """What a user types to rebuild an FMU from its sources/ (the module's docstring)."""
@@ -220,24 +226,20 @@ def test_the_win64_dlls_under_wine_run_fig7_as_the_linux64_binaries_do(fig7, hos
     """Plant and controller DLLs, coupled by the C master built with mingw-w64, under wine
     with no Python anywhere (environment: WINEPREFIX, WINEDEBUG, WINEDLLOVERRIDES, PATH, HOME).
 
-    The bound, measured (mingw-w64 gcc 12, wine 8.0, glibc 2.36): over the 4001 points of the
-    Fig. 7 run the piston position x, velocity, chamber pressures, spool positions and contact
-    force are the linux64 binaries' bit for bit; the mass flow mdot_a, an output computed from
-    the state and not fed back, differs at one point by 4 units in the last place.  The maths
-    functions differ (test_the_maths_functions_of_the_two_c_libraries), but rarely (about
-    0.1 % of the arguments, by 1 ulp), and a 1-ulp change of a mass flow moves a pressure's
-    increment over a step (a few kPa at most) by some 1e-13 Pa, far below half an ulp of the
-    pressure (1.5e-11 Pa at 2 bar): it rounds away.  Deterministic (the same binaries and
-    inputs give the same bits every run), so the states are held bit for bit and mdot_a to
-    8 ulps (at most 2^-49 relative)."""
+    The maths functions of the two C libraries differ (test_the_maths_functions_of_the_two_c_libraries),
+    rarely (about 0.1 % of the arguments) and by 1 ulp.  Measured (mingw-w64 gcc 12, wine 8.0,
+    glibc 2.36): the runs agree bit for bit to point 44, where the controller's valve command
+    for chamber a parts by an ulp (its flow inversion); the closed loop carries that on, to
+    2.3e-12 m in the position and 2.4e-10 relative in the pressures over the 4001 points
+    (``WIN64_BOUND``).  Deterministic: the same binaries and inputs give the same bits every run."""
     units, lin = fig7
     win = c_loop(hosts, units, "win64", STEPS, env=wine_env)
     assert win.shape == lin.shape
-    for i, name in enumerate(RECORD):
-        if name == "mdot_a":
-            assert np.all(_ulps(lin[:, i], win[:, i]) <= 8), (name, _ulps(lin[:, i], win[:, i]).max())
-        else:
-            assert np.array_equal(lin[:, i], win[:, i]), (name, np.abs(lin[:, i] - win[:, i]).max())
+    differences = {name: float(np.abs(lin[:, i] - win[:, i]).max()) for i, name in enumerate(RECORD)}
+    first = {name: int(np.argmax(lin[:, i] != win[:, i])) if np.any(lin[:, i] != win[:, i]) else None
+             for i, name in enumerate(RECORD)}
+    print("max |win64 - linux64|:", differences, "first differing point:", first)
+    assert all(differences[name] <= WIN64_BOUND[name] for name in RECORD), differences
 
 
 LIBM_CASES = 20000

@@ -23,7 +23,8 @@ a run that ends sooner is not judged on them (``verdict.criteria`` says so).  Th
 - in free motion: the tracking error |x - xd| stays within ``ERR_MAX`` over the last
   ``WINDOW`` (whether or not the reference moves), unless it is the loop's forced response
   to a moving reference (periodic at the reference's frequency: :func:`forced`, an error of
-  accuracy, not of stability), and, once the reference has stopped,
+  accuracy, not of stability) or a piston resting off a stopped reference (the friction
+  deadband, reported as the steady position error), and, once the reference has stopped,
   position, pressures and valve commands are at rest as above.
 
 Peak to peak is taken after removing the straight-line trend over the window, so a slow
@@ -57,7 +58,8 @@ FORCE_ABS, FORCE_REL = 0.5, 0.03
 """In contact: the steady actuator force is k dx within FORCE_ABS + FORCE_REL |k dx| (N, 1)."""
 ERR_MAX = 3e-3
 """Free motion: largest tracking error |x - xd| (m) over the window that is not a sustained
-oscillation (the paper's tracking is about 1 mm RMS)."""
+oscillation (the paper's tracking is about 1 mm RMS); not judged where the reference has
+stopped and the piston rests (within ``X_PP``): that offset is the friction deadband."""
 X_PP = 0.5e-3
 """At rest: largest peak-to-peak position (m) over the window."""
 P_PP = 20e3
@@ -304,7 +306,10 @@ def _judge_motion(v: Verdict, t, cols, k, wall, t_stop, tracking_from, force_law
     before = len(v.reasons)
     if rest is not None:
         _judge_at_rest(v, t, cols, k, touched, rest, force_law)
-    if not touched and math.isfinite(v.tracking_error_max_m) and v.tracking_error_max_m > ERR_MAX \
+    # a piston at rest off a reference that has stopped is the friction deadband (reported
+    # as the steady position error), not a loop that fails to track
+    held = rest is not None and "x" in cols and bool(np.ptp(cols["x"][t >= rest[0]]) <= X_PP)
+    if not touched and not held and math.isfinite(v.tracking_error_max_m) and v.tracking_error_max_m > ERR_MAX \
             and not forced(t[last], cols["x"][last] - cols["xd"][last], cols["xd"][last]):
         text = f"tracking error {v.tracking_error_max_m * 1e3:.3g} mm at the end"
         if not any(o.signal == "position" for o in v.oscillations):

@@ -33,6 +33,11 @@ FREQUENCY, AMPLITUDE, END_MARGIN = 1.5, 0.025, 0.005
 APPROACH, SPEED, T_START, DEPTH = 0.020, 0.030, 0.2, 0.0044
 """Reference: start APPROACH before the target, ramp at SPEED from T_START; contact depth."""
 COUPLINGS = ("gauss-seidel", "jacobi")
+DURATION = 4.0
+"""Simulated time of a case (s): contact comes at 0.87 s and the reference stops at 1.01 s;
+the slowest default target (m = 4 kg, k = 400 N/m at zeta = 5: a pole at 1 rad/s) needs
+the seconds after that to come back onto the wall it bounced off, before the verdict's
+last ``WINDOW`` is judged."""
 MEASURES = ("stable", "x_err_max_m", "x_pp_m", "p_pp_Pa", "force_error_N", "reason")
 """Columns the envelope adds to a sweep row."""
 
@@ -126,7 +131,7 @@ def measure(scenario, result, summary) -> dict:
 
 
 def run_envelope(fmus: dict, table: Path, *, masses, stiffnesses, zeta: float, centres, walls,
-                 couplings=COUPLINGS, duration: float = 2.5, step: float = 1e-3, base=None,
+                 couplings=COUPLINGS, duration: float = DURATION, step: float = 1e-3, base=None,
                  workers=None, scheduler=None, progress=None, wall_stiffnesses=(None,), frictions=(None,),
                  noises=(None,), fmus_kind: str = "python") -> dict:
     """Run the envelope's cases on the Dask sweep into ``table``; returns the sweep's counts.

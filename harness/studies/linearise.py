@@ -91,7 +91,7 @@ COMMANDS = (("controller", "own", "outputs", "u_valve_a"), ("controller", "own",
 
 
 def linearised(x0: float, controller: dict, plant: dict | None = None, xd: float | None = None,
-               settle: int = 4000) -> tuple:
+               settle: int = 8000) -> tuple:
     """(A, B, paths) of the one-sample map at rest: state(k+1) = A state(k) + B n(k), with
     n the offsets added to the readings ``SENSORS`` in sample k; ``paths`` names the states."""
     plant = {"coulomb_friction_pos": 0.0, "coulomb_friction_neg": 0.0, "valve_hysteresis": 0.0,
@@ -127,7 +127,7 @@ def linearised(x0: float, controller: dict, plant: dict | None = None, xd: float
 
 
 def spectrum(x0: float, controller: dict, plant: dict | None = None, xd: float | None = None,
-             settle: int = 4000) -> list:
+             settle: int = 8000) -> list:
     """Eigenvalues of the one-sample map at rest, largest first, the neutral ones (exactly 1:
     states that feed nothing back) left out."""
     jac, _, _ = linearised(x0, controller, plant, xd, settle)

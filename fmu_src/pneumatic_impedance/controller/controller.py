@@ -31,6 +31,7 @@ from ..gas import OrificeFlow
 from ..limits import check_samples
 from ..model_protocol import ModelDefaults
 from .filters import DifferentiatingFilter, LowPassFilter
+from .motion_observer import MotionObserver
 from .monitor import MeasurementMonitor
 from .impedance_loop import (clamp_demands, environment_force, force_range, friction_compensation,
                              impedance_force, loadcell_impedance_force, model_force, split_within_limits)
@@ -135,11 +136,17 @@ class ImpedanceController(ModelDefaults):
         self.velocity = DifferentiatingFilter(p["velocity_cutoff"], self.ts)
         self.acceleration = DifferentiatingFilter(p["acceleration_cutoff"], self.ts)
         self.force_estimate = LowPassFilter(p["force_estimate_cutoff"], self.ts)
+        # the reference model's motion loop runs on the motion observer; the paper's law (20)
+        # as printed, the load-cell law and the pressure mode keep the differentiating filters
+        self.observer = (MotionObserver(p["motion_observer_bandwidth"], self.ts, p["mass_est"], p["viscous_est"])
+                         if self.mode == IMPEDANCE and p["reference_model"] and p["motion_observer_bandwidth"] > 0.0
+                         else None)
         self.reference = ReferenceModel()
         self.motion = MotionLoop(p["tracking_bandwidth"], p["mass_est"], self.ts)
         self.force_limits = force_range(self.cyl, p["p_atm"], p["p_supply"])
         self.components = {"loops": self.loops, "compensators": self.compensators,
-                           "filters": [self.velocity, self.acceleration, self.force_estimate],
+                           "filters": [self.velocity, self.acceleration, self.force_estimate]
+                           + ([self.observer] if self.observer is not None else []),
                            "reference": [self.reference, self.motion], "monitor": [self.monitor]}
         """Every part that keeps state, once: get_state and set_state walk this."""
         self.calculated = {}
@@ -156,31 +163,40 @@ class ImpedanceController(ModelDefaults):
         if self.monitor.fault or self.monitor.check(u, self.state.outputs):   # the last sample's outputs
             return self._safe_state()
         x = u["x_meas"]
-        v = self.velocity.update(x)
-        a = self.acceleration.update(v)
+        loop_a, loop_b = self.loops
+        pa, pb = loop_a.observe(u["pa_meas"]), loop_b.observe(u["pb_meas"])
+        if self.observer is not None:
+            v, a = self.observer.update(x), 0.0      # a: the observer's, once the demand is known
+        else:
+            v = self.velocity.update(x)
+            a = self.acceleration.update(v)
         saturation, fd = 0, None
         if self.mode == PRESSURE:
             pad, pbd = clamp_demands(u["pa_demand"], u["pb_demand"], p["p_atm"], p["p_supply"])
+            pa_ff, pb_ff = pad, pbd
         else:
-            fd, error = self._force_demand(u, x, v, a)
+            fd, error, f_feedforward = self._force_demand(u, x, v, a, cyl.force(pa, pb, p["p_atm"]))
             pad, pbd, saturation = split_within_limits(fd, p["psum"], cyl, p["p_atm"], p["p_supply"])
+            pa_ff, pb_ff = ((pad, pbd) if f_feedforward is None else
+                            split_within_limits(f_feedforward, p["psum"], cyl, p["p_atm"], p["p_supply"])[:2])
             if error is not None:
                 self.motion.integrate(error, saturation)
+            if self.observer is not None:
+                a = self.observer.drive_with(cyl.force(pad, pbd, p["p_atm"]),
+                                             friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"]))
             if saturation and not self.state.saturation_reported:
                 self.state.saturation_reported = True
                 lo, hi = self.force_limits
                 self.messages.append(f"force demand {fd:.4g} N exceeds what the supply and the piston "
                                      f"areas give ({lo:.4g} .. {hi:.4g} N): the actuator force saturates "
                                      "(output force_saturated); reported once")
-        pa, pb = u["pa_meas"], u["pb_meas"]
-        if self.monitor.check_tracking(pa, pb, pad, pbd):
+        if self.monitor.check_tracking(u["pa_meas"], u["pb_meas"], pad, pbd):
             return self._safe_state()
         # the chamber volumes (7) from a position held inside the stroke: a reading beyond an
         # end stop (within the monitor's margin) must not make a volume vanish or go negative
         va, vb = cyl.volumes(0.0 if x < 0.0 else (cyl.stroke if x > cyl.stroke else x))
-        loop_a, loop_b = self.loops
-        area_a = loop_a.update(pa, pad, va, cyl.area_a * v)
-        area_b = loop_b.update(pb, pbd, vb, -cyl.area_b * v)
+        area_a = loop_a.update(pa, pad, va, cyl.area_a * v, pa_ff)
+        area_b = loop_b.update(pb, pbd, vb, -cyl.area_b * v, pb_ff)
         amax = p["valve_area_max"]
         z_a, z_b = area_a / amax, area_b / amax
         if self.compensators:
@@ -193,29 +209,36 @@ class ImpedanceController(ModelDefaults):
             "s_a": loop_a.s, "s_b": loop_b.s, "fault": 0, "force_saturated": saturation}
         return self.state.outputs
 
-    def _force_demand(self, u: dict, x: float, v: float, a: float):
-        """(Fd, tracking error xr - x or None): the force the impedance law asks for."""
+    def _force_demand(self, u: dict, x: float, v: float, a: float, f_actuator: float):
+        """(Fd, tracking error xr - x or None, the force whose rate the pressure loops feed
+        forward or None for Fd itself): the force the impedance law asks for.  ``f_actuator``:
+        the force (18) of the pressures the loops feed back."""
         p = self.params
         ff = friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"])      # (25)-(26)
         if self.mode == IMPEDANCE_LOADCELL:
             return loadcell_impedance_force(x, v, u["xd"], u["xd_dot"], u["xd_ddot"], -u["f_loadcell"],
                                             p["m"], p["b"], p["k"], p["mass_est"], p["viscous_est"],
-                                            ff), None                                  # (3)-(4)
+                                            ff), None, None                            # (3)-(4)
         if not p["reference_model"]:
             return impedance_force(x, v, a, u["xd"], u["xd_dot"], u["xd_ddot"], p["m"], p["b"], p["k"],
-                                   p["mass_est"], p["viscous_est"], ff), None          # (20) as printed
-        f_actuator = self.cyl.force(u["pa_meas"], u["pb_meas"], p["p_atm"])            # (18)
+                                   p["mass_est"], p["viscous_est"], ff), None, None    # (20) as printed
+        observer = self.observer
         # the estimate closes a loop of gain mass_est / m (the reference model's response to
         # it, through the model force): its cut-off scales with m / mass_est below 1, so that
         # a target lighter than the estimated mass keeps the loop's gain where its phase fails
         self.force_estimate.set_cutoff(p["force_estimate_cutoff"] * min(1.0, p["m"] / p["mass_est"]))
         fe = self.force_estimate.update(
-            environment_force(a, v, f_actuator, p["mass_est"], p["viscous_est"], ff))  # (18)
+            observer.environment_force() if observer is not None
+            else environment_force(a, v, f_actuator, p["mass_est"], p["viscous_est"], ff))  # (18)
         xr, vr, ar = self.reference.step(fe, u["xd"], u["xd_dot"], u["xd_ddot"],
                                          p["m"], p["b"], p["k"], self.ts)              # (19)
-        error = xr - x
-        return (model_force(ar, vr, p["mass_est"], p["viscous_est"], ff)
-                + self.motion.force(error, vr - v)), error                             # (20)
+        error = xr - (x if observer is None else observer.x)
+        f_model = model_force(ar, vr, p["mass_est"], p["viscous_est"], ff)            # (20)
+        # the loops feed forward the rate of what the reference motion asks for; the rate of
+        # the part that corrects the measured error is theirs to follow by feedback, since
+        # differentiated it carries the position sensor's noise to the valves
+        return (f_model + self.motion.force(error, vr - v), error,
+                f_model + self.motion.reference_force(xr, vr))                          # (20)
 
     def _safe_state(self) -> dict:
         """The monitor tripped: both chambers vented (``SAFE_VOLTS``), reported once."""
@@ -253,7 +276,8 @@ class ImpedanceController(ModelDefaults):
                     "the inputs of an instant were set after its outputs had been read: with "
                     "computational_delay = false the commands read then were computed from measurements "
                     f"set half a sample period ({0.5 * self.ts:.6g} s) or more before the instant, and a plant "
-                    "given them (as a Jacobi master gives them) makes the loop unstable; set "
+                    "given them (as a Jacobi master gives them) can make the loop unstable (a 4 kg target "
+                    "rings at 19 Hz); set "
                     "computational_delay = true for such a master; reported once")
         st.before_sample = [self.get_state(), len(self.messages)]
         self.sample(u)
@@ -293,7 +317,8 @@ class ImpedanceController(ModelDefaults):
             self.messages.append(
                 f"communication step {h:.6g} s is longer than the sample period {self.ts:.6g} s: the "
                 "samples inside a step run on measurements held from its start (stale), which can make "
-                "the loop unstable (the paper's sets are at 2 ms with a 1 ms sample); exchange the "
+                "the loop unstable (the Fig. 7 set holds at 3 ms and is unstable at 4 ms with a 1 ms "
+                "sample); exchange the "
                 f"measurements at least every {self.ts:.6g} s (communication step <= sample_period); "
                 "reported once")
         if not st.off_grid_reported and not _on_grid(h, self.ts):

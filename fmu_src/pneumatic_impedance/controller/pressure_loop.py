@@ -57,13 +57,18 @@ class SlidingModePressureLoop:
         r = s / self.phi
         return -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
 
-    def update(self, p: float, p_demand: float, volume: float, dvolume: float) -> float:
-        """One sample: measured pressure, demand, chamber volume and its rate -> signed area."""
+    def observe(self, p_meas: float) -> float:
+        """The pressure this sample feeds back: the observer's estimate from the reading
+        ``p_meas``, or the reading itself where the observer is off."""
+        return p_meas if self.observer is None else self.observer.update(p_meas)
+
+    def update(self, p: float, p_demand: float, volume: float, dvolume: float, p_feedforward: float) -> float:
+        """One sample: the pressure ``observe`` gave, the demand, the chamber volume and its
+        rate -> signed area.  Pd' of (12) is the rate of ``p_feedforward``: the demand itself,
+        or the part of it that the reference motion asks for (controller.py)."""
         lam, ts = self.lam, self.ts
         observer = self.observer
-        if observer is not None:
-            p = observer.update(p)
-        pd_dot = self.demand_rate.update(p_demand)
+        pd_dot = self.demand_rate.update(p_feedforward)
         f = -self.r * p * dvolume / volume                 # (7) f = -r P V'/V
         b = self.r * self.rt / volume                      # (7) b = r R T / V
         # inside the layer the switching term gives s' = -(K b / phi) s: a layer scheduled with

@@ -79,6 +79,11 @@ class MotionLoop:
         """The feedback force for the error ``e`` = xr - x and its rate."""
         return self.kp * e + self.kd * e_dot + self.ki * (self.integral + e * self.ts)
 
+    def reference_force(self, xr: float, vr: float) -> float:
+        """The part of ``force`` that the reference motion alone gives (kp xr + kd vr): its
+        rate is fed forward, the rest (the measured position's) is not differentiated."""
+        return self.kp * xr + self.kd * vr
+
     def integrate(self, e: float, saturation: int) -> None:
         """Take this sample's error into the integral unless the force is saturated
         (``saturation`` +1 / -1) in the direction the error pushes."""

@@ -1,5 +1,5 @@
 /* The discrete-time controller in C: mirrors controller.py (ImpedanceController) over
- * filters.h, pressure_loop.h, pressure_observer.h, spool_compensation.h, reference_model.h,
+ * filters.h, motion_observer.h, pressure_loop.h, pressure_observer.h, spool_compensation.h, reference_model.h,
  * impedance_loop.h and monitor.h (the Python modules of the same names) and the shared
  * gas.h, cylinder.h, conventions.h, limits.h and pymath.h (../../native/).  The Python
  * controller is the reference: tests/test_controller_native.py requires both to agree bit
@@ -20,6 +20,7 @@
 #include "impedance_loop.h"
 #include "work_limits.h"
 #include "monitor.h"
+#include "motion_observer.h"
 #include "native_model.h"
 #include "pressure_loop.h"
 #include "pymath.h"
@@ -50,6 +51,8 @@ typedef struct {
     MeasurementMonitor monitor;
     DifferentiatingFilter velocity, acceleration;
     LowPassFilter force_estimate;
+    int has_observer;            /* the motion observer runs (the reference model's motion loop) */
+    MotionObserver observer;
     ReferenceModel reference;
     MotionLoop motion;
     double force_lo, force_hi;   /* force_limits */
@@ -151,37 +154,46 @@ static void safe_state(CtrlCore *c, NmContext *ctx)
 }
 
 /* _force_demand: the force the impedance law asks for; *has_error and *error: the tracking
- * error xr - x (None outside the reference model) */
-static double force_demand(Raise *r, CtrlCore *c, NmContext *ctx, double x, double v, double a, int *has_error,
-                           double *error)
+ * error xr - x (None outside the reference model); *has_feedforward and *f_feedforward: the
+ * force whose rate the pressure loops feed forward (None: the demand itself); f_actuator: the
+ * force (18) of the pressures the loops feed back */
+static double force_demand(Raise *r, CtrlCore *c, NmContext *ctx, double x, double v, double a, double f_actuator,
+                           int *has_error, double *error, int *has_feedforward, double *f_feedforward)
 {
     double m = PAR(m), b = PAR(b), k = PAR(k), mass_est = PAR(mass_est), viscous_est = PAR(viscous_est);
-    double xd = PAR(xd), xd_dot = PAR(xd_dot), xd_ddot = PAR(xd_ddot), p_atm = PAR(p_atm);
-    double ff, f_actuator, fe, xr, vr, ar;
+    double xd = PAR(xd), xd_dot = PAR(xd_dot), xd_ddot = PAR(xd_ddot);
+    double ff, fe, xr, vr, ar, f_model;
     ff = friction_compensation(xd_dot, PAR(fc_pos_est), PAR(fc_neg_est));                    /* (25)-(26) */
     *has_error = 0;
     *error = 0.0;
+    *has_feedforward = 0;
+    *f_feedforward = 0.0;
     if (c->mode == CTRL_IMPEDANCE_LOADCELL)
         return loadcell_impedance_force(x, v, xd, xd_dot, xd_ddot, -PAR(f_loadcell), m, b, k, mass_est,
                                         viscous_est, ff);                                        /* (3)-(4) */
     if (!c->reference_model)
         return impedance_force(x, v, a, xd, xd_dot, xd_ddot, m, b, k, mass_est, viscous_est, ff);  /* (20) as printed */
-    f_actuator = cylinder_force_of(&c->cyl, PAR(pa_meas), PAR(pb_meas), p_atm);              /* (18) */
     /* the estimate closes a loop of gain mass_est / m: its cut-off scales with m / mass_est below 1 */
     low_pass_set_cutoff(r, &c->force_estimate, PAR(force_estimate_cutoff) * py_min(1.0, m / mass_est));
-    fe = low_pass_update(&c->force_estimate, environment_force(a, v, f_actuator, mass_est, viscous_est, ff));  /* (18) */
+    fe = low_pass_update(&c->force_estimate,
+                         c->has_observer ? motion_observer_environment_force(&c->observer)
+                                         : environment_force(a, v, f_actuator, mass_est, viscous_est, ff));  /* (18) */
     reference_model_step(&c->reference, fe, xd, xd_dot, xd_ddot, m, b, k, c->ts, &xr, &vr, &ar);  /* (19) */
     *has_error = 1;
-    *error = xr - x;
-    return model_force(ar, vr, mass_est, viscous_est, ff) + motion_loop_force(&c->motion, *error, vr - v);  /* (20) */
+    *error = xr - (c->has_observer ? c->observer.x : x);
+    f_model = model_force(ar, vr, mass_est, viscous_est, ff);                                /* (20) */
+    /* the loops feed forward the rate of what the reference motion asks for */
+    *has_feedforward = 1;
+    *f_feedforward = f_model + motion_loop_reference_force(&c->motion, xr, vr);
+    return f_model + motion_loop_force(&c->motion, *error, vr - v);                          /* (20) */
 }
 
 /* sample: one sample period with the inputs in ctx->values */
 static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
 {
     const Cylinder *cyl = &c->cyl;
-    double x, v, a, fd = 0.0, pad, pbd, pa, pb, va, vb, area_a, area_b, amax, z_a, z_b, p_atm = PAR(p_atm);
-    double p_supply = PAR(p_supply), xc;
+    double x, v, a, fd = 0.0, pad, pbd, pa, pb, pa_ff, pb_ff, va, vb, area_a, area_b, amax, z_a, z_b;
+    double p_atm = PAR(p_atm), p_supply = PAR(p_supply), xc;
     int saturation = 0;
     CtrlOutputs o;
     if (c->monitor.fault || monitor_check(&c->monitor, ctx, PAR(x_meas), PAR(pa_meas), PAR(pb_meas), PAR(xd),
@@ -190,17 +202,34 @@ static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
         return;
     }
     x = PAR(x_meas);
-    v = differentiating_update(&c->velocity, x);
-    a = differentiating_update(&c->acceleration, v);
+    pa = pressure_loop_observe(r, &c->loops[0], &c->flow, PAR(pa_meas));
+    pb = pressure_loop_observe(r, &c->loops[1], &c->flow, PAR(pb_meas));
+    if (c->has_observer) {
+        v = motion_observer_update(&c->observer, x);
+        a = 0.0;     /* the observer's, once the demand is known */
+    } else {
+        v = differentiating_update(&c->velocity, x);
+        a = differentiating_update(&c->acceleration, v);
+    }
     if (c->mode == CTRL_PRESSURE) {
         clamp_demands(PAR(pa_demand), PAR(pb_demand), p_atm, p_supply, &pad, &pbd);
+        pa_ff = pad;
+        pb_ff = pbd;
     } else {
-        int has_error;
-        double error;
-        fd = force_demand(r, c, ctx, x, v, a, &has_error, &error);
+        int has_error, has_feedforward;
+        double error, f_feedforward;
+        fd = force_demand(r, c, ctx, x, v, a, cylinder_force_of(cyl, pa, pb, p_atm), &has_error, &error,
+                          &has_feedforward, &f_feedforward);
         saturation = split_within_limits(fd, PAR(psum), cyl, p_atm, p_supply, &pad, &pbd);
+        pa_ff = pad;
+        pb_ff = pbd;
+        if (has_feedforward)
+            split_within_limits(f_feedforward, PAR(psum), cyl, p_atm, p_supply, &pa_ff, &pb_ff);
         if (has_error)
             motion_loop_integrate(&c->motion, error, saturation);
+        if (c->has_observer)
+            a = motion_observer_drive_with(&c->observer, cylinder_force_of(cyl, pad, pbd, p_atm),
+                                           friction_compensation(PAR(xd_dot), PAR(fc_pos_est), PAR(fc_neg_est)));
         if (saturation && !c->saturation_reported) {
             char bf[40], bl[40], bh[40];
             c->saturation_reported = 1;
@@ -210,17 +239,15 @@ static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
                        py_fmt(bh, sizeof bh, "%.4g", c->force_hi));
         }
     }
-    pa = PAR(pa_meas);
-    pb = PAR(pb_meas);
-    if (monitor_check_tracking(&c->monitor, pa, pb, pad, pbd)) {
+    if (monitor_check_tracking(&c->monitor, PAR(pa_meas), PAR(pb_meas), pad, pbd)) {
         safe_state(c, ctx);
         return;
     }
     /* the chamber volumes (7) from a position held inside the stroke */
     xc = x < 0.0 ? 0.0 : (x > cyl->stroke ? cyl->stroke : x);
     cylinder_volumes(cyl, xc, &va, &vb);
-    area_a = pressure_loop_update(r, &c->loops[0], &c->flow, pa, pad, va, cyl->area_a * v);
-    area_b = pressure_loop_update(r, &c->loops[1], &c->flow, pb, pbd, vb, -cyl->area_b * v);
+    area_a = pressure_loop_update(r, &c->loops[0], &c->flow, pa, pad, va, cyl->area_a * v, pa_ff);
+    area_b = pressure_loop_update(r, &c->loops[1], &c->flow, pb, pbd, vb, -cyl->area_b * v, pb_ff);
     amax = PAR(valve_area_max);
     z_a = area_a / amax;
     z_b = area_b / amax;
@@ -267,7 +294,7 @@ static void output_at(Raise *r, CtrlState *st, NmContext *ctx)
             nm_message(ctx, "the inputs of an instant were set after its outputs had been read: with "
                        "computational_delay = false the commands read then were computed from measurements "
                        "set half a sample period (%s s) or more before the instant, and a plant "
-                       "given them (as a Jacobi master gives them) makes the loop unstable; set "
+                       "given them (as a Jacobi master gives them) can make the loop unstable (a 4 kg target rings at 19 Hz); set "
                        "computational_delay = true for such a master; reported once",
                        py_fmt(bh, sizeof bh, "%.6g", 0.5 * c->ts));
         }
@@ -328,7 +355,7 @@ static void advance_step(Raise *r, CtrlState *st, NmContext *ctx, double h)
         py_fmt(bt, sizeof bt, "%.6g", ts);
         nm_message(ctx, "communication step %s s is longer than the sample period %s s: the "
                    "samples inside a step run on measurements held from its start (stale), which can make "
-                   "the loop unstable (the paper's sets are at 2 ms with a 1 ms sample); exchange the "
+                   "the loop unstable (the Fig. 7 set holds at 3 ms and is unstable at 4 ms with a 1 ms sample); exchange the "
                    "measurements at least every %s s (communication step <= sample_period); "
                    "reported once", py_fmt(bh, sizeof bh, "%.6g", h), bt, bt);
     }
@@ -393,6 +420,9 @@ static void instantiate_state(Raise *r, CtrlState *st, NmContext *ctx)
     c->velocity = differentiating_filter(r, PAR(velocity_cutoff), ts);
     c->acceleration = differentiating_filter(r, PAR(acceleration_cutoff), ts);
     c->force_estimate = low_pass_filter(r, PAR(force_estimate_cutoff), ts);
+    c->has_observer = c->mode == CTRL_IMPEDANCE && c->reference_model && PAR(motion_observer_bandwidth) > 0.0;
+    if (c->has_observer)
+        c->observer = motion_observer(r, PAR(motion_observer_bandwidth), ts, PAR(mass_est), PAR(viscous_est));
     c->reference = reference_model();
     c->motion = motion_loop(r, PAR(tracking_bandwidth), PAR(mass_est), ts);
     force_range(&c->cyl, PAR(p_atm), PAR(p_supply), &c->force_lo, &c->force_hi);

@@ -84,15 +84,22 @@ static inline double pressure_loop_sat(const SlidingModePressureLoop *l, double 
     return q < -1.0 ? -1.0 : (q > 1.0 ? 1.0 : q);
 }
 
-/* SlidingModePressureLoop.update: measured pressure, demand, volume and its rate -> area */
+/* SlidingModePressureLoop.observe: the pressure this sample feeds back, the observer's
+ * estimate from the reading (or the reading itself where the observer is off) */
+static inline double pressure_loop_observe(Raise *r, SlidingModePressureLoop *l, const OrificeFlow *flow,
+                                           double p_meas)
+{
+    return l->has_observer ? pressure_observer_update(r, &l->observer, flow, p_meas) : p_meas;
+}
+
+/* SlidingModePressureLoop.update: the observed pressure, demand, volume and its rate -> area;
+ * Pd' of (12) is the rate of p_feedforward */
 static inline double pressure_loop_update(Raise *r, SlidingModePressureLoop *l, const OrificeFlow *flow, double p,
-                                          double p_demand, double volume, double dvolume)
+                                          double p_demand, double volume, double dvolume, double p_feedforward)
 {
     double lam = l->lam, ts = l->ts, pd_dot, f, b, e, i1, i2, u, area;
     int saturated;
-    if (l->has_observer)
-        p = pressure_observer_update(r, &l->observer, flow, p);
-    pd_dot = differentiating_update(&l->demand_rate, p_demand);
+    pd_dot = differentiating_update(&l->demand_rate, p_feedforward);
     f = -l->r * p * dvolume / volume;                        /* (7) f = -r P V'/V */
     b = l->r * l->rt / volume;                               /* (7) b = r R T / V */
     /* a layer scheduled with the chamber volume, phi = K b / pole, keeps the layer's pole */

@@ -71,6 +71,12 @@ static inline double motion_loop_force(const MotionLoop *l, double e, double e_d
     return l->kp * e + l->kd * e_dot + l->ki * (l->integral + e * l->ts);
 }
 
+/* MotionLoop.reference_force: the part of the force the reference motion alone gives */
+static inline double motion_loop_reference_force(const MotionLoop *l, double xr, double vr)
+{
+    return l->kp * xr + l->kd * vr;
+}
+
 /* MotionLoop.integrate: anti-windup against a force saturated the way e pushes */
 static inline void motion_loop_integrate(MotionLoop *l, double e, int saturation)
 {
