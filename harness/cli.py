@@ -118,6 +118,14 @@ def _fmus_option(group) -> None:
                             "(default: python)")
 
 
+def _build_options(parser) -> None:
+    """The FMUs group of a command that runs only the project's FMUs (no replacement FMU)."""
+    g = parser.add_argument_group("FMUs")
+    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
+    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
+    _fmus_option(g)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _parents()
     parser = argparse.ArgumentParser(
@@ -202,18 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     b = add("bench", "speed, overhead, memory and accuracy figures: a table, and <out>/bench.json", ("out",))
     b.add_argument("--reps", type=int, default=5, help="repetitions")
     b.add_argument("--profile", action="store_true", help="also print where one run's time goes (cProfile)")
-    g = b.add_argument_group("FMUs")
-    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
-    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
-    _fmus_option(g)
+    _build_options(b)
     b.set_defaults(func=cmd_bench)
 
     x = add("ssp", "write <out>/loop.ssp (the three FMUs, the wiring, one SSD per experiment) and <out>/cross-check/",
             ("out",))
-    g = x.add_argument_group("FMUs")
-    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
-    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
-    _fmus_option(g)
+    _build_options(x)
     x.set_defaults(func=cmd_ssp)
 
     fz = add("fuzz", "random FMI call sequences on the project's FMUs' binaries, all three roles, checked "
@@ -225,10 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
     fz.add_argument("--timeout", type=float, default=300.0, help="seconds a batch may take")
     fz.add_argument("--no-foreign-states", action="store_true",
                     help="leave out states of other instances and of other FMUs")
-    g = fz.add_argument_group("FMUs")
-    g.add_argument("--fmu-dir", type=Path, default=Path("build") / "fmus", help="where the FMUs are built")
-    g.add_argument("--rebuild", action="store_true", help="build the FMUs even if the sources are unchanged")
-    _fmus_option(g)
+    _build_options(fz)
     fz.set_defaults(func=cmd_fuzz)
 
     bd = add("build", "build both kinds of the project's FMUs, the Python-backed ones into FMU_DIR and the "

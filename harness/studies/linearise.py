@@ -85,13 +85,16 @@ def _put(obj, path, value):
     obj[path[-1]] = value
 
 
+SETTLE = 8000
+"""Samples the loop is settled for before it is linearised: slow targets on soft walls need
+more than 4000 to come to rest (linearised short of rest, the map is not the loop's)."""
 SENSORS = ("x_meas", "pa_meas", "pb_meas")
 COMMANDS = (("controller", "own", "outputs", "u_valve_a"), ("controller", "own", "outputs", "u_valve_b"))
 """The valve commands, in the state: with the computational delay they wait a sample."""
 
 
 def linearised(x0: float, controller: dict, plant: dict | None = None, xd: float | None = None,
-               settle: int = 8000) -> tuple:
+               settle: int = SETTLE) -> tuple:
     """(A, B, paths) of the one-sample map at rest: state(k+1) = A state(k) + B n(k), with
     n the offsets added to the readings ``SENSORS`` in sample k; ``paths`` names the states."""
     plant = {"coulomb_friction_pos": 0.0, "coulomb_friction_neg": 0.0, "valve_hysteresis": 0.0,
@@ -127,7 +130,7 @@ def linearised(x0: float, controller: dict, plant: dict | None = None, xd: float
 
 
 def spectrum(x0: float, controller: dict, plant: dict | None = None, xd: float | None = None,
-             settle: int = 8000) -> list:
+             settle: int = SETTLE) -> list:
     """Eigenvalues of the one-sample map at rest, largest first, the neutral ones (exactly 1:
     states that feed nothing back) left out."""
     jac, _, _ = linearised(x0, controller, plant, xd, settle)

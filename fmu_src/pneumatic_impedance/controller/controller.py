@@ -170,26 +170,27 @@ class ImpedanceController(ModelDefaults):
         else:
             v = self.velocity.update(x)
             a = self.acceleration.update(v)
-        saturation, fd = 0, None
+        saturation, fd, ff = 0, None, 0.0
         if self.mode == PRESSURE:
             pad, pbd = clamp_demands(u["pa_demand"], u["pb_demand"], p["p_atm"], p["p_supply"])
             pa_ff, pb_ff = pad, pbd
         else:
-            fd, error, f_feedforward = self._force_demand(u, x, v, a, cyl.force(pa, pb, p["p_atm"]))
+            ff = friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"])  # (25)-(26)
+            fd, error, f_feedforward = self._force_demand(u, x, v, a, pa, pb, ff)
             pad, pbd, saturation = split_within_limits(fd, p["psum"], cyl, p["p_atm"], p["p_supply"])
             pa_ff, pb_ff = ((pad, pbd) if f_feedforward is None else
                             split_within_limits(f_feedforward, p["psum"], cyl, p["p_atm"], p["p_supply"])[:2])
             if error is not None:
                 self.motion.integrate(error, saturation)
-            if self.observer is not None:
-                a = self.observer.drive_with(cyl.force(pad, pbd, p["p_atm"]),
-                                             friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"]))
-            if saturation and not self.state.saturation_reported:
-                self.state.saturation_reported = True
-                lo, hi = self.force_limits
-                self.messages.append(f"force demand {fd:.4g} N exceeds what the supply and the piston "
-                                     f"areas give ({lo:.4g} .. {hi:.4g} N): the actuator force saturates "
-                                     "(output force_saturated); reported once")
+        f_demanded = cyl.force(pad, pbd, p["p_atm"])       # the force of the demands: Fd after clamping
+        if self.observer is not None:                    # (the impedance mode only)
+            a = self.observer.drive_with(f_demanded, ff)
+        if saturation and not self.state.saturation_reported:
+            self.state.saturation_reported = True
+            lo, hi = self.force_limits
+            self.messages.append(f"force demand {fd:.4g} N exceeds what the supply and the piston "
+                                 f"areas give ({lo:.4g} .. {hi:.4g} N): the actuator force saturates "
+                                 "(output force_saturated); reported once")
         if self.monitor.check_tracking(u["pa_meas"], u["pb_meas"], pad, pbd):
             return self._safe_state()
         # the chamber volumes (7) from a position held inside the stroke: a reading beyond an
@@ -205,16 +206,15 @@ class ImpedanceController(ModelDefaults):
         self.state.n_samples += 1
         self.state.outputs = {
             "u_valve_a": opening_to_volts(z_a), "u_valve_b": opening_to_volts(z_b),
-            "fd": cyl.force(pad, pbd, p["p_atm"]), "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
+            "fd": f_demanded, "pad": pad, "pbd": pbd, "v_est": v, "a_est": a,
             "s_a": loop_a.s, "s_b": loop_b.s, "fault": 0, "force_saturated": saturation}
         return self.state.outputs
 
-    def _force_demand(self, u: dict, x: float, v: float, a: float, f_actuator: float):
+    def _force_demand(self, u: dict, x: float, v: float, a: float, pa: float, pb: float, ff: float):
         """(Fd, tracking error xr - x or None, the force whose rate the pressure loops feed
-        forward or None for Fd itself): the force the impedance law asks for.  ``f_actuator``:
-        the force (18) of the pressures the loops feed back."""
+        forward or None for Fd itself): the force the impedance law asks for.  ``pa``, ``pb``:
+        the pressures the loops feed back; ``ff``: the friction compensation (25)-(26)."""
         p = self.params
-        ff = friction_compensation(u["xd_dot"], p["fc_pos_est"], p["fc_neg_est"])      # (25)-(26)
         if self.mode == IMPEDANCE_LOADCELL:
             return loadcell_impedance_force(x, v, u["xd"], u["xd_dot"], u["xd_ddot"], -u["f_loadcell"],
                                             p["m"], p["b"], p["k"], p["mass_est"], p["viscous_est"],
@@ -229,7 +229,8 @@ class ImpedanceController(ModelDefaults):
         self.force_estimate.set_cutoff(p["force_estimate_cutoff"] * min(1.0, p["m"] / p["mass_est"]))
         fe = self.force_estimate.update(
             observer.environment_force() if observer is not None
-            else environment_force(a, v, f_actuator, p["mass_est"], p["viscous_est"], ff))  # (18)
+            else environment_force(a, v, self.cyl.force(pa, pb, p["p_atm"]), p["mass_est"], p["viscous_est"],
+                                   ff))                                                  # (18)
         xr, vr, ar = self.reference.step(fe, u["xd"], u["xd_dot"], u["xd_ddot"],
                                          p["m"], p["b"], p["k"], self.ts)              # (19)
         error = xr - (x if observer is None else observer.x)

@@ -155,15 +155,15 @@ static void safe_state(CtrlCore *c, NmContext *ctx)
 
 /* _force_demand: the force the impedance law asks for; *has_error and *error: the tracking
  * error xr - x (None outside the reference model); *has_feedforward and *f_feedforward: the
- * force whose rate the pressure loops feed forward (None: the demand itself); f_actuator: the
- * force (18) of the pressures the loops feed back */
-static double force_demand(Raise *r, CtrlCore *c, NmContext *ctx, double x, double v, double a, double f_actuator,
+ * force whose rate the pressure loops feed forward (None: the demand itself); pa, pb: the
+ * pressures the loops feed back; ff: the friction compensation (25)-(26) */
+static double force_demand(Raise *r, CtrlCore *c, NmContext *ctx, double x, double v, double a, double pa,
+                           double pb, double ff,
                            int *has_error, double *error, int *has_feedforward, double *f_feedforward)
 {
     double m = PAR(m), b = PAR(b), k = PAR(k), mass_est = PAR(mass_est), viscous_est = PAR(viscous_est);
     double xd = PAR(xd), xd_dot = PAR(xd_dot), xd_ddot = PAR(xd_ddot);
-    double ff, fe, xr, vr, ar, f_model;
-    ff = friction_compensation(xd_dot, PAR(fc_pos_est), PAR(fc_neg_est));                    /* (25)-(26) */
+    double fe, xr, vr, ar, f_model;
     *has_error = 0;
     *error = 0.0;
     *has_feedforward = 0;
@@ -177,7 +177,8 @@ static double force_demand(Raise *r, CtrlCore *c, NmContext *ctx, double x, doub
     low_pass_set_cutoff(r, &c->force_estimate, PAR(force_estimate_cutoff) * py_min(1.0, m / mass_est));
     fe = low_pass_update(&c->force_estimate,
                          c->has_observer ? motion_observer_environment_force(&c->observer)
-                                         : environment_force(a, v, f_actuator, mass_est, viscous_est, ff));  /* (18) */
+                                         : environment_force(a, v, cylinder_force_of(&c->cyl, pa, pb, PAR(p_atm)),
+                                                             mass_est, viscous_est, ff));  /* (18) */
     reference_model_step(&c->reference, fe, xd, xd_dot, xd_ddot, m, b, k, c->ts, &xr, &vr, &ar);  /* (19) */
     *has_error = 1;
     *error = xr - (c->has_observer ? c->observer.x : x);
@@ -192,7 +193,8 @@ static double force_demand(Raise *r, CtrlCore *c, NmContext *ctx, double x, doub
 static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
 {
     const Cylinder *cyl = &c->cyl;
-    double x, v, a, fd = 0.0, pad, pbd, pa, pb, pa_ff, pb_ff, va, vb, area_a, area_b, amax, z_a, z_b;
+    double x, v, a, fd = 0.0, ff = 0.0, f_demanded, pad, pbd, pa, pb, pa_ff, pb_ff, va, vb, area_a, area_b, amax;
+    double z_a, z_b;
     double p_atm = PAR(p_atm), p_supply = PAR(p_supply), xc;
     int saturation = 0;
     CtrlOutputs o;
@@ -218,8 +220,8 @@ static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
     } else {
         int has_error, has_feedforward;
         double error, f_feedforward;
-        fd = force_demand(r, c, ctx, x, v, a, cylinder_force_of(cyl, pa, pb, p_atm), &has_error, &error,
-                          &has_feedforward, &f_feedforward);
+        ff = friction_compensation(PAR(xd_dot), PAR(fc_pos_est), PAR(fc_neg_est));           /* (25)-(26) */
+        fd = force_demand(r, c, ctx, x, v, a, pa, pb, ff, &has_error, &error, &has_feedforward, &f_feedforward);
         saturation = split_within_limits(fd, PAR(psum), cyl, p_atm, p_supply, &pad, &pbd);
         pa_ff = pad;
         pb_ff = pbd;
@@ -227,17 +229,17 @@ static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
             split_within_limits(f_feedforward, PAR(psum), cyl, p_atm, p_supply, &pa_ff, &pb_ff);
         if (has_error)
             motion_loop_integrate(&c->motion, error, saturation);
-        if (c->has_observer)
-            a = motion_observer_drive_with(&c->observer, cylinder_force_of(cyl, pad, pbd, p_atm),
-                                           friction_compensation(PAR(xd_dot), PAR(fc_pos_est), PAR(fc_neg_est)));
-        if (saturation && !c->saturation_reported) {
-            char bf[40], bl[40], bh[40];
-            c->saturation_reported = 1;
-            nm_message(ctx, "force demand %s N exceeds what the supply and the piston areas give (%s .. %s N): "
-                       "the actuator force saturates (output force_saturated); reported once",
-                       py_fmt(bf, sizeof bf, "%.4g", fd), py_fmt(bl, sizeof bl, "%.4g", c->force_lo),
-                       py_fmt(bh, sizeof bh, "%.4g", c->force_hi));
-        }
+    }
+    f_demanded = cylinder_force_of(cyl, pad, pbd, p_atm);      /* the force of the demands: Fd after clamping */
+    if (c->has_observer)                                       /* (the impedance mode only) */
+        a = motion_observer_drive_with(&c->observer, f_demanded, ff);
+    if (saturation && !c->saturation_reported) {
+        char bf[40], bl[40], bh[40];
+        c->saturation_reported = 1;
+        nm_message(ctx, "force demand %s N exceeds what the supply and the piston areas give (%s .. %s N): "
+                   "the actuator force saturates (output force_saturated); reported once",
+                   py_fmt(bf, sizeof bf, "%.4g", fd), py_fmt(bl, sizeof bl, "%.4g", c->force_lo),
+                   py_fmt(bh, sizeof bh, "%.4g", c->force_hi));
     }
     if (monitor_check_tracking(&c->monitor, PAR(pa_meas), PAR(pb_meas), pad, pbd)) {
         safe_state(c, ctx);
@@ -258,7 +260,7 @@ static void sample(Raise *r, CtrlCore *c, NmContext *ctx)
     c->n_samples += 1;
     o.u_valve_a = opening_to_volts(z_a);
     o.u_valve_b = opening_to_volts(z_b);
-    o.fd = cylinder_force_of(cyl, pad, pbd, p_atm);
+    o.fd = f_demanded;
     o.pad = pad;
     o.pbd = pbd;
     o.v_est = v;
