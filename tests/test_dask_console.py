@@ -96,6 +96,39 @@ def test_a_small_envelope_ends_without_a_word_of_dask(fmus, tmp_path):
     assert "2 cases (2 run now" in r.stdout
 
 
+HOLD_8787 = r'''
+import logging, socket, sys
+from distributed import LocalCluster
+if __name__ == "__main__":
+    c = LocalCluster(n_workers=0, processes=False, dashboard_address=None, silence_logs=logging.CRITICAL)
+    print("held" if socket.socket().connect_ex(("127.0.0.1", 8787)) == 0 else "free", flush=True)
+    sys.stdin.read()
+    c.close()
+'''
+
+
+@pytest.mark.fmu
+def test_a_sweep_beside_another_cluster_says_nothing_of_its_port(fmus, tmp_path):
+    """Another dask cluster on the machine holds port 8787 (distributed's default for the
+    scheduler's HTTP server, even without a dashboard): the sweep's own cluster takes a free
+    port without a word ("Port 8787 is already in use" was the warning)."""
+    script = tmp_path / "hold.py"
+    script.write_text(HOLD_8787)
+    holder = subprocess.Popen([sys.executable, str(script)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        cmd = [sys.executable, "-m", "harness", "envelope", "--masses", "1", "--stiffnesses", "1600",
+               "--centres", "0.06", "--walls", "0.06", "--wall-stiffnesses", "1e5", "--frictions", "1",
+               "--noise", "off", "--couplings", "gauss-seidel", "--duration", "0.3", "--workers", "1",
+               *_fmu_dir(fmus)]
+        r = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=600)
+    finally:
+        holder.communicate("", timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert [ln for ln in r.stderr.splitlines() if not re.fullmatch(r"envelope \d/2 \d+\.\d s ", ln)] == [], r.stderr
+
+
 WORKER_LOGS = r'''
 import logging, sys
 from pathlib import Path

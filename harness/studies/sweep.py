@@ -187,8 +187,11 @@ def sweep(scenario: str, cases: list, table: Path, fmus: dict, *, scheduler: str
             else:
                 # workers started with SIGINT ignored: a Ctrl-C now is not acted on until they run
                 with dask_quiet.signals_ignored(signal.SIGINT):
+                    # no dashboard; the scheduler's HTTP server (health routes) on a free local
+                    # port, not on 8787, which a second sweep on the machine would find taken
                     cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1,
-                                           processes=True, dashboard_address=None, silence_logs=logging.CRITICAL)
+                                           processes=True, dashboard_address=None, silence_logs=logging.CRITICAL,
+                                           scheduler_kwargs={"dashboard": False, "dashboard_address": "localhost:0"})
                 client = Client(cluster)
                 client.register_plugin(dask_quiet.QuietWorker())
             with interrupts_raised():
